@@ -1,0 +1,99 @@
+# llanim: speech-to-gesture training and evaluation (LLAnimation) in C++17 / LibTorch.
+#
+# One static library per module (core, data, train, eval), one `llanim` executable with
+# subcommands, one GoogleTest binary registered with CTest. Sources are globbed per module,
+# so adding a file to a module needs no edit here.
+cmake_minimum_required(VERSION 3.18)
+project(llanim VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+find_package(Torch REQUIRED)            # LibTorch (Debian libtorch-dev, CPU)
+find_package(yaml-cpp REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(SAMPLERATE REQUIRED IMPORTED_TARGET samplerate)
+
+set(LLANIM_WARNINGS -Wall -Wextra -Wno-unused-parameter)
+
+# Module libraries. Every torch-using translation unit gets <torch/torch.h> through one shared
+# precompiled header (core/pch.h): built once for llanim_core, reused by the other targets.
+function(llanim_module name dir)
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${dir}/*.cpp)
+  add_library(${name} STATIC ${srcs})
+  target_include_directories(${name} PUBLIC ${CMAKE_SOURCE_DIR})
+  target_compile_options(${name} PRIVATE ${LLANIM_WARNINGS})
+  target_link_libraries(${name} PUBLIC ${ARGN})
+  if(name STREQUAL "llanim_core")
+    target_precompile_headers(${name} PRIVATE ${CMAKE_SOURCE_DIR}/core/pch.h)
+  else()
+    target_precompile_headers(${name} REUSE_FROM llanim_core)
+  endif()
+endfunction()
+
+# The documented default config is compiled in: it is the schema that every config is checked
+# against (unknown keys, types).
+set(LLANIM_DEFAULTS_YAML ${CMAKE_SOURCE_DIR}/configs/default.yaml)
+set(LLANIM_DEFAULTS_CPP ${CMAKE_BINARY_DIR}/generated/default_config.cpp)
+add_custom_command(
+  OUTPUT ${LLANIM_DEFAULTS_CPP}
+  COMMAND ${CMAKE_COMMAND} -DIN=${LLANIM_DEFAULTS_YAML} -DOUT=${LLANIM_DEFAULTS_CPP}
+          -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${LLANIM_DEFAULTS_YAML} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  COMMENT "Embedding configs/default.yaml")
+
+llanim_module(llanim_core core
+  ${TORCH_LIBRARIES} yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json
+  PkgConfig::SNDFILE PkgConfig::SAMPLERATE Threads::Threads ${CMAKE_DL_LIBS})
+target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP})
+target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
+
+# data/ builds on core; train/ and eval/ on both. A module joins once it has sources.
+set(LLANIM_MODULES llanim_core)
+foreach(mod data train eval)
+  file(GLOB_RECURSE _s CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${mod}/*.cpp)
+  if(_s)
+    llanim_module(llanim_${mod} ${mod} ${LLANIM_MODULES})
+    list(APPEND LLANIM_MODULES llanim_${mod})
+  endif()
+endforeach()
+
+# The command-line program. Subcommands register themselves (apps/llanim/command.h), so they are
+# compiled straight into the executable, not into a static library the linker could drop.
+file(GLOB LLANIM_APP_SRCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/llanim/*.cpp
+     ${CMAKE_SOURCE_DIR}/apps/llanim/commands/*.cpp)
+add_executable(llanim ${LLANIM_APP_SRCS})
+target_compile_options(llanim PRIVATE ${LLANIM_WARNINGS})
+target_link_libraries(llanim PRIVATE ${LLANIM_MODULES} CLI11::CLI11)
+target_precompile_headers(llanim REUSE_FROM llanim_core)
+
+# One GoogleTest binary for every module.
+enable_testing()
+file(GLOB_RECURSE LLANIM_TEST_SRCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
+# Development aid: -DLLANIM_TEST_FILTER=regex builds only the matching test sources.
+set(LLANIM_TEST_FILTER "" CACHE STRING "Only build test sources matching this regex")
+if(LLANIM_TEST_FILTER)
+  list(FILTER LLANIM_TEST_SRCS INCLUDE REGEX "${LLANIM_TEST_FILTER}")
+endif()
+add_executable(llanim_tests ${LLANIM_TEST_SRCS})
+target_compile_options(llanim_tests PRIVATE ${LLANIM_WARNINGS})
+target_link_libraries(llanim_tests PRIVATE ${LLANIM_MODULES} GTest::gtest GTest::gtest_main)
+target_precompile_headers(llanim_tests REUSE_FROM llanim_core)
+target_compile_definitions(llanim_tests PRIVATE
+  LLANIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  LLANIM_BINARY="$<TARGET_FILE:llanim>")
+if(NOT LLANIM_TEST_FILTER)
+  add_dependencies(llanim_tests llanim)  # CLI tests run the real binary
+endif()
+include(GoogleTest)
+gtest_discover_tests(llanim_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,57 @@
+// `llanim synth --out DIR`: writes a synthetic dyadic corpus in the GENEA 2023 layout (see
+// data/synth/synth.h), so that the pipeline can be demonstrated and tested on any machine.
+// Flags override the config's `synth.*` keys.
+#include <chrono>
+#include <cstdio>
+#include <optional>
+
+#include <torch/torch.h>
+
+#include "apps/llanim/command.h"
+#include "data/synth/synth.h"
+
+namespace llanim::cli {
+namespace {
+
+struct SynthArgs {
+  ConfigOptions config;
+  std::string out;
+  std::optional<int> clips, speakers;
+  std::optional<double> seconds;
+  std::optional<int64_t> seed;
+  bool force = false;
+};
+
+Registrar reg("synth", "Write a synthetic dyadic corpus in the GENEA 2023 layout", [](CLI::App& sub) {
+  auto args = std::make_shared<SynthArgs>();
+  sub.add_option("--out", args->out, "Output directory (must not exist or be empty)")->required();
+  sub.add_option("--clips", args->clips, "Training clips (val and tst get a quarter each, at least 2)");
+  sub.add_option("--seconds", args->seconds, "Length of each clip in seconds");
+  sub.add_option("--speakers", args->speakers, "Number of distinct speakers");
+  sub.add_option("--seed", args->seed, "Corpus seed (same seed, same bytes)");
+  sub.add_flag("--force", args->force, "Replace an existing synthetic corpus at --out");
+  add_config_options(sub, args->config);
+  sub.callback([args] {
+    auto cfg = args->config.resolve();
+    if (args->clips) cfg.set("synth.clips=" + std::to_string(*args->clips));
+    if (args->seconds) {
+      char buf[64];
+      std::snprintf(buf, sizeof buf, "synth.seconds=%.17g", *args->seconds);
+      cfg.set(buf);
+    }
+    if (args->speakers) cfg.set("synth.speakers=" + std::to_string(*args->speakers));
+    if (args->seed) cfg.set("synth.seed=" + std::to_string(*args->seed));
+    auto opt = data::synth::options_from_config(cfg);
+    opt.threads = std::max(1, torch::get_num_threads());
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto sum = data::synth::write_corpus(args->out, opt, args->force);
+    const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("wrote %s: %d trn + %d val + %d tst clips of %.1f s, %d speakers, seed %llu: "
+                "%d files, %.1f MB in %.1f s\n",
+                args->out.c_str(), sum.clips[0], sum.clips[1], sum.clips[2], opt.seconds, opt.speakers,
+                static_cast<unsigned long long>(opt.seed), sum.files, sum.bytes / 1e6, secs);
+  });
+}, 20);
+
+}  // namespace
+}  // namespace llanim::cli

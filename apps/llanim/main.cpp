@@ -1,0 +1,95 @@
+// Entry point of the `llanim` program: global options, the subcommand registry, and the one
+// place where errors become a one-line message and a non-zero exit status.
+#include <algorithm>
+#include <cstdio>
+#include <thread>
+
+#include <spdlog/spdlog.h>
+
+#include "apps/llanim/command.h"
+#include "core/util/error.h"
+
+namespace llanim::cli {
+
+namespace {
+std::optional<int64_t> g_threads_cli;
+}
+
+std::vector<CommandInfo>& registry() {
+  static std::vector<CommandInfo> commands;
+  return commands;
+}
+
+Registrar::Registrar(const std::string& name, const std::string& description, Setup setup, int order) {
+  registry().push_back({name, description, std::move(setup), order});
+}
+
+void add_config_options(CLI::App& sub, ConfigOptions& opts) {
+  sub.add_option("--config", opts.file, "YAML config (defaults: configs/default.yaml)");
+  sub.add_option("--set", opts.overrides, "Override a config key, e.g. --set runtime.threads=2")
+      ->type_name("KEY=VALUE")
+      ->allow_extra_args(false);
+}
+
+config::Config ConfigOptions::resolve() const {
+  auto cfg = config::Config::load(file.empty() ? std::nullopt : std::optional<std::filesystem::path>(file),
+                                  overrides);
+  if (!g_threads_cli) apply_threads(cfg.get_int("runtime.threads"));
+  return cfg;
+}
+
+void apply_threads(int64_t threads) {
+  if (threads < 0) throw Error("runtime.threads: must be >= 0 (0 = all cores), got " + std::to_string(threads));
+  const int64_t n = threads == 0 ? std::max<int64_t>(1, std::thread::hardware_concurrency()) : threads;
+  torch::set_num_threads(static_cast<int>(n));
+}
+
+std::optional<int64_t> threads_from_command_line() { return g_threads_cli; }
+
+}  // namespace llanim::cli
+
+int main(int argc, char** argv) {
+  using namespace llanim;
+  CLI::App app{"llanim: LLM-driven speech-to-gesture training and evaluation (LLAnimation)"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "llanim 0.1.0");
+  int64_t threads = -1;
+  std::string log_level = "info";
+  app.add_option("--threads", threads, "LibTorch threads (0 = all cores; default: config runtime.threads)");
+  app.add_option("--log-level", log_level, "trace|debug|info|warn|error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
+
+  auto& commands = cli::registry();
+  std::stable_sort(commands.begin(), commands.end(),
+                   [](const auto& a, const auto& b) { return a.order < b.order; });
+  for (auto& c : commands) {
+    CLI::App* sub = app.add_subcommand(c.name, c.description);
+    c.setup(*sub);
+  }
+  // Global options take effect before any subcommand callback runs.
+  app.parse_complete_callback([&] {
+    spdlog::set_level(spdlog::level::from_str(log_level));
+    spdlog::set_pattern("[%H:%M:%S] %^%l%$ %v");
+    if (threads >= 0) {
+      cli::apply_threads(threads);
+      cli::g_threads_cli = threads;
+    } else {
+      cli::apply_threads(0);  // all cores until a config says otherwise
+    }
+  });
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const Error& e) {
+    std::fprintf(stderr, "llanim: error: %s\n", e.what());
+    return 1;
+  } catch (const c10::Error& e) {
+    std::fprintf(stderr, "llanim: error: %s\n", e.what_without_backtrace());
+    return 1;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "llanim: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

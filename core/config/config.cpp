@@ -1,0 +1,346 @@
+// Schema-checked YAML configuration (see config.h). The schema is the defaults tree itself: a
+// scalar's type is read off its default (quoted = string, true/false = bool, digits = integer,
+// otherwise number; null = optional string), a sequence's element type off its first element,
+// and an empty map `{}` accepts any keys.
+#include "core/config/config.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <functional>
+#include <regex>
+
+#include "core/util/error.h"
+#include "core/util/fs.h"
+
+namespace llanim::config {
+
+namespace {
+
+enum class Type { Null, Bool, Int, Float, String, Sequence, Map };
+
+bool is_bool_text(const std::string& s) {
+  static const char* words[] = {"true", "false", "True", "False", "TRUE", "FALSE"};
+  return std::any_of(std::begin(words), std::end(words), [&](const char* w) { return s == w; });
+}
+
+bool is_int_text(const std::string& s) {
+  static const std::regex re("[-+]?[0-9]+");
+  return std::regex_match(s, re);
+}
+
+bool is_float_text(const std::string& s) {
+  static const std::regex re("[-+]?(\\.inf|\\.Inf|\\.INF)|\\.nan|\\.NaN|\\.NAN");
+  if (std::regex_match(s, re)) return true;
+  if (s.empty()) return false;
+  char* end = nullptr;
+  std::strtod(s.c_str(), &end);
+  return end == s.c_str() + s.size();
+}
+
+Type type_of(const YAML::Node& n) {
+  switch (n.Type()) {
+    case YAML::NodeType::Null:
+    case YAML::NodeType::Undefined:
+      return Type::Null;
+    case YAML::NodeType::Sequence:
+      return Type::Sequence;
+    case YAML::NodeType::Map:
+      return Type::Map;
+    case YAML::NodeType::Scalar:
+      break;
+  }
+  if (n.Tag() == "!") return Type::String;  // quoted
+  const auto& s = n.Scalar();
+  if (s == "~" || s == "null") return Type::Null;
+  if (is_bool_text(s)) return Type::Bool;
+  if (is_int_text(s)) return Type::Int;
+  if (is_float_text(s)) return Type::Float;
+  return Type::String;
+}
+
+const char* type_name(Type t) {
+  switch (t) {
+    case Type::Null: return "null";
+    case Type::Bool: return "a boolean (true/false)";
+    case Type::Int: return "an integer";
+    case Type::Float: return "a number";
+    case Type::String: return "a string";
+    case Type::Sequence: return "a list";
+    case Type::Map: return "a mapping";
+  }
+  return "?";
+}
+
+// Whether a value of type `got` may stand where the schema has type `want`.
+bool compatible(Type want, Type got) {
+  if (want == got) return true;
+  if (got == Type::Null) return want == Type::Null || want == Type::String;  // optional
+  switch (want) {
+    case Type::Null: return got != Type::Map && got != Type::Sequence;  // optional scalar
+    case Type::Float: return got == Type::Int;
+    case Type::String: return got == Type::Int || got == Type::Float || got == Type::Bool;
+    default: return false;
+  }
+}
+
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<size_t> prev(b.size() + 1), cur(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    cur[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j)
+      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+    std::swap(prev, cur);
+  }
+  return prev[b.size()];
+}
+
+void collect_keys(const YAML::Node& n, const std::string& prefix, std::vector<std::string>& out) {
+  if (!n.IsMap()) return;
+  for (const auto& kv : n) {
+    const std::string key = prefix.empty() ? kv.first.Scalar() : prefix + "." + kv.first.Scalar();
+    out.push_back(key);
+    collect_keys(kv.second, key, out);
+  }
+}
+
+const YAML::Node& schema() {
+  static const YAML::Node node = [] {
+    try {
+      return YAML::Load(default_yaml());
+    } catch (const YAML::Exception& e) {
+      throw Error(std::string("configs/default.yaml (built in): ") + e.what());
+    }
+  }();
+  return node;
+}
+
+std::string closest_key(const std::string& key) {
+  std::vector<std::string> keys;
+  collect_keys(schema(), "", keys);
+  std::string best;
+  size_t best_d = SIZE_MAX;
+  for (const auto& k : keys) {
+    const size_t d = edit_distance(key, k);
+    if (d < best_d) best_d = d, best = k;
+  }
+  return best;
+}
+
+[[noreturn]] void unknown_key(const std::string& where, const std::string& key) {
+  throw Error(where + ": unknown key '" + key + "' (did you mean '" + closest_key(key) + "'?)");
+}
+
+// Checks `value` against `schema_node` at dotted `key`; `where` prefixes errors (file or --set).
+void check(const YAML::Node& schema_node, const YAML::Node& value, const std::string& key,
+           const std::string& where) {
+  const Type want = type_of(schema_node), got = type_of(value);
+  if (want == Type::Map) {
+    if (got != Type::Map) throw Error(where + ": key '" + key + "' expects a mapping, got " + type_name(got));
+    if (schema_node.size() == 0) return;  // free-form
+    for (const auto& kv : value) {
+      const std::string k = kv.first.Scalar();
+      const std::string sub = key.empty() ? k : key + "." + k;
+      const YAML::Node s = schema_node[k];
+      if (!s.IsDefined()) unknown_key(where, sub);
+      check(s, kv.second, sub, where);
+    }
+    return;
+  }
+  if (!compatible(want, got))
+    throw Error(where + ": key '" + key + "' expects " + type_name(want) + ", got " +
+                (value.IsScalar() ? "'" + value.Scalar() + "'" : std::string(type_name(got))));
+  if (want == Type::Sequence && schema_node.size() > 0) {
+    const Type elem = type_of(schema_node[0]);
+    for (size_t i = 0; i < value.size(); ++i)
+      if (!compatible(elem, type_of(value[i])))
+        throw Error(where + ": key '" + key + "[" + std::to_string(i) + "]' expects " + type_name(elem));
+  }
+}
+
+// Copies `value` into `target` (a clone of the schema shape), maps merged key by key.
+void merge(YAML::Node target, const YAML::Node& value) {
+  for (const auto& kv : value) {
+    const std::string k = kv.first.Scalar();
+    if (kv.second.IsMap() && target[k].IsMap() && target[k].size() > 0)
+      merge(target[k], kv.second);
+    else
+      target[k] = YAML::Clone(kv.second);
+  }
+}
+
+YAML::Node load_yaml_file(const std::filesystem::path& path) {
+  const std::string text = fs_util::read_file(path);
+  try {
+    YAML::Node n = YAML::Load(text);
+    if (n.IsNull()) return YAML::Node(YAML::NodeType::Map);
+    if (!n.IsMap()) fail(path, "a config must be a YAML mapping at the top level");
+    return n;
+  } catch (const YAML::Exception& e) {
+    fail(path, std::string("YAML syntax error: ") + e.what());
+  }
+}
+
+void apply_file(YAML::Node& root, const std::filesystem::path& path, int depth) {
+  if (depth > 16) fail(path, "inherit: chain deeper than 16 files (a cycle?)");
+  YAML::Node file = load_yaml_file(path);
+  if (file["inherit"]) {
+    const YAML::Node inh = file["inherit"];
+    std::vector<std::string> bases;
+    if (inh.IsSequence())
+      for (const auto& b : inh) bases.push_back(b.Scalar());
+    else if (inh.IsScalar())
+      bases.push_back(inh.Scalar());
+    else
+      fail(path, "inherit: expects a file name or a list of file names");
+    for (const auto& b : bases) {
+      std::filesystem::path base = b;
+      if (base.is_relative()) base = path.parent_path() / base;
+      apply_file(root, base, depth + 1);
+    }
+    file.remove("inherit");
+  }
+  check(schema(), file, "", path.string());
+  merge(root, file);
+}
+
+YAML::Node lookup(const YAML::Node& root, const std::string& key) {
+  YAML::Node n;
+  n.reset(root);
+  size_t pos = 0;
+  while (true) {
+    const size_t dot = key.find('.', pos);
+    const std::string part = key.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos);
+    if (!n.IsMap() || !n[part].IsDefined()) unknown_key("config", key);
+    n.reset(n[part]);  // rebind: yaml-cpp's operator= would overwrite the node's value
+    if (dot == std::string::npos) return n;
+    pos = dot + 1;
+  }
+}
+
+}  // namespace
+
+Config Config::defaults() {
+  Config c;
+  c.root_ = YAML::Clone(schema());
+  return c;
+}
+
+Config Config::load(const std::optional<std::filesystem::path>& file, const std::vector<std::string>& overrides) {
+  Config c = defaults();
+  if (file) apply_file(c.root_, *file, 0);
+  for (const auto& o : overrides) c.set(o);
+  return c;
+}
+
+void Config::set(const std::string& assignment) {
+  const std::string where = "--set " + assignment;
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) throw Error(where + ": expected KEY=VALUE, e.g. runtime.threads=2");
+  const std::string key = assignment.substr(0, eq), text = assignment.substr(eq + 1);
+  YAML::Node value;
+  try {
+    value = YAML::Load(text);
+  } catch (const YAML::Exception&) {
+    value = YAML::Node(text);
+  }
+  if (!value.IsDefined() || (value.IsNull() && text.empty())) value = YAML::Node(YAML::NodeType::Null);
+  // Build the nested mapping {a: {b: value}} and check it like a file.
+  YAML::Node wrapped = YAML::Clone(value);
+  std::vector<std::string> parts;
+  size_t pos = 0;
+  while (true) {
+    const size_t dot = key.find('.', pos);
+    parts.push_back(key.substr(pos, dot == std::string::npos ? std::string::npos : dot - pos));
+    if (dot == std::string::npos) break;
+    pos = dot + 1;
+  }
+  for (auto it = parts.rbegin(); it != parts.rend(); ++it) {
+    YAML::Node m(YAML::NodeType::Map);
+    m[*it] = wrapped;
+    wrapped.reset(m);
+  }
+  // A string key given a number keeps the text as written.
+  const YAML::Node target_schema = [&] {
+    YAML::Node n;
+    n.reset(schema());
+    for (const auto& p : parts) {
+      if (!n.IsMap() || !n[p].IsDefined()) unknown_key(where, key);
+      n.reset(n[p]);
+    }
+    return n;
+  }();
+  check(schema(), wrapped, "", where);
+  YAML::Node target = root_;
+  for (size_t i = 0; i + 1 < parts.size(); ++i) target.reset(target[parts[i]]);
+  if (type_of(target_schema) == Type::String && value.IsScalar())
+    target[parts.back()] = YAML::Node(text);
+  else
+    target[parts.back()] = value;
+}
+
+int64_t Config::get_int(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (type_of(n) != Type::Int) throw Error("config key '" + key + "' is not an integer");
+  return std::stoll(n.Scalar());
+}
+
+double Config::get_double(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  const Type t = type_of(n);
+  if (t != Type::Int && t != Type::Float) throw Error("config key '" + key + "' is not a number");
+  return n.as<double>();
+}
+
+bool Config::get_bool(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (type_of(n) != Type::Bool) throw Error("config key '" + key + "' is not a boolean");
+  return n.as<bool>();
+}
+
+std::string Config::get_string(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (type_of(n) == Type::Null) throw Error("config key '" + key + "' is not set");
+  if (!n.IsScalar()) throw Error("config key '" + key + "' is not a string");
+  return n.Scalar();
+}
+
+std::vector<std::string> Config::get_strings(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (type_of(n) == Type::Null) return {};
+  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  std::vector<std::string> out;
+  for (const auto& e : n) out.push_back(e.Scalar());
+  return out;
+}
+
+std::vector<double> Config::get_doubles(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  std::vector<double> out;
+  for (const auto& e : n) out.push_back(e.as<double>());
+  return out;
+}
+
+std::vector<int64_t> Config::get_ints(const std::string& key) const {
+  const YAML::Node n = lookup(root_, key);
+  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  std::vector<int64_t> out;
+  for (const auto& e : n) out.push_back(e.as<int64_t>());
+  return out;
+}
+
+bool Config::is_null(const std::string& key) const { return type_of(lookup(root_, key)) == Type::Null; }
+
+YAML::Node Config::node(const std::string& key) const { return YAML::Clone(lookup(root_, key)); }
+
+std::string Config::to_yaml() const {
+  YAML::Emitter out;
+  out << root_;
+  return std::string("# Resolved llanim configuration (defaults <- config file <- --set).\n") + out.c_str() + "\n";
+}
+
+void Config::save(const std::filesystem::path& path) const { fs_util::write_file_atomic(path, to_yaml()); }
+
+}  // namespace llanim::config

@@ -1,0 +1,51 @@
+// YAML configuration checked against a schema: the documented defaults in configs/default.yaml
+// (compiled in). Every key a config may set exists there with its default, and the default's
+// type is the key's type. Loading merges defaults <- file(s) <- `--set a.b=value` overrides.
+// An unknown key is an error naming the key and the closest valid one; a wrong type names the
+// key and the expected type.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <yaml-cpp/yaml.h>
+
+namespace llanim::config {
+
+// Text of configs/default.yaml, embedded at build time (generated source).
+const std::string& default_yaml();
+
+class Config {
+ public:
+  // The defaults alone.
+  static Config defaults();
+  // defaults <- `file` (when given; its `inherit: other.yaml` is applied first, relative to the
+  // file) <- overrides ("a.b=value", value parsed as a YAML scalar or flow sequence).
+  static Config load(const std::optional<std::filesystem::path>& file,
+                     const std::vector<std::string>& overrides = {});
+
+  // Applies one "a.b=value" override (checked like a file entry).
+  void set(const std::string& assignment);
+
+  // Typed access by dotted key; Error naming the key when absent or of another type.
+  int64_t get_int(const std::string& key) const;
+  double get_double(const std::string& key) const;
+  bool get_bool(const std::string& key) const;
+  std::string get_string(const std::string& key) const;
+  std::vector<std::string> get_strings(const std::string& key) const;
+  std::vector<double> get_doubles(const std::string& key) const;
+  std::vector<int64_t> get_ints(const std::string& key) const;
+  bool is_null(const std::string& key) const;
+  YAML::Node node(const std::string& key) const;  // a copy of the subtree
+
+  // The resolved config as YAML text, and saved atomically next to an output.
+  std::string to_yaml() const;
+  void save(const std::filesystem::path& path) const;
+
+ private:
+  YAML::Node root_;
+};
+
+}  // namespace llanim::config

@@ -1,0 +1,22 @@
+// Error type for everything a user can get wrong: bad files, bad configs, shape mismatches.
+// The command-line program prints `what()` as one line and exits non-zero, so messages name the
+// file (or key) and what is wrong with it, e.g. "data/x.bvh:12: expected 252 values, got 250".
+#pragma once
+
+#include <filesystem>
+#include <stdexcept>
+#include <string>
+
+namespace llanim {
+
+class Error : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Throws Error("<path>: <what>").
+[[noreturn]] void fail(const std::filesystem::path& path, const std::string& what);
+// Throws Error("<path>:<line>: <what>").
+[[noreturn]] void fail_at(const std::filesystem::path& path, long line, const std::string& what);
+
+}  // namespace llanim

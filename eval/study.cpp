@@ -1,0 +1,389 @@
+// Pairwise user-study analysis: CSV reading, merit / win / tie, ANOVA + Tukey HSD, and the
+// JSON / Markdown / LaTeX reports (see study.h).
+#include "eval/study.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "core/util/error.h"
+#include "core/util/fs.h"
+
+namespace llanim::eval {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string trim(const std::string& s) {
+  size_t b = 0, e = s.size();
+  while (b < e && std::isspace(static_cast<unsigned char>(s[b]))) ++b;
+  while (e > b && std::isspace(static_cast<unsigned char>(s[e - 1]))) --e;
+  return s.substr(b, e - b);
+}
+
+std::string lower(std::string s) {
+  for (auto& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return s;
+}
+
+// One CSV record on one line: comma-separated, fields optionally in double quotes ("" inside a
+// quoted field is a quote). Fields are trimmed.
+std::vector<std::string> split_csv_line(const std::string& line, const fs::path& path, long lineno) {
+  std::vector<std::string> fields;
+  std::string cur;
+  bool quoted = false, was_quoted = false;
+  for (size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"') {
+        if (i + 1 < line.size() && line[i + 1] == '"') {
+          cur += '"';
+          ++i;
+        } else {
+          quoted = false;
+        }
+      } else {
+        cur += c;
+      }
+    } else if (c == '"' && trim(cur).empty() && !was_quoted) {
+      cur.clear();
+      quoted = was_quoted = true;
+    } else if (c == ',') {
+      fields.push_back(was_quoted ? cur : trim(cur));
+      cur.clear();
+      was_quoted = false;
+    } else {
+      if (was_quoted && !std::isspace(static_cast<unsigned char>(c)))
+        fail_at(path, lineno, "text after a closing quote");
+      cur += c;
+    }
+  }
+  if (quoted) fail_at(path, lineno, "unterminated quoted field");
+  fields.push_back(was_quoted ? cur : trim(cur));
+  return fields;
+}
+
+const char* const kPreferenceNames[] = {"clear_left", "slight_left", "none", "slight_right",
+                                        "clear_right"};
+
+std::string fmt(const char* f, double x) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, x);
+  return buf;
+}
+
+// p-values: fixed point down to 1e-4, then scientific.
+std::string fmt_p(double p) {
+  if (std::isnan(p)) return "n/a";
+  if (p == 0.0) return "0";
+  return p >= 1e-4 ? fmt("%.4f", p) : fmt("%.2e", p);
+}
+
+std::string fmt_num(double x, const char* f = "%.3f") {
+  if (std::isnan(x)) return "n/a";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  return fmt(f, x);
+}
+
+std::string latex_escape(const std::string& s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '&': case '%': case '$': case '#': case '_': case '{': case '}':
+        out += '\\';
+        out += c;
+        break;
+      case '~': out += "\\textasciitilde{}"; break;
+      case '^': out += "\\textasciicircum{}"; break;
+      case '\\': out += "\\textbackslash{}"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+// p in LaTeX math: 1.23 \times 10^{-7} below 1e-4.
+std::string latex_p(double p) {
+  if (std::isnan(p)) return "\\text{n/a}";
+  if (p == 0.0 || p >= 1e-4) return fmt_p(p);
+  const int e = static_cast<int>(std::floor(std::log10(p)));
+  return fmt("%.2f", p / std::pow(10.0, e)) + " \\times 10^{" + std::to_string(e) + "}";
+}
+
+// Systems by merit, best first (ties by name): the row order of the tables.
+std::vector<size_t> merit_order(const StudyAnalysis& a) {
+  std::vector<size_t> order(a.systems.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t x, size_t y) { return a.merit[x].merit > a.merit[y].merit; });
+  return order;
+}
+
+// Win and tie rate of system `row` against `col` (either order of the canonical pair).
+struct RowVsCol {
+  double win, tie;
+  int64_t n;
+};
+RowVsCol row_vs_col(const StudyAnalysis& a, size_t row, size_t col) {
+  const auto& r = a.systems[row];
+  const auto& c = a.systems[col];
+  for (const auto& p : a.pairwise) {
+    if (p.a == r && p.b == c) return {p.win_rate, p.tie_rate, p.n};
+    if (p.a == c && p.b == r)
+      return {p.n ? static_cast<double>(p.wins_b) / p.n : std::nan(""), p.tie_rate, p.n};
+  }
+  return {std::nan(""), std::nan(""), 0};
+}
+
+std::string pct(double x) { return std::isnan(x) ? "n/a" : fmt("%.1f", 100.0 * x); }
+
+}  // namespace
+
+bool parse_preference(const std::string& text, Preference& out) {
+  const std::string t = lower(trim(text));
+  for (int i = 0; i < 5; ++i)
+    if (t == kPreferenceNames[i]) {
+      out = static_cast<Preference>(i);
+      return true;
+    }
+  return false;
+}
+
+std::pair<int, int> preference_scores(Preference p) {
+  switch (p) {
+    case Preference::ClearLeft: return {2, 0};
+    case Preference::SlightLeft: return {1, 0};
+    case Preference::None: return {0, 0};
+    case Preference::SlightRight: return {0, 1};
+    case Preference::ClearRight: return {0, 2};
+  }
+  return {0, 0};
+}
+
+std::vector<StudyResponse> read_study_responses(const fs::path& csv) {
+  if (!fs::exists(csv)) fail(csv, "no such file");
+  std::string text = fs_util::read_file(csv);
+  if (text.size() >= 3 && text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);  // UTF-8 BOM
+  std::istringstream in(text);
+  std::string line;
+  long lineno = 0;
+  bool header_seen = false;
+  std::vector<StudyResponse> out;
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (trim(line).empty()) continue;
+    auto fields = split_csv_line(line, csv, lineno);
+    if (!header_seen) {
+      const std::vector<std::string> expected = {"participant", "clip", "left", "right", "response"};
+      std::vector<std::string> got;
+      for (const auto& f : fields) got.push_back(lower(f));
+      if (got != expected)
+        fail_at(csv, lineno, "bad header '" + line + "': expected 'participant,clip,left,right,response'");
+      header_seen = true;
+      continue;
+    }
+    if (fields.size() != 5)
+      fail_at(csv, lineno, "expected 5 fields (participant,clip,left,right,response), got " +
+                               std::to_string(fields.size()));
+    StudyResponse r;
+    r.participant = fields[0];
+    r.clip = fields[1];
+    r.left = fields[2];
+    r.right = fields[3];
+    r.line = lineno;
+    if (r.participant.empty()) fail_at(csv, lineno, "empty participant");
+    if (r.left.empty() || r.right.empty()) fail_at(csv, lineno, "empty system name");
+    for (const auto* s : {&r.left, &r.right})
+      if (s->find('|') != std::string::npos)
+        fail_at(csv, lineno, "system name '" + *s + "' contains '|' (used in pair keys)");
+    if (r.left == r.right)
+      fail_at(csv, lineno, "left and right are the same system '" + r.left + "'");
+    if (!parse_preference(fields[4], r.response))
+      fail_at(csv, lineno, "unknown response '" + fields[4] +
+                               "' (expected clear_left, slight_left, none, slight_right or clear_right)");
+    out.push_back(std::move(r));
+  }
+  if (!header_seen) fail(csv, "empty file (expected header 'participant,clip,left,right,response')");
+  if (out.empty()) fail(csv, "no responses after the header");
+  return out;
+}
+
+StudyAnalysis analyse_study(const std::vector<StudyResponse>& responses, const fs::path& source) {
+  if (responses.empty()) fail(source, "no responses");
+  StudyAnalysis a;
+  std::set<std::string> systems, participants;
+  for (const auto& r : responses) {
+    systems.insert(r.left);
+    systems.insert(r.right);
+    participants.insert(r.participant);
+  }
+  a.systems.assign(systems.begin(), systems.end());
+  a.responses = static_cast<int64_t>(responses.size());
+  a.participants = static_cast<int64_t>(participants.size());
+  if (a.systems.size() < 2)
+    fail(source, "only one system ('" + a.systems[0] + "'): the ANOVA needs at least 2 systems");
+  for (const auto& r : responses)
+    if (r.left == r.right) fail_at(source, r.line, "left and right are the same system '" + r.left + "'");
+
+  std::map<std::string, size_t> index;
+  for (size_t i = 0; i < a.systems.size(); ++i) index[a.systems[i]] = i;
+  std::vector<std::vector<double>> scores(a.systems.size());
+  std::map<std::pair<size_t, size_t>, PairwiseRates> pairs;
+  for (const auto& r : responses) {
+    const auto [sl, sr] = preference_scores(r.response);
+    const size_t il = index[r.left], ir = index[r.right];
+    scores[il].push_back(sl);
+    scores[ir].push_back(sr);
+    auto& p = pairs[{std::min(il, ir), std::max(il, ir)}];
+    ++p.n;
+    const int score_a = il < ir ? sl : sr, score_b = il < ir ? sr : sl;
+    if (score_a > 0) ++p.wins_a;
+    else if (score_b > 0) ++p.wins_b;
+    else ++p.ties;
+  }
+
+  for (size_t i = 0; i < a.systems.size(); ++i) {
+    const auto& s = scores[i];
+    if (s.size() < 2)
+      fail(source, "system '" + a.systems[i] + "' appears in only " + std::to_string(s.size()) +
+                       " comparison: Tukey HSD needs at least 2 per system");
+    SystemMerit m;
+    m.system = a.systems[i];
+    m.n = static_cast<int64_t>(s.size());
+    m.merit = stats::numpy_mean(s);
+    double ss = 0.0;
+    for (double x : s) ss += (x - m.merit) * (x - m.merit);
+    m.ci95 = 1.96 * std::sqrt(ss / static_cast<double>(s.size() - 1)) / std::sqrt(static_cast<double>(s.size()));
+    a.merit.push_back(m);
+  }
+
+  for (size_t i = 0; i < a.systems.size(); ++i)
+    for (size_t j = i + 1; j < a.systems.size(); ++j) {
+      PairwiseRates p;
+      if (auto it = pairs.find({i, j}); it != pairs.end()) p = it->second;
+      p.a = a.systems[i];
+      p.b = a.systems[j];
+      p.win_rate = p.n ? static_cast<double>(p.wins_a) / p.n : std::nan("");
+      p.tie_rate = p.n ? static_cast<double>(p.ties) / p.n : std::nan("");
+      a.pairwise.push_back(p);
+    }
+
+  a.anova = stats::one_way_anova(scores);
+  for (const auto& t : stats::tukey_hsd(scores, 0.95))
+    a.tukey.push_back({a.systems[t.i], a.systems[t.j], t.diff, t.p, t.ci_low, t.ci_high});
+  return a;
+}
+
+nlohmann::json study_to_json(const StudyAnalysis& a) {
+  using nlohmann::json;
+  json j;
+  j["responses"] = a.responses;
+  j["participants"] = a.participants;
+  j["systems"] = a.systems;
+  j["pair_keys"] = "\"A|B\" with A < B (byte order); win_rate is A's, B's is 1 - win_rate - tie_rate; "
+                   "tukey diff = mean(A) - mean(B)";
+  json merit = json::object();
+  for (const auto& m : a.merit) merit[m.system] = {{"merit", m.merit}, {"ci95", m.ci95}, {"n", m.n}};
+  j["merit"] = merit;
+  json pairwise = json::object();
+  for (const auto& p : a.pairwise)
+    pairwise[p.a + "|" + p.b] = {{"win_rate", p.win_rate}, {"tie_rate", p.tie_rate}, {"n", p.n},
+                                 {"wins_a", p.wins_a}, {"wins_b", p.wins_b}, {"ties", p.ties}};
+  j["pairwise"] = pairwise;
+  j["anova"] = {{"F", a.anova.f}, {"p", a.anova.p}, {"df_between", a.anova.df_between},
+                {"df_within", a.anova.df_within}};
+  json tukey = json::object();
+  for (const auto& t : a.tukey)
+    tukey[t.a + "|" + t.b] = {{"diff", t.diff}, {"p", t.p}, {"ci_low", t.ci_low}, {"ci_high", t.ci_high}};
+  j["tukey"] = tukey;
+  return j;
+}
+
+std::string study_markdown(const StudyAnalysis& a) {
+  std::ostringstream o;
+  const auto order = merit_order(a);
+  o << "# User study\n\n"
+    << a.responses << " pairwise comparisons by " << a.participants << " participants, "
+    << a.systems.size() << " systems.\n\n";
+  o << "| System | Merit | 95% CI | n |\n|---|---:|---:|---:|\n";
+  for (size_t i : order) {
+    const auto& m = a.merit[i];
+    o << "| " << m.system << " | " << fmt_num(m.merit) << " | ± " << fmt_num(m.ci95) << " | " << m.n << " |\n";
+  }
+  o << "\nPairwise preferences: row preferred over column, % / no preference, % (comparisons).\n\n|  |";
+  for (size_t c : order) o << " " << a.systems[c] << " |";
+  o << "\n|---|";
+  for (size_t k = 0; k < order.size(); ++k) o << "---|";
+  o << "\n";
+  for (size_t r : order) {
+    o << "| " << a.systems[r] << " |";
+    for (size_t c : order) {
+      if (r == c) {
+        o << " – |";
+        continue;
+      }
+      const auto v = row_vs_col(a, r, c);
+      o << " " << (v.n ? pct(v.win) + " / " + pct(v.tie) + " (" + std::to_string(v.n) + ")" : "–") << " |";
+    }
+    o << "\n";
+  }
+  o << "\nOne-way ANOVA: F(" << a.anova.df_between << ", " << a.anova.df_within
+    << ") = " << fmt_num(a.anova.f, "%.4f") << ", p = " << fmt_p(a.anova.p) << "\n\n";
+  o << "Tukey HSD (95% family-wise confidence intervals):\n\n"
+    << "| Pair | Diff | 95% CI | p |\n|---|---:|---:|---:|\n";
+  for (const auto& t : a.tukey)
+    o << "| " << t.a << " − " << t.b << " | " << fmt_num(t.diff, "%+.3f") << " | [" << fmt_num(t.ci_low)
+      << ", " << fmt_num(t.ci_high) << "] | " << fmt_p(t.p) << " |\n";
+  return o.str();
+}
+
+std::string study_latex(const StudyAnalysis& a) {
+  std::ostringstream o;
+  const auto order = merit_order(a);
+  o << "% llanim study: pairwise user study (Table 2 style). Needs \\usepackage{booktabs}.\n";
+  o << "\\begin{table}[t]\n\\centering\n\\begin{tabular}{lcr";
+  for (size_t k = 0; k < order.size(); ++k) o << "c";
+  o << "}\n\\toprule\nSystem & Merit & $n$";
+  for (size_t c : order) o << " & " << latex_escape(a.systems[c]);
+  o << " \\\\\n\\midrule\n";
+  for (size_t r : order) {
+    const auto& m = a.merit[r];
+    o << latex_escape(m.system) << " & $" << fmt_num(m.merit) << " \\pm " << fmt_num(m.ci95) << "$ & " << m.n;
+    for (size_t c : order) {
+      if (r == c) {
+        o << " & --";
+        continue;
+      }
+      const auto v = row_vs_col(a, r, c);
+      o << " & " << (v.n ? pct(v.win) + " / " + pct(v.tie) : std::string("--"));
+    }
+    o << " \\\\\n";
+  }
+  o << "\\bottomrule\n\\end{tabular}\n"
+    << "\\caption{Pairwise user study: merit (2 clear, 1 slight, 0 no preference) $\\pm$ 95\\% CI; "
+       "row preferred over column, \\% / no preference, \\%. One-way ANOVA: $F("
+    << a.anova.df_between << ", " << a.anova.df_within << ") = " << fmt_num(a.anova.f, "%.4f")
+    << "$, $p = " << latex_p(a.anova.p) << "$.}\n\\end{table}\n\n";
+  o << "\\begin{table}[t]\n\\centering\n\\begin{tabular}{lrcr}\n\\toprule\n"
+       "Pair & Diff & 95\\% CI & $p$ \\\\\n\\midrule\n";
+  for (const auto& t : a.tukey)
+    o << latex_escape(t.a) << " -- " << latex_escape(t.b) << " & $" << fmt_num(t.diff, "%+.3f") << "$ & $["
+      << fmt_num(t.ci_low) << ", " << fmt_num(t.ci_high) << "]$ & $" << latex_p(t.p) << "$ \\\\\n";
+  o << "\\bottomrule\n\\end{tabular}\n\\caption{Tukey HSD on the per-comparison scores.}\n\\end{table}\n";
+  return o.str();
+}
+
+void write_study_report(const StudyAnalysis& a, const fs::path& out_dir) {
+  fs::create_directories(out_dir);
+  fs_util::write_file_atomic(out_dir / "study.json", study_to_json(a).dump(2) + "\n");
+  fs_util::write_file_atomic(out_dir / "study.md", study_markdown(a));
+  fs_util::write_file_atomic(out_dir / "study.tex", study_latex(a));
+}
+
+}  // namespace llanim::eval

@@ -1,0 +1,100 @@
+// Config loading, overrides and error messages (core/config/config.h).
+#include "core/config/config.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "tests/test_util.h"
+
+namespace llanim {
+namespace {
+
+using config::Config;
+
+std::string error_of(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Config, DefaultsParseAndHaveDocumentedValues) {
+  const auto c = Config::defaults();
+  EXPECT_EQ(c.get_int("runtime.threads"), 0);
+  EXPECT_EQ(c.get_int("motion.smoothing.window"), 9);
+  EXPECT_EQ(c.get_int("motion.smoothing.order"), 2);
+  EXPECT_EQ(c.get_string("motion.normalizer"), "standard");
+  EXPECT_TRUE(c.get_bool("data.swap_roles"));
+  EXPECT_TRUE(c.is_null("data.root"));
+  EXPECT_EQ(c.get_strings("data.exclude"), (std::vector<std::string>{"trn_2023_v0_139", "trn_2023_v0_181"}));
+}
+
+TEST(Config, FileAndOverridesMergeInOrder) {
+  testing::ScratchDir dir;
+  fs_util::write_file_atomic(dir / "base.yaml", "motion:\n  smoothing:\n    window: 11\nsynth:\n  seconds: 12\n");
+  fs_util::write_file_atomic(dir / "run.yaml", "inherit: base.yaml\nmotion:\n  normalizer: minmax\n");
+  const auto c = Config::load(dir / "run.yaml", {"motion.smoothing.order=3", "data.root=/x/y", "data.exclude=[a, b]"});
+  EXPECT_EQ(c.get_int("motion.smoothing.window"), 11);  // from the inherited file
+  EXPECT_EQ(c.get_int("motion.smoothing.order"), 3);    // from --set
+  EXPECT_EQ(c.get_string("motion.normalizer"), "minmax");
+  EXPECT_DOUBLE_EQ(c.get_double("synth.seconds"), 12.0);  // int accepted for a float key
+  EXPECT_EQ(c.get_string("data.root"), "/x/y");
+  EXPECT_EQ(c.get_strings("data.exclude"), (std::vector<std::string>{"a", "b"}));
+  // The resolved config reloads to the same values.
+  c.save(dir / "resolved.yaml");
+  const auto again = Config::load(dir / "resolved.yaml");
+  EXPECT_EQ(again.to_yaml(), c.to_yaml());
+}
+
+TEST(Config, UnknownKeyNamesKeyAndClosestValid) {
+  testing::ScratchDir dir;
+  fs_util::write_file_atomic(dir / "bad.yaml", "motion:\n  smothing:\n    window: 9\n");
+  const auto msg = error_of([&] { Config::load(dir / "bad.yaml"); });
+  EXPECT_NE(msg.find("bad.yaml"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("unknown key 'motion.smothing'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("did you mean 'motion.smoothing'"), std::string::npos) << msg;
+  const auto msg2 = error_of([] { Config::load(std::nullopt, {"runtime.thread=2"}); });
+  EXPECT_NE(msg2.find("unknown key 'runtime.thread'"), std::string::npos) << msg2;
+  EXPECT_NE(msg2.find("'runtime.threads'"), std::string::npos) << msg2;
+}
+
+TEST(Config, WrongTypeNamesKeyAndExpectedType) {
+  const auto msg = error_of([] { Config::load(std::nullopt, {"motion.smoothing.window=nine"}); });
+  EXPECT_NE(msg.find("'motion.smoothing.window' expects an integer"), std::string::npos) << msg;
+  const auto msg2 = error_of([] { Config::load(std::nullopt, {"data.swap_roles=3"}); });
+  EXPECT_NE(msg2.find("expects a boolean"), std::string::npos) << msg2;
+  const auto msg3 = error_of([] { Config::load(std::nullopt, {"motion=3"}); });
+  EXPECT_NE(msg3.find("expects a mapping"), std::string::npos) << msg3;
+  const auto msg4 = error_of([] { Config::load(std::nullopt, {"synth.seconds=1.5.2"}); });
+  EXPECT_NE(msg4.find("expects a number"), std::string::npos) << msg4;
+  EXPECT_NE(error_of([] { Config::load(std::nullopt, {"novalue"}); }).find("KEY=VALUE"), std::string::npos);
+}
+
+TEST(Config, BadFilesAreClearErrors) {
+  testing::ScratchDir dir;
+  EXPECT_NE(error_of([&] { Config::load(dir / "missing.yaml"); }).find("missing.yaml: file not found"), std::string::npos);
+  fs_util::write_file_atomic(dir / "syntax.yaml", "motion: [unclosed\n");
+  EXPECT_NE(error_of([&] { Config::load(dir / "syntax.yaml"); }).find("syntax.yaml: YAML syntax error"), std::string::npos);
+  fs_util::write_file_atomic(dir / "list.yaml", "- a\n- b\n");
+  EXPECT_NE(error_of([&] { Config::load(dir / "list.yaml"); }).find("mapping at the top level"), std::string::npos);
+  fs_util::write_file_atomic(dir / "loop.yaml", "inherit: loop.yaml\n");
+  EXPECT_NE(error_of([&] { Config::load(dir / "loop.yaml"); }).find("cycle"), std::string::npos);
+}
+
+TEST(Config, GettersRejectWrongTypes) {
+  const auto c = Config::defaults();
+  EXPECT_THROW(c.get_int("motion.normalizer"), Error);
+  EXPECT_THROW(c.get_string("data.root"), Error);  // null: not set
+  EXPECT_THROW(c.get_int("no.such.key"), Error);
+}
+
+TEST(Config, ShippedConfigsLoad) {
+  // Every YAML under configs/ must load against the schema.
+  for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(LLANIM_SOURCE_DIR) / "configs")) {
+    if (e.path().extension() != ".yaml") continue;
+    EXPECT_NO_THROW(Config::load(e.path())) << e.path();
+  }
+}
+
+}  // namespace
+}  // namespace llanim
