@@ -77,6 +77,19 @@ target_compile_options(llanim PRIVATE ${LLANIM_WARNINGS})
 target_link_libraries(llanim PRIVATE ${LLANIM_MODULES} CLI11::CLI11)
 target_precompile_headers(llanim REUSE_FROM llanim_core)
 
+# The sentencepiece shim (SPEC 6): Debian's libsentencepiece carries its own protobuf and cannot
+# be linked into a LibTorch program, so a small shared library that links only sentencepiece is
+# built beside the executables and dlopen'ed (RTLD_DEEPBIND) by core/llm/tokenizer.cpp, which
+# looks for it next to the running binary (or at $LLANIM_SPM_SHIM).
+find_library(SENTENCEPIECE_LIB sentencepiece REQUIRED)
+find_library(SENTENCEPIECE_TRAIN_LIB sentencepiece_train REQUIRED)
+add_library(llanim_spm_shim SHARED ${CMAKE_SOURCE_DIR}/shim/sentencepiece/spm_shim.cpp)
+target_include_directories(llanim_spm_shim PRIVATE ${CMAKE_SOURCE_DIR})
+target_link_libraries(llanim_spm_shim PRIVATE ${SENTENCEPIECE_TRAIN_LIB} ${SENTENCEPIECE_LIB})
+set_target_properties(llanim_spm_shim PROPERTIES CXX_VISIBILITY_PRESET hidden
+                      LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+add_dependencies(llanim llanim_spm_shim)
+
 # One GoogleTest binary for every module.
 enable_testing()
 file(GLOB_RECURSE LLANIM_TEST_SRCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/*.cpp)
@@ -89,6 +102,7 @@ add_executable(llanim_tests ${LLANIM_TEST_SRCS})
 target_compile_options(llanim_tests PRIVATE ${LLANIM_WARNINGS})
 target_link_libraries(llanim_tests PRIVATE ${LLANIM_MODULES} GTest::gtest GTest::gtest_main)
 target_precompile_headers(llanim_tests REUSE_FROM llanim_core)
+add_dependencies(llanim_tests llanim_spm_shim)
 target_compile_definitions(llanim_tests PRIVATE
   LLANIM_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   LLANIM_BINARY="$<TARGET_FILE:llanim>")

@@ -37,3 +37,188 @@ synth:
 
 prepare:
   out: ~                  # cache directory (`--out` overrides)
+
+audio:                    # audio features (`llanim embed-audio`; README "Audio features")
+  encoder: builtin        # builtin | pase-npy:DIR (official PASE+ .npy per clip) | torchscript:PATH
+  resample_quality: sinc_medium  # libsamplerate converter to 16 kHz: sinc_best | sinc_medium | sinc_fastest | linear
+  frame_tolerance: 2      # max |audio frames - motion frames| accepted (WAV duration, PASE+ .npy rows)
+  builtin:                # the built-in encoder: per 10 ms, log-mel + log energy + log F0 + voicing
+    mel_bands: 80         # log-mel bands (Slaney mel scale)
+    window_ms: 25.0       # analysis window (Hann)
+    hop_ms: 10.0          # spacing of the vectors stacked inside one motion frame
+    vectors_per_frame: 3  # vectors concatenated per 33 ms motion frame (PASE+ layout); dim = this * (mel_bands + 3)
+    fft_size: 512         # FFT points (power of two >= the window)
+    fmin: 0.0             # lowest mel filter edge, Hz
+    fmax: 8000.0          # highest mel filter edge, Hz (at most 8000: 16 kHz audio)
+    f0_min: 50.0          # lowest F0 searched, Hz
+    f0_max: 500.0         # highest F0 searched, Hz (at most 1000)
+    yin_threshold: 0.15   # YIN absolute threshold: voiced when the normalised difference dips below it
+    log_floor: 1.0e-10    # floor of every log (censored all-zero audio gives ln(floor), never -inf)
+  torchscript:
+    stack: 1              # sub-frames per motion frame, interpolated from the module's rate and concatenated (3 = PASE+ layout)
+
+llm:
+  model: ~                # Llama checkpoint: llama2.c .bin, safetensors file or directory (with config.json), or .gguf (`--model`)
+  tokenizer: ~            # its sentencepiece .model (`--tokenizer`; default: tokenizer.model beside the model); vocabularies must match
+  layer: -1               # hidden state used: -1 = after the final RMSNorm (HF last_hidden_state), k = after k decoder layers (0 = token embeddings)
+  window: 0               # tokens per forward window including BOS; 0 = the model's context length
+  window_overlap: 0.5     # fraction of every later window that is left context only, when a transcript exceeds one window
+  batch_tokens: 8192      # tokens per forward call (windows of several clips are batched; a big model reads each layer once per batch)
+  chunk_tokens: 2048      # token rows per matrix-product chunk (bounds activation memory)
+  resident_mb: 4096       # keep the float32 weights in memory when they fit in this; bigger models are evaluated layer by layer
+  tiny:                   # `llanim make-tiny-llm`: a seeded random Llama with a BPE tokenizer trained on the corpus
+    vocab_size: 512       # sentencepiece BPE pieces (lowered automatically when the corpus is too small)
+    dim: 64               # model width
+    hidden_dim: 172       # feed-forward width
+    layers: 2             # decoder layers
+    heads: 4              # attention heads
+    kv_heads: 2           # key/value heads (grouped-query attention)
+    context: 1024         # context length (max_position_embeddings)
+    init_std: 0.02        # standard deviation of the random weights (norm weights are 1)
+    seed: 1               # weight seed: the same seed writes the same model
+    dtype: float32        # stored dtype: float32 | float16 | bfloat16
+
+text:
+  out: ~                  # text feature cache directory (`llanim embed-text --out`), usually the prepare cache
+
+evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evaluation")
+  fgd_checkpoint: ~       # FGD feature extractor: the official GENEA 2023 fgd_autoencoder_30.bin or a
+                          # `llanim train-fgd` checkpoint (--fgd-checkpoint overrides); null and no
+                          # option: FGD is reported as null with the reason
+  manifest: ~             # `llanim synth` manifest.json for semantic-gesture recall (--manifest overrides)
+  bootstrap:
+    samples: 1000         # bootstrap resamples of the clips (paired real/generated) for 95% intervals; 0 = none
+    seed: 1               # resampling seed
+  fd:
+    joint_set: fgd        # joints of FD_k and FD_g: fgd = the 56 joints of the official GENEA 2023 FGD |
+                          # all = every joint of the skeleton, end sites included | list = `joints`
+    joints: []            # joint names when joint_set is list
+  beat:
+    variant: beat2022     # beat2022 (BEAT, Liu et al. 2022) | emage2024 (EMAGE, Liu et al. 2024); see README
+    sigma: 0.3            # seconds: width of the Gaussian in exp(-d^2 / (2 sigma^2))
+    joints: [b_l_wrist, b_r_wrist]  # joints whose speed minima are motion beats; BA is their mean
+    resample_quality: medium  # libsamplerate converter for resampling the audio: best | medium | fastest
+    n_fft: 2048           # STFT window (librosa default)
+    hop_length: 512       # STFT hop (librosa default)
+    n_mels: 128           # mel bands of the onset-strength spectrogram (librosa default)
+    fmin: 0.0             # lowest mel frequency, Hz
+    fmax: 0.0             # highest mel frequency, Hz; 0 = sample_rate / 2 (librosa default)
+    pad_mode: constant    # centred-frame padding: constant (librosa >= 0.10) | reflect (librosa < 0.10)
+    top_db: 80.0          # power_to_db floor below the peak, dB
+    lag: 1                # onset_strength lag, frames
+    max_size: 1           # onset_strength max-filter size over mel bands (1 = off)
+    pre_max: 0.03         # peak picking (onset_detect defaults), seconds, converted to floor(s * sr / hop) frames
+    post_max: 0.0         # ... + 1 frame
+    pre_avg: 0.10
+    post_avg: 0.10        # ... + 1 frame
+    wait: 0.03
+    delta: 0.07           # threshold above the local mean of the [0, 1]-normalised envelope
+    beat2022:
+      sample_rate: 22050  # audio analysis rate (librosa.load's default); 0 = the file's rate
+      backtrack: rms      # onsets moved to the preceding minimum of: rms | envelope | none
+      order: 2            # a motion beat is a speed minimum below its `order` neighbours on each side
+    emage2024:
+      sample_rate: 16000  # EMAGE analyses 16 kHz audio
+      backtrack: none
+      order: 7
+      threshold: 0.3      # minima must exceed this speed, in units of the joint's mean speed over the real clips
+  semantic:
+    before: 0.5           # search window: from the trigger word's start minus this (s)
+    after: 1.0            # ... to its end plus this (s)
+    min_hold: 0.2         # held poses must last this long (s)
+    oscillation_window: 0.5  # nod/shake: high-pass and RMS window (s)
+    context: 3.0          # laugh: baseline lean from this much motion on each side of the window (s)
+    control_gap: 3.0      # control windows (false alarms): no trigger of the tested gesture this close (s)
+    nod_degrees: 5.0      # head pitch oscillation RMS
+    shake_degrees: 5.0    # head yaw oscillation RMS
+    laugh_degrees: 3.0    # torso lean back above the baseline
+    arms_wide_reach: 0.5  # both wrists outward of the shoulders, arm lengths
+    point_reach: 0.7      # a wrist forward of its shoulder, arm lengths
+    mouth_distance: 0.8   # a hand this near the mouth (and nearer it than the chest), arm lengths
+    chest_distance: 0.75  # a hand this near the chest (and nearer it than the mouth), arm lengths
+    joints:               # the joints the detectors read (GENEA 2023 names); pairs are [left, right]
+      head: b_head
+      mouth: b_jaw
+      chest: b_spine2
+      neck: b_neck0
+      hips: b_root
+      eyes: [b_l_eye, b_r_eye]
+      shoulders: [b_l_arm, b_r_arm]
+      elbows: [b_l_forearm, b_r_forearm]
+      wrists: [b_l_wrist, b_r_wrist]
+      hands: [b_l_middle1, b_r_middle1]
+  figure:
+    start: 0.0            # beat-timing figure (`--figure CLIP`): first second shown
+    seconds: 5.0          # length shown
+    joint: b_r_wrist      # joint whose speed and motion beats are drawn
+  train_fgd:              # `llanim train-fgd`: an own FGD autoencoder (SPEC 4; the official recipe)
+    splits: [trn]         # cache splits to train on
+    roles: [main-agent]   # roles to train on (main-agent, interloctr)
+    joint_set: all        # fgd | all | list (as evaluate.fd.joint_set)
+    joints: []            # joint names when joint_set is list
+    n_frames: 30          # chunk length (frames)
+    stride: 15            # chunk stride for training (frames); evaluation uses n_frames / 2
+    epochs: 50
+    batch_size: 64        # the last partial batch of an epoch is dropped
+    lr: 0.0005            # Adam learning rate
+    betas: [0.5, 0.999]   # Adam betas
+    min_std: 0.1          # floor of the per-dimension normalisation std (cm)
+    seed: 1               # weight initialisation and shuffling seed
+
+model:                    # the cross-attentive Transformer-XL (SPEC 1, 2); defaults = the paper's sizes
+  variant: text           # input variant: audio (PASE+ only) | text (Llama only) | concat | cross
+  text_dim: 4096          # text feature size (Llama-2-7B hidden size)
+  audio_dim: 768          # audio feature size (3 x 256 PASE+ vectors per frame; the built-in audio features may differ)
+  pose_dim: 501           # output size: root xyz + 6D per rotation joint (3 + 83 x 6 for GENEA 2023)
+  n_speakers: 17          # speaker ids 0 .. n_speakers - 1
+  speaker_dim: 8          # learned speaker embedding, concatenated to the features
+  d_model: 1024           # model width
+  n_head: 32              # attention heads
+  d_head: 32              # size of each head
+  d_inner: 4096           # feed-forward inner size
+  n_self_layers: 6        # self-attention layers over the main agent (GENEA 2023 entry: 4; LLAnimation: 6)
+  n_cross_layers: 2       # cross layers with keys/values from the interlocutor (0 = main agent only)
+  dropout: 0.2            # dropout on inputs, positions, attention and feed-forward outputs
+  dropatt: 0.0            # dropout on attention probabilities
+  seg_len: 90             # W: frames per segment (one model call; 3 s at 30 fps)
+  mem_len: 180            # frames of cached memory; a frame attends to at most mem_len frames back
+  cross_memory: main      # first cross layer's memory: main (UEA release: the encoder output) | interlocutor (the interlocutor's input)
+  fusion_causal: true     # cross variant: an audio frame attends only to text frames up to itself
+  init_std: 0.02          # r_w_bias and r_r_bias are drawn from N(0, init_std)
+
+loss:                     # L1 geometric and kinetic loss (SPEC 1, 2); positions in cm, differences per frame
+  rot: 1.0                # weight of L1 on the normalised pose vector (6D rotations and root xyz)
+  pos: 0.01               # weight of L1 on joint positions (cm) relative to the root, from forward kinematics
+  root_pos: 0.01          # weight of L1 on root positions (cm)
+  vel: 0.5                # weight of L1 on joint velocities (cm per frame)
+  root_vel: 0.5           # weight of L1 on root velocity (cm per frame)
+  acc: 0.5                # weight of L1 on joint accelerations (cm per frame^2)
+  kinetic: 0.2            # weight of L1 on squared joint velocities (cm^2 per frame^2)
+  detach_positions: false # true = the UEA release: positions from detached predictions (only `rot` trains)
+  end_sites: true         # include the 27 end sites (finger tips, head top, toes) in the position terms
+
+train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight decay 0.01, batch 32, 1300 epochs)
+  batch: 32               # streams per step (B)
+  epochs: 1300            # passes over the training data
+  lr: 1.0e-5              # AdamW learning rate (peak, with a schedule)
+  weight_decay: 0.01      # AdamW decoupled weight decay
+  betas: [0.9, 0.999]     # AdamW betas
+  grad_clip: 0.0          # clip the global gradient norm to this value; 0 = no clipping
+  schedule: constant      # constant | cosine (linear warm-up, then cosine decay to 0)
+  warmup: 0               # warm-up steps of the cosine schedule
+  val_every: 1            # validation loss every N epochs
+  checkpoint_every: 50    # periodic checkpoint every N epochs (the best one is kept as well)
+  keep_checkpoints: 3     # periodic checkpoints kept (the best and the last are always kept)
+  log_every: 10           # a metrics.jsonl line (and progress update) every N steps
+  eps: 1.0e-8             # AdamW epsilon
+  out: ~                  # run directory (`llanim train --out` overrides)
+  cache: ~                # motion cache of `llanim prepare` (`--cache` overrides)
+  audio_cache: ~          # audio feature cache (`llanim embed-audio`); null = train.cache
+  text_cache: ~           # text feature cache (`llanim embed-text`); null = train.cache
+
+sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 (README "Training and sweeps")
+  variants: [audio, text, concat, cross]  # model.variant of each run
+  seeds: [1]              # runtime.seed of each run; several seeds give one row per seed
+  out: ~                  # sweep directory: <variant>-seed<seed>/ runs and table.{md,csv,tex} (`--out`)
+  split: val              # split generated and evaluated (it needs real main-agent motion)
+  evaluate: true          # evaluate each run against data.root's real motion and audio of `split`

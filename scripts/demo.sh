@@ -1,6 +1,11 @@
 #!/usr/bin/env bash
-# The main job on the embedded demo corpus: installs, builds, writes the synthetic GENEA-layout
-# corpus and prepares the motion cache. Outputs go to ${LLANIM_DEMO_DIR:-demo-out}/.
+# The main job on the embedded demo corpus, end to end on a fresh machine (about 10-15 minutes on
+# 2 cores): installs and builds, writes the synthetic GENEA-layout corpus, prepares the motion
+# cache, makes a tiny Llama-architecture model with a BPE tokenizer trained on the corpus,
+# extracts text features with it and the built-in audio features, then `llanim sweep` trains the
+# four LLAnimation variants at demo size, generates the val split with each, evaluates them and
+# prints the comparison table in the form of the paper's Table 1.
+# Outputs go to ${LLANIM_DEMO_DIR:-demo-out}/; a rerun reuses what is already there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -9,13 +14,28 @@ BUILD_DIR=${LLANIM_BUILD_DIR:-build}
 OUT=${LLANIM_DEMO_DIR:-demo-out}
 LLANIM="$BUILD_DIR/llanim"
 mkdir -p "$OUT"
+SECONDS=0
 
 "$LLANIM" doctor
 echo
 echo "== 1. synthetic corpus -> $OUT/corpus"
-"$LLANIM" synth --out "$OUT/corpus" --force
+[ -f "$OUT/corpus/manifest.json" ] || "$LLANIM" synth --out "$OUT/corpus" --force
 echo
 echo "== 2. motion cache -> $OUT/cache"
 "$LLANIM" prepare --data "$OUT/corpus" --out "$OUT/cache"
 echo
-echo "demo done: corpus in $OUT/corpus, cache in $OUT/cache"
+echo "== 3. tiny Llama + BPE tokenizer trained on the corpus -> $OUT/tiny-llm"
+[ -f "$OUT/tiny-llm/model.safetensors" ] || "$LLANIM" make-tiny-llm --data "$OUT/corpus" --out "$OUT/tiny-llm"
+echo
+echo "== 4. text features (word-level, last BPE token) -> $OUT/cache"
+"$LLANIM" embed-text --model "$OUT/tiny-llm" --tokenizer "$OUT/tiny-llm/tokenizer.model" \
+  --data "$OUT/corpus" --out "$OUT/cache"
+echo
+echo "== 5. built-in audio features -> $OUT/cache"
+"$LLANIM" embed-audio --data "$OUT/corpus" --out "$OUT/cache"
+echo
+echo "== 6. ablation: train, generate and evaluate the four variants -> $OUT/sweep"
+"$LLANIM" sweep --config configs/demo_ablation.yaml --out "$OUT/sweep" \
+  --set "train.cache=$OUT/cache" --set "data.root=$OUT/corpus"
+echo
+echo "demo done in ${SECONDS} s: table in $OUT/sweep/table.md (also .csv, .tex); runs in $OUT/sweep/<variant>-seed1/"

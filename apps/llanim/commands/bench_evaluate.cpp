@@ -1,0 +1,181 @@
+// `llanim bench evaluate`: speed of the whole evaluation chain (BVH parsing, forward kinematics,
+// official FGD, FD_k / FD_g, beat alignment with onset detection) on a GENEA-sized synthetic test
+// set: by default 70 one-minute clips on the real GENEA 2023 skeleton, a real and a generated BVH
+// and a 44.1 kHz WAV per clip. Frames/s counts every BVH frame read (real + generated), against
+// the official Python FGD pipeline's ~14 frames/s on this machine (SPEC 7).
+#include <sndfile.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <thread>
+
+#include "apps/llanim/commands/bench.h"
+#include "core/motion/bvh.h"
+#include "core/util/error.h"
+#include "data/synth/genea_skeleton.h"
+#include "eval/evaluate.h"
+
+namespace llanim::cli::bench {
+namespace {
+
+namespace fs = std::filesystem;
+constexpr double kPythonFramesPerSecond = 14.0;
+
+// $LLANIM_ASSETS, ../shared/assets from the working directory, or beside the checkout that holds
+// this executable.
+fs::path find_asset(const std::string& rel) {
+  std::vector<fs::path> roots;
+  if (const char* env = std::getenv("LLANIM_ASSETS"); env && *env) roots.emplace_back(env);
+  roots.emplace_back(fs::current_path().parent_path() / "shared" / "assets");
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) roots.push_back(exe.parent_path().parent_path().parent_path() / "shared" / "assets");
+  for (const auto& r : roots)
+    if (fs::is_regular_file(r / rel, ec)) return r / rel;
+  return {};
+}
+
+// Smooth motion: every channel a sum of two sinusoids around a random offset (rotations within
+// about +-40 degrees), so that joint speeds have minima to find.
+motion::BvhMotion smooth_motion(const motion::Skeleton& skeleton, int64_t frames, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  motion::BvhMotion m;
+  m.skeleton = skeleton;
+  m.frame_time = 1.0 / 30.0;
+  m.num_frames = frames;
+  const int C = skeleton.num_channels;
+  m.values.assign(static_cast<size_t>(frames * C), 0.0);
+  for (const auto& j : skeleton.joints)
+    for (size_t k = 0; k < j.channels.size(); ++k) {
+      const bool rot = motion::is_rotation(j.channels[k]);
+      const double off = rot ? 30.0 * (u(rng) - 0.5) : 10.0 * (u(rng) - 0.5);
+      const double a1 = rot ? 15.0 * u(rng) : 5.0 * u(rng), a2 = rot ? 6.0 * u(rng) : 2.0 * u(rng);
+      const double f1 = 0.1 + 0.6 * u(rng), f2 = 0.8 + 2.0 * u(rng), p1 = 6.2832 * u(rng), p2 = 6.2832 * u(rng);
+      const int c = j.first_channel + static_cast<int>(k);
+      for (int64_t f = 0; f < frames; ++f) {
+        const double t = double(f) / 30.0;
+        m.values[static_cast<size_t>(f * C + c)] =
+            off + a1 * std::sin(6.2832 * f1 * t + p1) + a2 * std::sin(6.2832 * f2 * t + p2);
+      }
+    }
+  return m;
+}
+
+// Speech-like test audio: noise bursts with sharp attacks and decaying envelopes at random times.
+void write_test_wav(const fs::path& path, double seconds, int rate, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const auto n = static_cast<int64_t>(seconds * rate);
+  std::vector<short> s(static_cast<size_t>(n), 0);
+  for (double t = 0.2; t < seconds - 0.5; t += 0.25 + 0.6 * u(rng)) {
+    const auto a = static_cast<int64_t>(t * rate), len = static_cast<int64_t>((0.1 + 0.25 * u(rng)) * rate);
+    const double amp = 4000 + 8000 * u(rng);
+    for (int64_t i = 0; i < len && a + i < n; ++i)
+      s[static_cast<size_t>(a + i)] = static_cast<short>(amp * std::exp(-6.0 * double(i) / len) * (2 * u(rng) - 1));
+  }
+  SF_INFO info{};
+  info.samplerate = rate;
+  info.channels = 1;
+  info.format = SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+  SNDFILE* f = sf_open(path.c_str(), SFM_WRITE, &info);
+  if (!f) fail(path, std::string("cannot write: ") + sf_strerror(nullptr));
+  sf_write_short(f, s.data(), n);
+  sf_close(f);
+}
+
+struct Args {
+  int clips = 70;
+  double seconds = 60.0;
+  int sample_rate = 44100;
+  int bootstrap = 0;
+  std::string checkpoint, header;
+};
+
+BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FGD, FD_k, BA) on a GENEA-sized test set",
+                   [](CLI::App& sub) {
+  auto a = std::make_shared<Args>();
+  sub.add_option("--clips", a->clips, "clips (each has a real and a generated BVH and a WAV)")->check(CLI::PositiveNumber);
+  sub.add_option("--seconds", a->seconds, "length of each clip")->check(CLI::PositiveNumber);
+  sub.add_option("--sample-rate", a->sample_rate, "WAV sample rate")->check(CLI::PositiveNumber);
+  sub.add_option("--bootstrap", a->bootstrap, "bootstrap resamples (0: none, as the Python reference)");
+  sub.add_option("--checkpoint", a->checkpoint, "FGD checkpoint (default: the official one from the assets)");
+  sub.add_option("--header", a->header, "BVH skeleton (default: the GENEA header from the assets)");
+  sub.callback([a] {
+    const fs::path header = a->header.empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(a->header);
+    const fs::path ckpt = a->checkpoint.empty() ? find_asset("genea2023/fgd_autoencoder_30.bin") : fs::path(a->checkpoint);
+    const motion::Skeleton skeleton = header.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header);
+    if (ckpt.empty())
+      std::printf("NOTE: the official FGD checkpoint (genea2023/fgd_autoencoder_30.bin) was not found in "
+                  "$LLANIM_ASSETS or ../shared/assets: FGD is NOT part of this timing\n");
+    const auto frames = static_cast<int64_t>(std::llround(a->seconds * 30.0));
+    const fs::path dir = fs::temp_directory_path() / ("llanim-bench-evaluate-" + std::to_string(::getpid()));
+    const fs::path real = dir / "real", gen = dir / "generated", wav = dir / "wav";
+    for (const auto& d : {real, gen, wav}) fs::create_directories(d);
+    const auto t_setup = std::chrono::steady_clock::now();
+    auto cleanup = [&] {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+    };
+    try {
+      std::vector<std::thread> workers;
+      const int nt = std::max(1u, std::thread::hardware_concurrency());
+      for (int t = 0; t < nt; ++t)
+        workers.emplace_back([&, t] {
+          for (int c = t; c < a->clips; c += nt) {
+            char name[64];
+            std::snprintf(name, sizeof name, "tst_2023_v0_%03d_main-agent", c);
+            motion::write_bvh(real / (std::string(name) + ".bvh"), smooth_motion(skeleton, frames, 2 * c + 1), 4);
+            motion::write_bvh(gen / (std::string(name) + ".bvh"), smooth_motion(skeleton, frames, 2 * c + 2), 4);
+            write_test_wav(wav / (std::string(name) + ".wav"), a->seconds, a->sample_rate, 1000 + c);
+          }
+        });
+      for (auto& w : workers) w.join();
+      const double setup_s =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t_setup).count();
+
+      eval::EvaluateOptions o;
+      o.real_dir = real;
+      o.generated_dir = gen;
+      o.audio_dir = wav;
+      o.fgd_checkpoint = ckpt;
+      o.name = "bench";
+      o.config.set("evaluate.bootstrap.samples=" + std::to_string(a->bootstrap));
+      const auto rep = eval::evaluate(o);
+      cleanup();
+
+      const auto& t = rep.info["timings"];
+      const auto& cpu = t["cpu_s"];
+      const double fps = double(rep.frames_total) / rep.seconds;
+      std::printf("test set     %d clips x %.0f s on %s (%d joints, %d channels): %lld BVH frames (real + generated), "
+                  "%d Hz WAVs (written in %.1f s, not timed)\n",
+                  a->clips, a->seconds, header.empty() ? "the built-in GENEA 2023 skeleton" : header.c_str(),
+                  skeleton.num_joints(), skeleton.num_channels, static_cast<long long>(rep.frames_total),
+                  a->sample_rate, setup_s);
+      std::printf("metrics      FGD %s, FD_k %.3f, FD_g %.3f, BA %.3f (real %.3f)\n",
+                  rep.fgd.value ? std::to_string(*rep.fgd.value).c_str() : "n/a", rep.fd_k.value.value_or(NAN),
+                  rep.fd_g.value.value_or(NAN), rep.ba.value.value_or(NAN), rep.ba_real.value.value_or(NAN));
+      std::printf("threads      %d (clips in parallel)\n", t["threads"].get<int>());
+      std::printf("cpu seconds  parse %.2f, kinematics %.2f, FGD %.2f, FD %.2f, beat (speeds + audio onsets) %.2f\n",
+                  cpu["bvh_parse"].get<double>(), cpu["kinematics"].get<double>(), cpu["fgd"].get<double>(),
+                  cpu["fd"].get<double>(), cpu["beat"].get<double>());
+      std::printf("wall         clip pass %.2f s, aggregation %.2f s, bootstrap %.2f s\n",
+                  t["clip_pass_wall_s"].get<double>(), t["aggregate_wall_s"].get<double>(),
+                  t["bootstrap_wall_s"].get<double>());
+      std::printf("total        %.2f s  %.0f frames/s  = %.0fx the Python reference (%.0f frames/s; target 100x)%s\n",
+                  rep.seconds, fps, fps / kPythonFramesPerSecond, kPythonFramesPerSecond,
+                  ckpt.empty() ? "  [without FGD]" : "");
+    } catch (...) {
+      cleanup();
+      throw;
+    }
+  });
+});
+
+}  // namespace
+}  // namespace llanim::cli::bench

@@ -1,0 +1,85 @@
+// `llanim bench generate`: generation speed of the gesture model: windows of W frames for a batch
+// of clips, forward only without gradients, the memory (and its cached keys/values) carried from
+// window to window as `llanim generate` does. Prints generated frames/s and the real-time factor
+// against the target of 25x real time (750 frames/s at 30 fps) on 2 cores.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "apps/llanim/commands/bench.h"
+#include "core/model/attention_kernel.h"
+#include "core/model/cpu_runtime.h"
+#include "core/model/gesture_model.h"
+#include "core/util/system_info.h"
+
+namespace llanim::cli::bench {
+namespace {
+
+constexpr double kTargetFps = 750.0;
+
+BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward only, memory carried)", [](CLI::App& sub) {
+  auto opts = std::make_shared<ConfigOptions>();
+  auto batch = std::make_shared<int64_t>(16);
+  auto windows = std::make_shared<int>(8);
+  auto warmup = std::make_shared<int>(2);
+  add_config_options(sub, *opts);
+  sub.add_option("--batch", *batch, "clips generated together")->check(CLI::PositiveNumber);
+  sub.add_option("--windows", *windows, "timed windows of W frames per clip")->check(CLI::PositiveNumber);
+  sub.add_option("--warmup", *warmup, "untimed windows first (fill the memory)")->check(CLI::NonNegativeNumber);
+  sub.callback([opts, batch, windows, warmup] {
+    const auto cfg = opts->resolve();
+    model::tune_cpu_runtime();
+    const model::ModelConfig mc = model::ModelConfig::from_config(cfg);
+    const int64_t B = *batch, W = mc.seg_len;
+    torch::manual_seed(cfg.get_int("runtime.seed"));
+    model::GestureModel net(mc);
+    net->eval();
+    model::SpeakerInputs main, inter;
+    for (auto* in : {&main, &inter}) {
+      if (mc.uses_text()) in->text = torch::randn({B, W, mc.text_dim});
+      if (mc.uses_audio()) in->audio = torch::randn({B, W, mc.audio_dim});
+      in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64);
+    }
+    const auto clips = torch::arange(B, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
+    const double gemm = sysinfo::measure_matmul_gflops(720, 1024, 4096);
+
+    torch::NoGradGuard no_grad;
+    model::Memory memory;
+    using clock = std::chrono::steady_clock;
+    std::vector<double> times;
+    for (int s = 0; s < *warmup + *windows; ++s) {
+      const auto a = clock::now();
+      auto out = net->forward(main, inter, clips, memory);
+      memory = std::move(out.memory);
+      const double t = std::chrono::duration<double>(clock::now() - a).count();
+      if (s >= *warmup) times.push_back(t);
+    }
+    double total = 0;
+    for (double t : times) total += t;
+    const double fps = static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
+    const double flops = net->flops_per_frame(false, B);
+    std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, W %lld, memory %lld (keys/values cached)\n",
+                mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
+                static_cast<long long>(mc.d_model), static_cast<long long>(W), static_cast<long long>(mc.mem_len));
+    std::printf("threads      %d; BLAS attention kernel %s; %lld clips x %d windows after %d warm-up\n",
+                torch::get_num_threads(), model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
+                static_cast<long long>(B), *windows, *warmup);
+    std::printf("window       %8.1f ms per batch of %lld x %lld frames\n", 1e3 * total / static_cast<double>(times.size()),
+                static_cast<long long>(B), static_cast<long long>(W));
+    // Layers whose memory keys/values are cached skip projecting the memory (all but the first
+    // cross layer with model.cross_memory = main, see transformer_xl.h).
+    const int64_t uncached = (mc.n_cross_layers > 0 && mc.cross_memory == "main") ? 1 : 0;
+    const double memory_kv = (static_cast<double>(mc.mem_len) / static_cast<double>(W)) * 2.0 *
+                             static_cast<double>(mc.d_model) * 2.0 * static_cast<double>(mc.n_head * mc.d_head);
+    const double done = flops - static_cast<double>(mc.n_layers() - uncached) * memory_kv;
+    std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value cache of %lld of %lld layers)\n",
+                done / 1e9, flops / 1e9, static_cast<long long>(mc.n_layers() - uncached),
+                static_cast<long long>(mc.n_layers()));
+    std::printf("GEMM         %.1f GFLOP/s measured now (720x1024 * 1024x4096)\n", gemm);
+    std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x)\n",
+                fps, fps * done / 1e9, fps / 30.0, kTargetFps);
+  });
+});
+
+}  // namespace
+}  // namespace llanim::cli::bench

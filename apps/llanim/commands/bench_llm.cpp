@@ -1,0 +1,134 @@
+// `llanim bench llm --shape 7b --layers 2`: speed and memory of layer-by-layer Llama evaluation.
+// Writes a random model of the chosen shape (only --layers decoder layers) as bfloat16
+// safetensors to a temporary directory, evaluates a batch of sequences through it the way
+// embed-text does for a model too big for memory (one layer at a time, converted to float32),
+// and prints tokens/s, achieved GFLOP/s against this machine's measured float32 matrix-product
+// peak, and the peak resident memory of the evaluation.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <string>
+
+#include "apps/llanim/commands/bench.h"
+#include "core/llm/llama.h"
+#include "core/util/error.h"
+#include "core/util/system_info.h"
+
+namespace llanim::cli::bench {
+namespace {
+
+namespace fs = std::filesystem;
+
+llm::LlamaConfig shape_config(const std::string& shape) {
+  llm::LlamaConfig c;
+  c.vocab_size = 32000;
+  c.max_seq_len = 4096;
+  c.rms_eps = 1e-5;
+  if (shape == "7b") {  // Llama-2-7B (SPEC 5)
+    c.dim = 4096, c.hidden_dim = 11008, c.n_layers = 32, c.n_heads = 32, c.n_kv_heads = 32;
+  } else if (shape == "1b") {  // a TinyLlama-1.1B-like shape with grouped-query attention
+    c.dim = 2048, c.hidden_dim = 5632, c.n_layers = 22, c.n_heads = 32, c.n_kv_heads = 4;
+  } else if (shape == "tiny") {
+    c.dim = 256, c.hidden_dim = 688, c.n_layers = 4, c.n_heads = 8, c.n_kv_heads = 4, c.vocab_size = 4096;
+  } else {
+    throw Error("bench llm: --shape must be 7b, 1b or tiny, got " + shape);
+  }
+  c.head_dim = c.dim / c.n_heads;
+  return c;
+}
+
+// Peak resident set size (VmHWM) in bytes; reset_peak() starts a new measurement.
+int64_t peak_rss() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmHWM:", 0) == 0) return std::stoll(line.substr(6)) * 1024;
+  return -1;
+}
+void reset_peak() { std::ofstream("/proc/self/clear_refs") << "5"; }
+
+BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs the GEMM peak, peak RSS", [](CLI::App& sub) {
+  auto shape = std::make_shared<std::string>("7b");
+  auto layers = std::make_shared<int64_t>(2);
+  auto tokens = std::make_shared<int64_t>(4096);
+  auto seq = std::make_shared<int64_t>(512);
+  auto dtype = std::make_shared<std::string>("bfloat16");
+  auto keep = std::make_shared<bool>(false);
+  sub.add_option("--shape", *shape, "model shape: 7b (Llama-2-7B), 1b, tiny")->capture_default_str();
+  sub.add_option("--layers", *layers, "decoder layers written and evaluated")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--tokens", *tokens, "tokens in the evaluated batch (one forward pass)")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--seq", *seq, "tokens per sequence (the batch is split into such sequences)")->check(CLI::PositiveNumber)->capture_default_str();
+  sub.add_option("--dtype", *dtype, "stored weights: bfloat16, float16, float32")->capture_default_str();
+  sub.add_flag("--keep", *keep, "keep the temporary model directory");
+  sub.callback([=] {
+    llm::LlamaConfig c = shape_config(*shape);
+    const int64_t full_layers = c.n_layers;
+    c.n_layers = *layers;
+    const torch::Dtype dt = *dtype == "bfloat16" ? torch::kBFloat16 : *dtype == "float16" ? torch::kFloat16
+                            : *dtype == "float32" ? torch::kFloat32 : throw Error("bench llm: bad --dtype " + *dtype);
+    const fs::path dir = fs::temp_directory_path() / ("llanim-bench-llm-" + std::to_string(::getpid()));
+    using clock = std::chrono::steady_clock;
+    const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+    std::printf("model        %s shape, %lld of %lld layers: %s\n", shape->c_str(), static_cast<long long>(*layers),
+                static_cast<long long>(full_layers), c.describe().c_str());
+    const auto w0 = clock::now();
+    llm::write_random_llama(dir, c, dt, 1);
+    const auto w1 = clock::now();
+    std::printf("written      %s (%.2f GB %s) in %.1f s\n", dir.c_str(),
+                static_cast<double>(fs::file_size(dir / "model.safetensors")) / 1e9, dtype->c_str(), secs(w0, w1));
+    try {
+      // The peak: the best of the doctor's product and one of this model's feed-forward shape.
+      const double peak_gemm = std::max(sysinfo::measure_matmul_gflops(720, 1024, 4096),
+                                        sysinfo::measure_matmul_gflops(2048, c.dim, c.hidden_dim, 2));
+      llm::LlamaOptions opts;
+      opts.resident_mb = 0;  // layer by layer, as for a model that does not fit in memory
+      const auto model = llm::LlamaModel::open(dir, opts);
+      std::vector<std::vector<int64_t>> batch;
+      int64_t left = *tokens, id = 7;
+      while (left > 0) {
+        const int64_t n = std::min(left, std::min(*seq, c.max_seq_len));
+        std::vector<int64_t> s{1};
+        for (int64_t i = 1; i < n; ++i) s.push_back((id = (id * 1103515245 + 12345) % 2147483648) % c.vocab_size);
+        batch.push_back(s);
+        left -= n;
+      }
+      model->hidden_states({{1, 2, 3}});  // warm-up: thread pools, page cache
+      reset_peak();
+      const auto tm0 = model->timing();
+      const int64_t rss0 = peak_rss();
+      const auto t0 = clock::now();
+      const auto out = model->hidden_states(batch);
+      const auto t1 = clock::now();
+      const int64_t rss = peak_rss();
+      const auto tm1 = model->timing();
+      const double s = secs(t0, t1);
+      const double flops = c.flops_per_token(std::min(*seq, c.max_seq_len)) * static_cast<double>(*tokens);
+      const double gflops = flops / s / 1e9;
+      std::printf("threads      %d\n", torch::get_num_threads());
+      std::printf("batch        %lld tokens in %zu sequences of <= %lld\n", static_cast<long long>(*tokens), batch.size(),
+                  static_cast<long long>(*seq));
+      std::printf("forward      %.2f s: %.1f tokens/s through %lld layers (%.2f tokens/s for all %lld layers)\n", s,
+                  static_cast<double>(*tokens) / s, static_cast<long long>(*layers),
+                  static_cast<double>(*tokens) / s * static_cast<double>(*layers) / static_cast<double>(full_layers),
+                  static_cast<long long>(full_layers));
+      std::printf("split        %.2f s reading + converting weights, %.2f s computing (%.1f GFLOP/s while computing)\n",
+                  tm1.weights_seconds - tm0.weights_seconds, tm1.compute_seconds - tm0.compute_seconds,
+                  flops / (tm1.compute_seconds - tm0.compute_seconds) / 1e9);
+      std::printf("compute      %.1f GFLOP/s = %.0f%% of the measured float32 GEMM peak %.1f GFLOP/s (target 70%%)\n", gflops,
+                  100.0 * gflops / peak_gemm, peak_gemm);
+      std::printf("peak RSS     %.2f GB during the forward pass (%.2f GB before it; limit 8 GB for the 7B shape)\n",
+                  static_cast<double>(rss) / 1e9, static_cast<double>(rss0) / 1e9);
+      if (!torch::isfinite(out.front()).all().item<bool>()) throw Error("bench llm: non-finite hidden states");
+    } catch (...) {
+      std::error_code ec;
+      if (!*keep) fs::remove_all(dir, ec);
+      throw;
+    }
+    std::error_code ec;
+    if (!*keep) fs::remove_all(dir, ec);
+  });
+});
+
+}  // namespace
+}  // namespace llanim::cli::bench

@@ -1,0 +1,164 @@
+// `llanim sweep`: the paper's ablation as one command. For every variant (and seed) listed in the
+// config's `sweep:` section it trains a run (or resumes an unfinished one, or skips a finished
+// one), generates the evaluation split, evaluates it against the real motion and audio, and writes
+// the comparison in the form of the paper's Table 1 (sweep.out/table.{md,csv,tex}).
+//
+// Each run's config is the sweep config itself with model.variant, runtime.seed and train.out set,
+// so a sweep file is an ordinary config (`inherit:` a base such as llanimation_base.yaml) plus a
+// `sweep:` section. Layout: <out>/<variant>-seed<seed>/ (a run directory, plus generated/<split>/
+// and eval/ inside it), <out>/table.*, <out>/config.yaml.
+#include <cstdio>
+#include <fstream>
+
+#include <spdlog/spdlog.h>
+
+#include "apps/llanim/command.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "eval/evaluate.h"
+#include "train/checkpoint.h"
+#include "train/generator.h"
+#include "train/trainer.h"
+
+namespace llanim::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string yaml_quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
+  return q + "'";
+}
+
+// The paper's names of the four variants (Table 1).
+std::string variant_label(const std::string& v) {
+  if (v == "audio") return "PASE+ (audio)";
+  if (v == "text") return "Llama-2 (text)";
+  if (v == "concat") return "PASE+ + Llama-2 (concat)";
+  if (v == "cross") return "PASE+ x Llama-2 (cross)";
+  return v;
+}
+
+// True when the run's last checkpoint has finished every epoch of its config.
+bool run_finished(const fs::path& run) {
+  if (!fs::exists(run / "checkpoints" / "last")) return false;
+  const auto cfg = train::load_run_config(run);
+  const fs::path last = train::resolve_checkpoint(run, "last");
+  const auto j = nlohmann::json::parse(fs_util::read_file(last / "state.json"));
+  return j.at("epoch").get<int64_t>() >= cfg.get_int("train.epochs");
+}
+
+std::string fmt_metric(const eval::Metric& m, int digits) {
+  if (!m.value) return "";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", digits, *m.value);
+  return buf;
+}
+
+struct SweepArgs {
+  ConfigOptions config;
+  std::string out;
+  bool quiet = false;
+};
+
+Registrar reg("sweep", "Train, generate and evaluate every variant of an ablation (the paper's Table 1)",
+              [](CLI::App& sub) {
+  auto args = std::make_shared<SweepArgs>();
+  add_config_options(sub, args->config);
+  sub.add_option("--out", args->out, "sweep directory (default: sweep.out)");
+  sub.add_flag("--quiet", args->quiet, "no progress lines");
+  sub.callback([args] {
+    config::Config cfg = args->config.resolve();
+    if (!args->out.empty()) cfg.set("sweep.out=" + yaml_quoted(args->out));
+    if (cfg.is_null("sweep.out")) throw Error("no sweep directory: give --out DIR (or set sweep.out)");
+    const fs::path out = cfg.get_string("sweep.out");
+    const auto variants = cfg.get_strings("sweep.variants");
+    const auto seeds = cfg.get_ints("sweep.seeds");
+    const std::string split = cfg.get_string("sweep.split");
+    const bool do_eval = cfg.get_bool("sweep.evaluate");
+    if (variants.empty() || seeds.empty()) throw Error("config: sweep.variants and sweep.seeds must not be empty");
+    for (const auto& v : variants)
+      if (v != "audio" && v != "text" && v != "concat" && v != "cross")
+        throw Error("config: sweep.variants: unknown variant '" + v + "' (audio, text, concat, cross)");
+    fs::path real_dir, audio_dir, manifest;
+    if (do_eval) {
+      if (cfg.is_null("data.root"))
+        throw Error("config: data.root is not set (the corpus whose real " + split + " motion and audio the "
+                    "generated motion is evaluated against); set it or sweep.evaluate: false");
+      const fs::path root = cfg.get_string("data.root");
+      real_dir = root / split / "main-agent" / "bvh";
+      audio_dir = root / split / "main-agent" / "wav";
+      if (!fs::is_directory(real_dir))
+        fail(real_dir, "missing: the " + split + " split has no main-agent motion to evaluate against");
+      if (cfg.is_null("evaluate.manifest") && fs::exists(root / "manifest.json")) manifest = root / "manifest.json";
+    }
+    fs::create_directories(out);
+    cfg.save(out / "config.yaml");
+
+    std::vector<eval::EvaluationReport> reports;
+    std::vector<std::string> row_variant;
+    std::vector<int64_t> row_seed;
+    for (const auto& v : variants) {
+      for (int64_t seed : seeds) {
+        const std::string name = v + "-seed" + std::to_string(seed);
+        const fs::path run = out / name;
+        config::Config rc = cfg;
+        rc.set("model.variant=" + v);
+        rc.set("runtime.seed=" + std::to_string(seed));
+        rc.set("train.out=" + yaml_quoted(run.string()));
+        train::TrainRequest req;
+        req.run_dir = run;
+        req.progress = !args->quiet;
+        if (run_finished(run)) {
+          spdlog::info("sweep: {} already trained", name);
+        } else {
+          req.resume = fs::exists(run / "checkpoints" / "last");
+          spdlog::info("sweep: {} {}", req.resume ? "resuming" : "training", name);
+          train::train(req.resume ? train::load_run_config(run) : rc, req);
+        }
+        train::GenerateRequest g;
+        g.run_dir = run;
+        g.split = split;
+        g.out_dir = run / "generated" / split;
+        g.progress = !args->quiet;
+        const auto gr = train::generate(g);
+        spdlog::info("sweep: {} generated: {}", name, gr.summary());
+        if (!do_eval) continue;
+        eval::EvaluateOptions eo;
+        eo.real_dir = real_dir;
+        eo.generated_dir = g.out_dir;
+        eo.audio_dir = audio_dir;
+        eo.manifest = manifest;
+        eo.config = cfg;
+        eo.name = variant_label(v) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
+        auto report = eval::evaluate(eo);
+        eval::write_reports(report, run / "eval");
+        reports.push_back(std::move(report));
+        row_variant.push_back(v);
+        row_seed.push_back(seed);
+      }
+    }
+    if (!do_eval) {
+      std::printf("sweep: %zu runs trained and generated -> %s\n", variants.size() * seeds.size(), out.string().c_str());
+      return;
+    }
+    std::vector<const eval::EvaluationReport*> ptrs;
+    for (const auto& r : reports) ptrs.push_back(&r);
+    const std::string md = "# Ablation (" + split + " split)\n\n" + eval::metrics_table_markdown(ptrs);
+    std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,clips\n";
+    for (size_t i = 0; i < reports.size(); ++i) {
+      const auto& r = reports[i];
+      csv += row_variant[i] + "," + std::to_string(row_seed[i]) + "," + fmt_metric(r.fgd, 4) + "," +
+             fmt_metric(r.fd_k, 4) + "," + fmt_metric(r.fd_g, 4) + "," + fmt_metric(r.ba, 4) + "," +
+             fmt_metric(r.semantic_recall, 4) + "," + std::to_string(r.clips.size()) + "\n";
+    }
+    fs_util::write_file_atomic(out / "table.md", md);
+    fs_util::write_file_atomic(out / "table.csv", csv);
+    fs_util::write_file_atomic(out / "table.tex", eval::metrics_table_latex(ptrs));
+    std::printf("%s\nsweep: table written to %s/table.{md,csv,tex}\n", md.c_str(), out.string().c_str());
+  });
+}, 45);
+
+}  // namespace
+}  // namespace llanim::cli

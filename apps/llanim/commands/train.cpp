@@ -1,0 +1,62 @@
+// `llanim train`: trains a gesture model from a YAML config into a run directory, or resumes one
+// (train/trainer.h).
+#include <cstdio>
+
+#include "apps/llanim/command.h"
+#include "core/util/error.h"
+#include "train/trainer.h"
+
+namespace llanim::cli {
+namespace {
+
+std::string yaml_quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
+  return q + "'";
+}
+
+struct TrainArgs {
+  ConfigOptions config;
+  std::string out, resume, cache;
+  int64_t stop_after = 0;
+  bool quiet = false;
+};
+
+Registrar reg("train", "Train a gesture model (config -> run directory), or resume a run", [](CLI::App& sub) {
+  auto args = std::make_shared<TrainArgs>();
+  add_config_options(sub, args->config);
+  sub.add_option("--out", args->out, "run directory to create (default: train.out)");
+  sub.add_option("--resume", args->resume, "continue the run in this directory from its last checkpoint");
+  sub.add_option("--cache", args->cache, "motion + feature cache (sets train.cache)");
+  sub.add_option("--stop-after-steps", args->stop_after,
+                 "checkpoint and stop after N optimiser steps (resume later with --resume)");
+  sub.add_flag("--quiet", args->quiet, "no progress line");
+  sub.callback([args] {
+    train::TrainRequest req;
+    req.progress = !args->quiet;
+    if (args->stop_after > 0) req.stop_after_steps = args->stop_after;
+    config::Config cfg;
+    if (!args->resume.empty()) {
+      if (!args->config.file.empty() || !args->out.empty())
+        throw Error("--resume continues a run with its own config.yaml: do not combine it with --config or --out");
+      req.run_dir = args->resume;
+      req.resume = true;
+      cfg = train::load_run_config(req.run_dir, args->config.overrides);
+      if (!threads_from_command_line()) apply_threads(cfg.get_int("runtime.threads"));
+    } else {
+      cfg = args->config.resolve();
+      if (!args->out.empty()) cfg.set("train.out=" + yaml_quoted(args->out));
+      if (cfg.is_null("train.out")) throw Error("no run directory: give --out DIR (or set train.out)");
+      req.run_dir = cfg.get_string("train.out");
+    }
+    if (!args->cache.empty()) cfg.set("train.cache=" + yaml_quoted(args->cache));
+    const auto r = train::train(cfg, req);
+    std::printf("train: %s after %lld steps (epoch %lld), last loss %.5f%s, %.0f frames/s -> %s\n",
+                r.finished ? "finished" : "stopped", (long long)r.global_step, (long long)r.epoch, r.last_loss,
+                r.best_val ? (", best validation loss " + std::to_string(*r.best_val)).c_str() : "",
+                r.frames_per_s, req.run_dir.string().c_str());
+  });
+}, 40);
+
+}  // namespace
+}  // namespace llanim::cli

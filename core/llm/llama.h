@@ -1,0 +1,77 @@
+// The Llama-2 forward pass in LibTorch (fp32 compute on CPU) over any Checkpoint: RMSNorm,
+// grouped-query attention with rotate-half RoPE (rope theta and rms eps from the checkpoint),
+// SwiGLU feed-forward, tied or separate classifier.
+//
+// Big models are evaluated layer by layer: when the float32 weights exceed `resident_mb`, each
+// call reads one layer (converted to float32), pushes every sequence of the batch through it,
+// drops it (and tells the OS to drop its mapped pages), and moves on, so peak memory is about
+// one layer of weights plus the activations of the batch. Small models keep their converted
+// weights for the model's lifetime.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "core/llm/checkpoint.h"
+
+namespace llanim::config {
+class Config;
+}
+
+namespace llanim::llm {
+
+struct LlamaOptions {
+  int64_t resident_mb = 4096;  // llm.resident_mb: keep float32 weights when they fit in this
+  int64_t chunk_rows = 2048;   // llm.chunk_tokens: tokens per matrix-product chunk (bounds activations)
+  int64_t attention_block = 256;  // query rows per attention block (bounds the score matrix)
+  static LlamaOptions from_config(const config::Config& cfg);
+};
+
+class LlamaModel {
+ public:
+  explicit LlamaModel(std::shared_ptr<Checkpoint> checkpoint, LlamaOptions options = {});
+  static std::shared_ptr<LlamaModel> open(const fs::path& path, LlamaOptions options = {});
+
+  const LlamaConfig& config() const { return ckpt_->config(); }
+  const Checkpoint& checkpoint() const { return *ckpt_; }
+  bool resident() const { return resident_; }
+
+  // Hidden states of a batch of token sequences (ids include BOS where wanted; positions start
+  // at 0 in every sequence): one (T_i, dim) float32 tensor per sequence. `layer` follows
+  // Hugging Face's `hidden_states` index: 0 = token embeddings, k = after k decoder layers,
+  // n_layers = after the final RMSNorm (`last_hidden_state`); -1 means n_layers.
+  std::vector<torch::Tensor> hidden_states(const std::vector<std::vector<int64_t>>& sequences,
+                                           int64_t layer = -1) const;
+  // Classifier output of one sequence: (T, vocab) float32.
+  torch::Tensor logits(const std::vector<int64_t>& ids) const;
+  // Wall time spent so far reading and converting weights vs computing (for `bench llm`).
+  struct Timing {
+    double weights_seconds = 0.0, compute_seconds = 0.0;
+  };
+  Timing timing() const;
+
+  // Greedy (temperature 0) continuation of `prompt` by `steps` tokens (stops after `stop_id`).
+  std::vector<int64_t> generate_greedy(const std::vector<int64_t>& prompt, int64_t steps, int64_t stop_id = -1) const;
+
+ private:
+  struct LayerWeights {  // float32; q/k rows in the rotate-half order
+    torch::Tensor attn_norm, wq, wk, wv, wo, ffn_norm, w_gate, w_up, w_down;
+  };
+  LayerWeights load_layer(int64_t l) const;
+  void release_layer(int64_t l) const;
+  const LayerWeights& layer_weights(int64_t l, LayerWeights& scratch) const;
+  torch::Tensor final_norm_weight() const;
+
+  std::shared_ptr<Checkpoint> ckpt_;
+  LlamaOptions options_;
+  bool resident_ = false;
+  mutable std::mutex mutex_;
+  mutable std::vector<LayerWeights> cache_;  // resident layers, filled on first use
+  mutable Timing timing_;
+};
+
+}  // namespace llanim::llm

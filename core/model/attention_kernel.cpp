@@ -1,0 +1,381 @@
+// Fused relative attention (attention_kernel.h). Notation per (sequence b, head h), row-major:
+//   qa = scale (q + r_w_bias), qb = scale (q + r_r_bias)          (Q x D)
+//   S  = qa k^T + shift(qb r^T)                                  (Q x K), raw positional (Q x K+1)
+//   P  = masked row softmax(S);  O = P v                         (Q x D)
+// shift: row i of the positional scores needs distance d = K - Q + i - j at column j, which sits at
+// raw column Q - 1 - i + j; in the flat raw buffer that is element Q - 1 + i K + j, so the shifted
+// matrix is the raw buffer read from offset Q - 1 with row length K (relative_attention.h, rel_shift).
+// Backward (dS = P * (dP - rowsum(P * dP)), the gradient of the softmax):
+//   dP = dO v^T, dv = P^T dO, dqa = dS k, dk = dS^T qa,
+//   draw = dS written back at offset Q - 1 (zero elsewhere), dqb = draw r, dr += draw^T qb,
+//   dq = scale (dqa + dqb), dr_w_bias += scale sum_i dqa_i, dr_r_bias += scale sum_i dqb_i.
+// Forward runs one task per (b, h); backward one task per head (looping over b) so that the
+// head's dr, dr_w_bias and dr_r_bias accumulate without sharing between threads.
+#include "core/model/attention_kernel.h"
+
+#include <ATen/Parallel.h>
+#include <dlfcn.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <vector>
+
+#include "core/model/dropout.h"
+#include "core/util/error.h"
+
+namespace llanim::model {
+
+namespace {
+
+// ---- BLAS ---------------------------------------------------------------------------------
+// The Fortran gemm of the libblas.so.3 that libtorch_cpu already loaded (OpenBLAS on this
+// machine), found at run time so that nothing extra is linked. Called inside at::parallel_for,
+// OpenBLAS's OpenMP build runs each product on the calling thread.
+template <typename T>
+using gemm_fn = void (*)(const char*, const char*, const int*, const int*, const int*, const T*, const T*, const int*,
+                         const T*, const int*, const T*, T*, const int*);
+
+template <typename T>
+gemm_fn<T> blas_gemm() {
+  static const gemm_fn<T> fn =
+      reinterpret_cast<gemm_fn<T>>(dlsym(RTLD_DEFAULT, std::is_same_v<T, float> ? "sgemm_" : "dgemm_"));
+  return fn;
+}
+
+// Row-major C (m x n, ldc) = alpha op(A) op(B) + beta C, op(A) m x k, op(B) k x n; A, B row-major
+// with leading dims lda, ldb. Column-major BLAS computes C^T = op(B)^T op(A)^T on the same memory.
+template <typename T>
+void gemm(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const T* A, int64_t lda, const T* B,
+          int64_t ldb, T beta, T* C, int64_t ldc) {
+  if (m == 0 || n == 0) return;
+  if (const auto fn = blas_gemm<T>()) {
+    const int M = static_cast<int>(n), N = static_cast<int>(m), K = static_cast<int>(k);
+    const int LA = static_cast<int>(ldb), LB = static_cast<int>(lda), LC = static_cast<int>(ldc);
+    fn(tb ? "T" : "N", ta ? "T" : "N", &M, &N, &K, &alpha, B, &LA, A, &LB, &beta, C, &LC);
+    return;
+  }
+  const auto dt = c10::CppTypeToScalarType<T>::value;
+  auto Am = torch::from_blob(const_cast<T*>(A), {ta ? k : m, ta ? m : k}, {lda, 1}, dt);
+  auto Bm = torch::from_blob(const_cast<T*>(B), {tb ? n : k, tb ? k : n}, {ldb, 1}, dt);
+  auto Cm = torch::from_blob(C, {m, n}, {ldc, 1}, dt);
+  at::addmm_out(Cm, Cm, ta ? Am.t() : Am, tb ? Bm.t() : Bm, beta, alpha);
+}
+
+// ---- softmax rows -------------------------------------------------------------------------
+// exp for arguments <= 0 (a softmax after subtracting the row maximum), branch-free so that the
+// loop vectorises: Cody-Waite reduction x = n ln2 + r, |r| <= ln2 / 2, a degree-6 Taylor
+// polynomial for e^r (error < 2e-7 relative), 2^n from the exponent bits. Arguments below -87
+// return e^-87 (~1.6e-38), which the callers multiply by the 0/1 mask anyway.
+inline float exp_nonpositive(float x) {
+  x = x < -87.0f ? -87.0f : x;
+  const float n = std::floor(x * 1.44269504088896341f + 0.5f);
+  float r = x - n * 0.693145751953125f;
+  r = r - n * 1.428606765330187045e-06f;
+  float p = 1.0f / 720.0f;
+  p = p * r + 1.0f / 120.0f;
+  p = p * r + 1.0f / 24.0f;
+  p = p * r + 1.0f / 6.0f;
+  p = p * r + 0.5f;
+  p = p * r + 1.0f;
+  p = p * r + 1.0f;
+  const int32_t bits = (static_cast<int32_t>(n) + 127) << 23;
+  float scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+inline double exp_nonpositive(double x) { return std::exp(x); }
+
+// s[j] <- mask ? s[j] + pos[j] : -inf; returns the row maximum (-inf when nothing is allowed).
+template <typename T>
+__attribute__((target_clones("avx2", "default"))) T add_positional_and_mask(T* s, const T* pos, const bool* mask,
+                                                                           int64_t n) {
+  const T neg_inf = -std::numeric_limits<T>::infinity();
+  for (int64_t j = 0; j < n; ++j) s[j] = mask[j] ? s[j] + pos[j] : neg_inf;
+  T mx = neg_inf;
+  for (int64_t j = 0; j < n; ++j) mx = s[j] > mx ? s[j] : mx;
+  return mx;
+}
+
+// s[j] <- mask ? exp(s[j] - mx) : 0; returns the sum.
+template <typename T>
+__attribute__((target_clones("avx2", "default"))) T exp_row(T* s, const bool* mask, int64_t n, T mx) {
+  for (int64_t j = 0; j < n; ++j) s[j] = exp_nonpositive(s[j] - mx) * static_cast<T>(mask[j]);
+  T sum = 0;
+  for (int64_t j = 0; j < n; ++j) sum += s[j];
+  return sum;
+}
+
+template <typename T>
+void softmax_row(T* s, const T* pos, const bool* mask, int64_t n) {
+  const T mx = add_positional_and_mask(s, pos, mask, n);
+  if (mx == -std::numeric_limits<T>::infinity()) {
+    std::fill(s, s + n, T(0));
+    return;
+  }
+  const T inv = T(1) / exp_row(s, mask, n, mx);
+  for (int64_t j = 0; j < n; ++j) s[j] *= inv;
+}
+
+// dP[j] <- p[j] (dP[j] - sum_j p[j] dP[j]): the softmax backward, in place.
+template <typename T>
+void softmax_backward_row(const T* p, T* dp, int64_t n) {
+  T dot = 0;
+  for (int64_t j = 0; j < n; ++j) dot += p[j] * dp[j];
+  for (int64_t j = 0; j < n; ++j) dp[j] = p[j] * (dp[j] - dot);
+}
+
+// ---- attention dropout --------------------------------------------------------------------
+// out[j] = p[j] * (keep(base + j) ? 1 / (1 - rate) : 0).
+template <typename T>
+void drop_row(const T* p, T* out, int64_t n, uint64_t seed, uint64_t base, double rate) {
+  const T scale = static_cast<T>(1.0 / (1.0 - rate));
+  for (int64_t j = 0; j < n; ++j) out[j] = dropout_keeps(seed, base + static_cast<uint64_t>(j), rate) ? p[j] * scale : T(0);
+}
+
+// ---- tensors ------------------------------------------------------------------------------
+// A (N, L, H, D) view whose (H, D) block is packed; row (time) and batch strides are free.
+torch::Tensor packed_heads(const torch::Tensor& x) {
+  return (x.stride(-1) == 1 && x.stride(-2) == x.size(-1)) ? x : x.contiguous();
+}
+
+struct Shapes {
+  int64_t B, Q, K, H, D, R;
+};
+
+Shapes check_inputs(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v, const torch::Tensor& r,
+                    const torch::Tensor& rw, const torch::Tensor& rr, const torch::Tensor& mask) {
+  const auto fail = [&](const std::string& what) {
+    throw Error("relative attention: " + what + " (q " + c10::str(q.sizes()) + ", k " + c10::str(k.sizes()) +
+                ", v " + c10::str(v.sizes()) + ", r " + c10::str(r.sizes()) + ", mask " + c10::str(mask.sizes()) + ")");
+  };
+  if (q.dim() != 4 || k.dim() != 4 || v.dim() != 4 || r.dim() != 3) fail("expected q, k, v (B, L, H, D) and r (K+1, H, D)");
+  Shapes s{q.size(0), q.size(1), k.size(1), q.size(2), q.size(3), k.size(1) + 1};
+  if (k.size(0) != s.B || v.size(0) != s.B || k.size(2) != s.H || k.size(3) != s.D || v.sizes() != k.sizes())
+    fail("q, k and v disagree in batch, heads or head size");
+  if (s.Q > s.K || s.Q == 0) fail("need 0 < Q <= K");
+  if (r.size(0) != s.R || r.size(1) != s.H || r.size(2) != s.D) fail("r must be (K+1, H, D)");
+  if (rw.sizes() != torch::IntArrayRef({s.H, s.D}) || rr.sizes() != torch::IntArrayRef({s.H, s.D}))
+    fail("r_w_bias and r_r_bias must be (H, D)");
+  if (mask.scalar_type() != torch::kBool || mask.sizes() != torch::IntArrayRef({s.B, s.Q, s.K}))
+    fail("mask must be bool (B, Q, K)");
+  const auto dt = q.scalar_type();
+  if (dt != torch::kFloat32 && dt != torch::kFloat64) fail("expected float32 or float64");
+  for (const auto* t : {&k, &v, &r, &rw, &rr})
+    if (t->scalar_type() != dt) fail("all inputs must have one dtype");
+  for (const auto* t : {&q, &k, &v, &r, &rw, &rr, &mask})
+    if (!t->device().is_cpu()) fail("expected CPU tensors");
+  return s;
+}
+
+// qa = scale (q + u), qb = scale (q + w) for one (b, h): q rows of length D at stride sq.
+template <typename T>
+void biased_queries(const T* q, int64_t sq, const T* u, const T* w, T scale, int64_t Q, int64_t D, T* qa, T* qb) {
+  for (int64_t i = 0; i < Q; ++i)
+    for (int64_t d = 0; d < D; ++d) {
+      const T x = q[i * sq + d];
+      qa[i * D + d] = scale * (x + u[d]);
+      qb[i * D + d] = scale * (x + w[d]);
+    }
+}
+
+struct ForwardArgs {
+  torch::Tensor q, k, v, r, rw, rr, mask;
+  double scale, dropatt;
+  uint64_t seed;
+};
+
+// Returns the output; fills P (B, H, Q, K) when `P` is defined (training: saved for backward).
+template <typename T>
+torch::Tensor forward_impl(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
+  const auto [B, Q, K, H, D, R] = s;
+  auto out = torch::empty({B, Q, H, D}, a.q.options());
+  const T* q = a.q.data_ptr<T>();
+  const T* k = a.k.data_ptr<T>();
+  const T* v = a.v.data_ptr<T>();
+  const T* r = a.r.data_ptr<T>();
+  const T* rw = a.rw.data_ptr<T>();
+  const T* rr = a.rr.data_ptr<T>();
+  const bool* mask = a.mask.data_ptr<bool>();
+  T* o = out.data_ptr<T>();
+  T* p_all = P.defined() ? P.data_ptr<T>() : nullptr;
+  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1), skb = a.k.stride(0), sk = a.k.stride(1);
+  const int64_t svb = a.v.stride(0), sv = a.v.stride(1), sr = a.r.stride(0);
+  const T scale = static_cast<T>(a.scale);
+  const bool drop = a.dropatt > 0.0;
+  at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
+    std::vector<T> qa(Q * D), qb(Q * D), raw(Q * R), local(p_all ? 0 : Q * K), dropped(drop ? Q * K : 0);
+    for (int64_t t = begin; t < end; ++t) {
+      const int64_t b = t / H, h = t % H;
+      biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa.data(), qb.data());
+      T* p = p_all ? p_all + t * Q * K : local.data();
+      gemm<T>(false, true, Q, K, D, 1, qa.data(), D, k + b * skb + h * D, sk, 0, p, K);
+      gemm<T>(false, true, Q, R, D, 1, qb.data(), D, r + h * D, sr, 0, raw.data(), R);
+      const T* shifted = raw.data() + (Q - 1);
+      for (int64_t i = 0; i < Q; ++i) softmax_row(p + i * K, shifted + i * K, mask + (b * Q + i) * K, K);
+      const T* pv = p;
+      if (drop) {
+        for (int64_t i = 0; i < Q; ++i)
+          drop_row(p + i * K, dropped.data() + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+        pv = dropped.data();
+      }
+      gemm<T>(false, false, Q, D, K, 1, pv, K, v + b * svb + h * D, sv, 0, o + b * Q * H * D + h * D, H * D);
+    }
+  });
+  return out;
+}
+
+struct Grads {
+  torch::Tensor dq, dk, dv, dr, drw, drr;
+};
+
+template <typename T>
+Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& P, const torch::Tensor& dout_in) {
+  const auto [B, Q, K, H, D, R] = s;
+  const auto dout = dout_in.contiguous();
+  Grads g{torch::empty({B, Q, H, D}, a.q.options()), torch::empty({B, K, H, D}, a.q.options()),
+          torch::empty({B, K, H, D}, a.q.options()), torch::empty({R, H, D}, a.q.options()),
+          torch::empty({H, D}, a.q.options()), torch::empty({H, D}, a.q.options())};
+  const T* q = a.q.data_ptr<T>();
+  const T* k = a.k.data_ptr<T>();
+  const T* v = a.v.data_ptr<T>();
+  const T* r = a.r.data_ptr<T>();
+  const T* rw = a.rw.data_ptr<T>();
+  const T* rr = a.rr.data_ptr<T>();
+  const T* p_all = P.data_ptr<T>();
+  const T* dO = dout.data_ptr<T>();
+  T* dq = g.dq.data_ptr<T>();
+  T* dk = g.dk.data_ptr<T>();
+  T* dv = g.dv.data_ptr<T>();
+  T* dr = g.dr.data_ptr<T>();
+  T* drw = g.drw.data_ptr<T>();
+  T* drr = g.drr.data_ptr<T>();
+  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1), skb = a.k.stride(0), sk = a.k.stride(1);
+  const int64_t svb = a.v.stride(0), sv = a.v.stride(1), sr = a.r.stride(0);
+  const int64_t HD = H * D, off = Q - 1;
+  const T scale = static_cast<T>(a.scale);
+  const bool drop = a.dropatt > 0.0;
+  const T keep_scale = static_cast<T>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
+  at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
+    std::vector<T> qa(Q * D), qb(Q * D), dP(Q * K), raw(Q * R), dqa(Q * D), dqb(Q * D), dropped(drop ? Q * K : 0);
+    for (int64_t h = begin; h < end; ++h) {
+      std::vector<T> su(D, T(0)), sw(D, T(0));
+      for (int64_t b = 0; b < B; ++b) {
+        const int64_t t = b * H + h;
+        const T* p = p_all + t * Q * K;
+        const T* dO_bh = dO + b * Q * HD + h * D;
+        const T* k_bh = k + b * skb + h * D;
+        const T* v_bh = v + b * svb + h * D;
+        const T* pv = p;
+        if (drop) {
+          for (int64_t i = 0; i < Q; ++i)
+            drop_row(p + i * K, dropped.data() + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+          pv = dropped.data();
+        }
+        gemm<T>(false, true, Q, K, D, 1, dO_bh, HD, v_bh, sv, 0, dP.data(), K);
+        gemm<T>(true, false, K, D, Q, 1, pv, K, dO_bh, HD, 0, dv + b * K * HD + h * D, HD);
+        if (drop) {
+          // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
+          for (int64_t i = 0; i < Q; ++i)
+            for (int64_t j = 0; j < K; ++j)
+              dP[i * K + j] = dropout_keeps(a.seed, static_cast<uint64_t>((t * Q + i) * K + j), a.dropatt)
+                                  ? dP[i * K + j] * keep_scale
+                                  : T(0);
+        }
+        for (int64_t i = 0; i < Q; ++i) softmax_backward_row(p + i * K, dP.data() + i * K, K);
+        biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa.data(), qb.data());
+        gemm<T>(false, false, Q, D, K, 1, dP.data(), K, k_bh, sk, 0, dqa.data(), D);
+        gemm<T>(true, false, K, D, Q, 1, dP.data(), K, qa.data(), D, 0, dk + b * K * HD + h * D, HD);
+        std::fill(raw.begin(), raw.begin() + off, T(0));
+        std::memcpy(raw.data() + off, dP.data(), sizeof(T) * Q * K);
+        std::fill(raw.begin() + off + Q * K, raw.end(), T(0));
+        gemm<T>(false, false, Q, D, R, 1, raw.data(), R, r + h * D, sr, 0, dqb.data(), D);
+        gemm<T>(true, false, R, D, Q, 1, raw.data(), R, qb.data(), D, b == 0 ? T(0) : T(1), dr + h * D, HD);
+        T* dq_bh = dq + b * Q * HD + h * D;
+        for (int64_t i = 0; i < Q; ++i)
+          for (int64_t d = 0; d < D; ++d) {
+            const T x = dqa[i * D + d], y = dqb[i * D + d];
+            dq_bh[i * HD + d] = scale * (x + y);
+            su[d] += x;
+            sw[d] += y;
+          }
+      }
+      for (int64_t d = 0; d < D; ++d) {
+        drw[h * D + d] = scale * su[d];
+        drr[h * D + d] = scale * sw[d];
+      }
+    }
+  });
+  return g;
+}
+
+using torch::autograd::AutogradContext;
+using torch::autograd::tensor_list;
+
+ForwardArgs prepare(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v, const torch::Tensor& r,
+                    const torch::Tensor& rw, const torch::Tensor& rr, const torch::Tensor& mask, double scale,
+                    double dropatt, uint64_t seed) {
+  return {packed_heads(q), packed_heads(k), packed_heads(v), packed_heads(r), rw.contiguous(), rr.contiguous(),
+          mask.contiguous(), scale, dropatt, seed};
+}
+
+torch::Tensor run_forward(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
+  return a.q.scalar_type() == torch::kFloat32 ? forward_impl<float>(a, s, P) : forward_impl<double>(a, s, P);
+}
+
+struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionFn> {
+  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q, const torch::Tensor& k,
+                               const torch::Tensor& v, const torch::Tensor& r, const torch::Tensor& rw,
+                               const torch::Tensor& rr, const torch::Tensor& mask, double scale, double dropatt,
+                               int64_t seed) {
+    const Shapes s = check_inputs(q, k, v, r, rw, rr, mask);
+    ForwardArgs a = prepare(q, k, v, r, rw, rr, mask, scale, dropatt, static_cast<uint64_t>(seed));
+    torch::Tensor P = torch::empty({s.B, s.H, s.Q, s.K}, q.options());
+    auto out = run_forward(a, s, P);
+    ctx->save_for_backward({a.q, a.k, a.v, a.r, a.rw, a.rr});
+    ctx->saved_data["mask"] = a.mask;
+    ctx->saved_data["P"] = P;
+    ctx->saved_data["scale"] = scale;
+    ctx->saved_data["dropatt"] = dropatt;
+    ctx->saved_data["seed"] = seed;
+    return out;
+  }
+  static tensor_list backward(AutogradContext* ctx, tensor_list grads) {
+    const auto saved = ctx->get_saved_variables();
+    ForwardArgs a{saved[0], saved[1], saved[2], saved[3], saved[4], saved[5],
+                  ctx->saved_data["mask"].toTensor(), ctx->saved_data["scale"].toDouble(),
+                  ctx->saved_data["dropatt"].toDouble(), static_cast<uint64_t>(ctx->saved_data["seed"].toInt())};
+    const Shapes s = check_inputs(a.q, a.k, a.v, a.r, a.rw, a.rr, a.mask);
+    const auto P = ctx->saved_data["P"].toTensor();
+    const Grads g = a.q.scalar_type() == torch::kFloat32 ? backward_impl<float>(a, s, P, grads[0])
+                                                         : backward_impl<double>(a, s, P, grads[0]);
+    return {g.dq, g.dk, g.dv, g.dr, g.drw, g.drr, torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
+  }
+};
+
+}  // namespace
+
+bool attention_blas_available() { return blas_gemm<float>() != nullptr && blas_gemm<double>() != nullptr; }
+
+torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                       const torch::Tensor& r, const torch::Tensor& r_w_bias,
+                                       const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
+                                       double dropatt, bool training) {
+  if (!(dropatt >= 0.0 && dropatt < 1.0))
+    throw Error("relative attention: dropatt must be in [0, 1), got " + std::to_string(dropatt));
+  const double rate = training ? dropatt : 0.0;
+  const uint64_t seed = rate > 0.0 ? draw_seed() : 0;
+  const bool needs_grad = torch::GradMode::is_enabled() &&
+                          (q.requires_grad() || k.requires_grad() || v.requires_grad() || r.requires_grad() ||
+                           r_w_bias.requires_grad() || r_r_bias.requires_grad());
+  if (needs_grad)
+    return RelativeAttentionFn::apply(q, k, v, r, r_w_bias, r_r_bias, mask, scale, rate, static_cast<int64_t>(seed));
+  // Inference: no autograd node and no saved probabilities.
+  const Shapes s = check_inputs(q, k, v, r, r_w_bias, r_r_bias, mask);
+  torch::NoGradGuard no_grad;
+  const ForwardArgs a = prepare(q, k, v, r, r_w_bias, r_r_bias, mask, scale, rate, seed);
+  torch::Tensor none;
+  return run_forward(a, s, none);
+}
+
+}  // namespace llanim::model

@@ -1,0 +1,35 @@
+// The fused CPU kernel of Transformer-XL's relative multi-head attention, forward and backward.
+// At the paper's sizes the attention is 256 small matrix products per layer and step (a batch of 8
+// x 32 heads); LibTorch's bmm runs those badly on this build, and the unfused form makes ~10
+// passes over the (B, H, Q, K) score tensor. Here each (sequence, head) pair is one task: its
+// three products go straight to BLAS (single-threaded inside the parallel loop), and the relative
+// shift, the bias terms, the mask, the softmax (and attention dropout) happen in cache on one
+// score row at a time. Backward recomputes what it needs from the saved probabilities.
+// relative_attention.h holds the same computation in plain tensor ops (the reference).
+#pragma once
+
+#include <torch/torch.h>
+
+namespace llanim::model {
+
+// q: (B, Q, H, D) queries, the last Q of the K key frames (query i sits at key position K - Q + i).
+// k, v: (B, K, H, D). r: (K + 1, H, D) positional keys for the distances K - 1, ..., 0, -1 (see
+// relative_distances). r_w_bias, r_r_bias: (H, D). mask: (B, Q, K) bool, true where query i may
+// attend to key j (a row without any true key gives a zero output row).
+// -> (B, Q, H, D) contiguous: sum_j p_ij v_j with
+//    p_i = softmax_j(scale * ((q_i + r_w_bias) . k_j + (q_i + r_r_bias) . r_{d(i, j)})) over the
+//    allowed keys, d(i, j) = K - Q + i - j; with dropatt > 0 in training the probabilities are
+//    dropped (counter-based, see dropout.h) and rescaled. float32 or float64, CPU.
+// Differentiable in q, k, v, r, r_w_bias and r_r_bias. Inner dims (H, D) must be packed
+// (stride(-1) == 1, stride(-2) == D); time and batch strides are free (views of fused
+// projections pass without copies); other layouts are copied.
+torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                       const torch::Tensor& r, const torch::Tensor& r_w_bias,
+                                       const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
+                                       double dropatt, bool training);
+
+// Whether the BLAS routines (sgemm_/dgemm_ of the libblas LibTorch loaded) were found; without
+// them the kernel falls back to LibTorch matrix products (slower, same results).
+bool attention_blas_available();
+
+}  // namespace llanim::model

@@ -1,0 +1,40 @@
+// Process-wide CPU settings for training and generation with LibTorch on this machine.
+//
+// Caching allocator: LibTorch's CPU allocator hands every tensor to malloc and back; for the
+// multi-megabyte activations of a training step glibc returns the pages to the system, and on this
+// machine touching fresh pages costs about 8 ms per MB (SPEC 6's sandbox; a 470 MB temporary takes
+// 3 s to first touch, an AdamW step over the paper model 7 s instead of 0.5 s). The caching
+// allocator keeps freed blocks of 64 KB and more in size classes (1/8 of a power of two apart) and
+// reuses them, so after the first step a training or generation loop allocates no fresh pages.
+// Cached free memory is capped (default: a third of physical memory); beyond the cap blocks go
+// back to the system.
+//
+// Flush-to-zero: denormal floats are 10-100x slower on x86; LibTorch's setFlushDenormal only sets
+// the calling thread, so it is set on every thread of the intra-op pool as well.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace llanim::model {
+
+struct CpuRuntimeOptions {
+  bool caching_allocator = true;
+  size_t max_cached_bytes = 0;   // 0 = a third of physical memory
+  bool flush_denormal = true;
+};
+
+// Installs the settings (idempotent; call after the thread count is set, before the models).
+void tune_cpu_runtime(const CpuRuntimeOptions& options = {});
+
+// Statistics of the caching allocator (zeros before it is installed).
+struct CachingAllocatorStats {
+  size_t cached_bytes = 0;      // free, held for reuse
+  size_t allocated_bytes = 0;   // handed out, in blocks of the cached sizes
+  int64_t hits = 0, misses = 0; // large allocations served from the cache / from the system
+};
+CachingAllocatorStats caching_allocator_stats();
+// Returns every cached free block to the system.
+void release_cached_memory();
+
+}  // namespace llanim::model

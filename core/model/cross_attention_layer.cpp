@@ -1,0 +1,52 @@
+// Cross layer (cross_attention_layer.h). Only the current frames' queries are computed (the UEA
+// code projects memory queries too and discards them).
+#include "core/model/cross_attention_layer.h"
+
+#include "core/model/dropout.h"
+
+namespace llanim::model {
+
+RelativeCrossAttentionImpl::RelativeCrossAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head,
+                                                       double dropout, double dropatt)
+    : n_head_(n_head), d_head_(d_head), dropout_(dropout), dropatt_(dropatt) {
+  const int64_t hd = n_head * d_head;
+  const auto no_bias = [](int64_t in, int64_t out) { return torch::nn::LinearOptions(in, out).bias(false); };
+  q_net = register_module("q_net", torch::nn::Linear(no_bias(d_model, hd)));
+  kv_net = register_module("kv_net", torch::nn::Linear(no_bias(d_model, 2 * hd)));
+  r_net = register_module("r_net", torch::nn::Linear(no_bias(d_model, hd)));
+  o_net = register_module("o_net", torch::nn::Linear(no_bias(hd, d_model)));
+  layer_norm = register_module("layer_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({d_model})));
+}
+
+torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const torch::Tensor& c,
+                                                  const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
+                                                  const torch::Tensor& r_r_bias, const torch::Tensor& mask,
+                                                  const torch::Tensor& mem, const torch::Tensor& cached,
+                                                  torch::Tensor* kv_out) {
+  torch::Tensor kv_mem;
+  if (cached.defined()) {
+    kv_mem = cached;
+  } else if (mem.defined() && mem.size(1) > 0) {
+    kv_mem = kv_net(mem);
+  }
+  const auto kv = join_memory(kv_mem, kv_net(c));   // (B, K, 2 hd)
+  if (kv_out) *kv_out = kv;
+  const auto attn = relative_attention(q_net(h), kv, r_net(r_emb), r_w_bias, r_r_bias, mask, dropatt_, is_training());
+  return layer_norm(dropout_add(h, o_net(attn), dropout_, is_training()));
+}
+
+CrossAttentionLayerImpl::CrossAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner,
+                                                 double dropout, double dropatt) {
+  attention = register_module("attention", RelativeCrossAttention(d_model, n_head, d_head, dropout, dropatt));
+  feed_forward = register_module("feed_forward", PositionwiseFeedForward(d_model, d_inner, dropout));
+}
+
+torch::Tensor CrossAttentionLayerImpl::forward(const torch::Tensor& h, const torch::Tensor& c,
+                                               const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
+                                               const torch::Tensor& r_r_bias, const torch::Tensor& mask,
+                                               const torch::Tensor& mem, const torch::Tensor& cached,
+                                               torch::Tensor* kv_out) {
+  return feed_forward(attention(h, c, r_emb, r_w_bias, r_r_bias, mask, mem, cached, kv_out));
+}
+
+}  // namespace llanim::model

@@ -1,0 +1,48 @@
+// One cross layer of the cross-attentive Transformer-XL (UEA GENEA 2023 entry, SPEC 2): queries
+// from the main agent's encoder output h, keys and values from the interlocutor stream c (the
+// interlocutor's projected input for the first cross layer, the previous cross layer's output
+// after it), both with the layer's memory in front, relative positions as in self-attention;
+// the residual is on the encoder stream: LayerNorm(h + Dropout(o_net(Attention))), then the
+// position-wise feed-forward block.
+#pragma once
+
+#include <torch/torch.h>
+
+#include "core/model/feed_forward.h"
+#include "core/model/relative_attention.h"
+
+namespace llanim::model {
+
+class RelativeCrossAttentionImpl : public torch::nn::Module {
+ public:
+  RelativeCrossAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head, double dropout, double dropatt);
+  // h: (B, Q, d_model) query stream; c: (B, Q, d_model) key/value stream (current frames);
+  // mem: (B, M, d_model) memory placed before c for the keys/values (undefined or M = 0: none);
+  // other arguments as RelativeMultiHeadAttention::forward. -> (B, Q, d_model).
+  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const torch::Tensor& r_emb,
+                        const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias, const torch::Tensor& mask,
+                        const torch::Tensor& mem, const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+
+  torch::nn::Linear q_net{nullptr}, kv_net{nullptr}, r_net{nullptr}, o_net{nullptr};
+  torch::nn::LayerNorm layer_norm{nullptr};
+
+ private:
+  int64_t n_head_, d_head_;
+  double dropout_, dropatt_;
+};
+TORCH_MODULE(RelativeCrossAttention);
+
+class CrossAttentionLayerImpl : public torch::nn::Module {
+ public:
+  CrossAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout,
+                          double dropatt);
+  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const torch::Tensor& r_emb,
+                        const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias, const torch::Tensor& mask,
+                        const torch::Tensor& mem, const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+
+  RelativeCrossAttention attention{nullptr};
+  PositionwiseFeedForward feed_forward{nullptr};
+};
+TORCH_MODULE(CrossAttentionLayer);
+
+}  // namespace llanim::model

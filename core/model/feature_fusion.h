@@ -1,0 +1,41 @@
+// The four LLAnimation input variants (SPEC 1), mapping one speaker's per-frame features and
+// speaker embedding S to the model width d:
+//   audio  (PASE+ only):  X = W_a [A, S] + b_a
+//   text   (Llama only):  X = W_t [T, S] + b_t
+//   concat (+):           X = W [A, T, S] + b
+//   cross  (x):           X_a = W_a [A, S] + b_a, X_t = W_t [T, S] + b_t,
+//                         X = softmax(X_a X_t^T / sqrt(d)) X_t   (audio queries, text keys/values)
+// One module serves both speakers (the shared input projection of SPEC 2). In the cross variant
+// the attention runs over the frames of the current segment, never across a clip boundary, and,
+// with `causal` (model.fusion_causal), never to text frames after the audio frame.
+#pragma once
+
+#include <string>
+
+#include <torch/torch.h>
+
+#include "core/model/model_config.h"
+
+namespace llanim::model {
+
+class FeatureFusionImpl : public torch::nn::Module {
+ public:
+  explicit FeatureFusionImpl(const ModelConfig& cfg);
+  // audio: (B, W, audio_dim) or undefined when the variant has no audio; text: (B, W, text_dim)
+  // or undefined; speaker: (B, W, speaker_dim) embeddings; clip_ids: (B, W) int64.
+  // -> (B, W, d_model).
+  torch::Tensor forward(const torch::Tensor& audio, const torch::Tensor& text, const torch::Tensor& speaker,
+                        const torch::Tensor& clip_ids);
+
+  // Present per variant: audio -> audio_projection; text -> text_projection;
+  // concat -> joint_projection; cross -> audio_projection and text_projection.
+  torch::nn::Linear audio_projection{nullptr}, text_projection{nullptr}, joint_projection{nullptr};
+
+ private:
+  std::string variant_;
+  int64_t d_model_;
+  bool causal_;
+};
+TORCH_MODULE(FeatureFusion);
+
+}  // namespace llanim::model

@@ -1,0 +1,47 @@
+// Sizes and options of the LLAnimation gesture model (the `model:` section of the config): the
+// input variant (SPEC 1: audio, text, concat or cross), feature dimensions, the cross-attentive
+// Transformer-XL's sizes (SPEC 2) and its segment / memory lengths. Torch-free.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "core/config/config.h"
+
+namespace llanim::model {
+
+struct ModelConfig {
+  std::string variant = "text";   // "audio" | "text" | "concat" | "cross"
+  int64_t text_dim = 4096;        // Llama-2 hidden size
+  int64_t audio_dim = 768;        // 3 x 256 PASE+ vectors per frame (or the built-in audio dim)
+  int64_t pose_dim = 501;         // root xyz + 6D per rotation joint
+  int64_t n_speakers = 17;
+  int64_t speaker_dim = 8;        // learned speaker embedding, concatenated to the features
+  int64_t d_model = 1024;
+  int64_t n_head = 32;
+  int64_t d_head = 32;
+  int64_t d_inner = 4096;
+  int64_t n_self_layers = 6;      // self-attention layers over the main agent
+  int64_t n_cross_layers = 2;     // cross layers, keys/values from the interlocutor
+  double dropout = 0.2;
+  double dropatt = 0.0;           // dropout on attention probabilities
+  int64_t seg_len = 90;           // W: frames per segment (one model call)
+  int64_t mem_len = 180;          // cached frames of memory; also the attention span
+  // Memory of the first cross layer: "main" (the UEA release: the main agent's encoder output,
+  // so memory keys come from the main agent and current keys from the interlocutor) or
+  // "interlocutor" (the interlocutor's own projected input, one timeline for keys and values).
+  std::string cross_memory = "main";
+  bool fusion_causal = true;      // cross variant: text frames after the audio query are masked
+  double init_std = 0.02;         // std of the N(0, std) init of r_w_bias and r_r_bias
+
+  // From the `model:` section; Error naming the key for an invalid value.
+  static ModelConfig from_config(const config::Config& cfg);
+  // Error naming the field when sizes or options are invalid.
+  void validate() const;
+
+  bool uses_text() const { return variant != "audio"; }
+  bool uses_audio() const { return variant != "text"; }
+  int64_t n_layers() const { return n_self_layers + n_cross_layers; }
+};
+
+}  // namespace llanim::model

@@ -1,0 +1,73 @@
+// Transformer-XL's relative multi-head self-attention ("RelPartialLearnableMultiHeadAttn",
+// Dai et al. 2019, section 3.3): scores (q_i + u) . k_j + (q_i + v) . W_r R_{i-j} with the
+// learnable biases u = r_w_bias, v = r_r_bias shared by all layers, the relative shift that turns
+// a product with the R table into per-distance scores, the segment mask, and the self-attention
+// module of one layer (fused q/k/v projection, no biases, post-LayerNorm residual).
+#pragma once
+
+#include <torch/torch.h>
+
+namespace llanim::model {
+
+// The relative shift. x: (..., Q, K + 1) scores against the distances K - 1, ..., 0, -1
+// (relative_distances) -> (..., Q, K) view with y[i, j] = x[i, Q - 1 - i + j], the score of
+// distance K - Q + i - j, for every j <= K - Q + i + 1 (the causal part and one more); entries
+// further right hold other rows' values and must be masked. This is Transformer-XL's
+// zero-pad-and-reshape trick with the zero column replaced by the distance -1, so the shift is a
+// pure view of the flat buffer (offset Q - 1, row length K): no padding copy.
+torch::Tensor rel_shift(const torch::Tensor& x);
+
+// query_clip: (B, Q), key_clip: (B, K) int64 clip ids, the queries being the last Q key frames.
+// -> (B, Q, K) bool: key j visible from query i iff j <= K - Q + i (no future), the distance
+// K - Q + i - j <= mem_len, and the clip ids match (memory of another clip is masked, also where
+// a stream crosses a clip boundary mid-segment).
+torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tensor& key_clip, int64_t mem_len);
+
+// The relative attention in plain tensor ops (einsum-like products, rel_shift, masked softmax):
+// the reference the fused kernel is tested against. Arguments as fused_relative_attention.
+torch::Tensor relative_attention_reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                           const torch::Tensor& r, const torch::Tensor& r_w_bias,
+                                           const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
+                                           double dropatt, bool training);
+
+// Keys/values of one attention layer for the memory frames, kept between segments in inference
+// (the projection weights do not change there, so caching them is exact).
+struct KeyValueCache {
+  torch::Tensor kv;   // (B, M, 2 * n_head * d_head): [keys | values] of the M memory frames
+};
+
+// One layer's relative self-attention: LayerNorm(w + Dropout(o_net(Attention(...)))).
+class RelativeMultiHeadAttentionImpl : public torch::nn::Module {
+ public:
+  RelativeMultiHeadAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head, double dropout, double dropatt);
+
+  // w: (B, Q, d_model) current frames; r_emb: (K + 1, d_model) position embeddings of the
+  // distances K - 1 .. -1 (K = M + Q); r_w_bias, r_r_bias: (n_head, d_head); mask: (B, Q, K);
+  // mem: (B, M, d_model) this layer's memory (undefined or M = 0: none). cached: keys/values of
+  // the memory from the previous call (used instead of projecting mem when given; inference only).
+  // kv_out, when not null, receives the keys/values of all K frames (B, K, 2 n_head d_head).
+  // -> (B, Q, d_model).
+  torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
+                        const torch::Tensor& r_r_bias, const torch::Tensor& mask, const torch::Tensor& mem,
+                        const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+
+  torch::nn::Linear qkv_net{nullptr}, r_net{nullptr}, o_net{nullptr};
+  torch::nn::LayerNorm layer_norm{nullptr};
+
+ private:
+  int64_t n_head_, d_head_;
+  double dropout_, dropatt_;
+};
+TORCH_MODULE(RelativeMultiHeadAttention);
+
+// The attention proper on projected tensors (q (B, Q, H*D), kv (B, K, 2*H*D) = [keys | values],
+// r_head (K + 1, H*D)) -> (B, Q, H*D): the fused kernel on the CPU, the reference elsewhere.
+torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv, const torch::Tensor& r_head,
+                                 const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
+                                 const torch::Tensor& mask, double dropatt, bool training);
+
+// Keys/values of the memory and the current frames, joined in time: (B, M + Q, 2*H*D).
+// kv_mem may be undefined (no memory).
+torch::Tensor join_memory(const torch::Tensor& kv_mem, const torch::Tensor& kv_cur);
+
+}  // namespace llanim::model

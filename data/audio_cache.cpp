@@ -1,0 +1,546 @@
+// `llanim embed-audio`: per-track audio features at the motion frame rate, cached by content
+// hashes (see audio_cache.h). Check everything, then encode what is stale on worker threads,
+// writing each track's .npy atomically and the index as tracks finish.
+#include "data/audio_cache.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <exception>
+#include <fstream>
+#include <mutex>
+#include <optional>
+#include <set>
+#include <thread>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "core/audio/frames.h"
+#include "core/audio/torchscript_encoder.h"
+#include "core/config/config.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "core/util/npy.h"
+
+namespace llanim::data {
+
+namespace {
+
+using json = nlohmann::json;
+using Clock = std::chrono::steady_clock;
+constexpr const char* kFormat = "llanim-audio-cache";
+constexpr int kVersion = 1;
+constexpr const char* kIndexFile = "audio_index.json";
+
+Role parse_role(const std::string& s, const fs::path& index) {
+  if (s == role_name(Role::MainAgent)) return Role::MainAgent;
+  if (s == role_name(Role::Interlocutor)) return Role::Interlocutor;
+  fail(index, "unknown role '" + s + "'");
+}
+
+std::string trim(const std::string& s) {
+  const auto a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const auto b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+std::string number_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+std::string seconds_text(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3f s", s);
+  return buf;
+}
+
+// One speaker side of one clip.
+struct AudioTrack {
+  std::string split, prefix;
+  Role role = Role::MainAgent;
+  Track src;
+  audio::AudioInfo info;
+  int64_t audio_frames = 0;  // from the WAV duration
+  int64_t frames = 0;        // N: the motion's when there is a BVH, else audio_frames
+  fs::path source;           // pase-npy: the .npy file
+  std::string wav_hash, source_hash;
+  bool stale = true;
+  bool done = false;         // output consistent with the index entry
+  std::string key() const { return split + "/" + prefix + "/" + role_name(role); }
+  std::string file() const { return AudioFeatureCache::track_file(split, prefix, role); }
+  std::string reference() const {
+    return src.has_bvh() ? "the motion (" + src.bvh.string() + ")"
+                         : "the audio (" + src.wav.string() + ", " + seconds_text(info.seconds()) + ")";
+  }
+};
+
+json track_json(const AudioTrack& t) {
+  return {{"split", t.split},
+          {"prefix", t.prefix},
+          {"role", role_name(t.role)},
+          {"wav", t.src.wav.string()},
+          {"wav_hash", t.wav_hash},
+          {"source", t.source.empty() ? json(nullptr) : json(t.source.string())},
+          {"source_hash", t.source_hash.empty() ? json(nullptr) : json(t.source_hash)},
+          {"frames", t.frames},
+          {"frames_from", t.src.has_bvh() ? "bvh" : "wav"},
+          {"audio_frames", t.audio_frames},
+          {"file", t.file()}};
+}
+
+struct IndexHeader {
+  std::string data_root, encoder_text, encoder_hash;
+  json settings;
+  double fps = 30.0;
+  int64_t dim = 0;
+};
+
+void write_index(const fs::path& cache, const IndexHeader& h, const std::vector<AudioTrack>& tracks, bool complete) {
+  json list = json::array();
+  for (const auto& t : tracks)
+    if (t.done) list.push_back(track_json(t));
+  const json index = {{"format", kFormat},
+                      {"version", kVersion},
+                      {"complete", complete},
+                      {"data_root", h.data_root},
+                      {"fps", h.fps},
+                      {"frame_rule", "frames = the BVH's frame count when the track has motion, else "
+                                     "round(WAV seconds * fps); frame t starts at sample floor(t * 16000 / fps)"},
+                      {"encoder", {{"id", h.encoder_text}, {"hash", h.encoder_hash}, {"dim", h.dim}, {"settings", h.settings}}},
+                      {"tracks", std::move(list)}};
+  fs_util::write_file_atomic(cache / kIndexFile, index.dump(1) + "\n");
+}
+
+json read_json(const fs::path& path) {
+  try {
+    return json::parse(fs_util::read_file(path));
+  } catch (const json::exception& e) {
+    fail(path, std::string("not valid JSON: ") + e.what());
+  }
+}
+
+// The previous index when readable and of this format (anything else is rebuilt).
+std::optional<json> read_old_index(const fs::path& cache) {
+  const fs::path p = cache / kIndexFile;
+  if (!fs::exists(p)) return std::nullopt;
+  try {
+    json j = read_json(p);
+    if (j.value("format", "") == kFormat && j.value("version", 0) == kVersion && j.contains("encoder") &&
+        j["encoder"].is_object())
+      return j;
+  } catch (const Error& e) {
+    spdlog::warn("{} (rebuilding the audio cache)", e.what());
+    return std::nullopt;
+  }
+  spdlog::warn("{}: not an audio index of this version (rebuilding the audio cache)", p.string());
+  return std::nullopt;
+}
+
+// Runs fn(i) for i in [0, n) on up to `threads` threads; the first exception stops the others
+// from taking new work and is rethrown after all have finished.
+template <class Fn>
+void parallel_for(size_t n, int threads, Fn fn) {
+  std::atomic<size_t> next{0};
+  std::atomic<bool> failed{false};
+  std::exception_ptr error;
+  std::mutex mu;
+  auto worker = [&] {
+    while (!failed) {
+      const size_t i = next++;
+      if (i >= n) break;
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!error) error = std::current_exception();
+        failed = true;
+      }
+    }
+  };
+  const int nt = std::max(1, std::min<int>(threads, static_cast<int>(n)));
+  std::vector<std::thread> pool;
+  for (int i = 1; i < nt; ++i) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+  if (error) std::rethrow_exception(error);
+}
+
+// The PASE+ file of a track: DIR/<split>/<stem>.npy, else DIR/<stem>.npy.
+fs::path find_pase_file(const fs::path& dir, const AudioTrack& t) {
+  const std::string stem = t.prefix + "_" + role_name(t.role) + ".npy";
+  const fs::path a = dir / t.split / stem, b = dir / stem;
+  if (fs::is_regular_file(a)) return a;
+  if (fs::is_regular_file(b)) return b;
+  fail(a, "missing PASE+ features for " + t.src.wav.string() + " (also looked for " + b.string() +
+              "; see scripts/extract_pase_plus.py)");
+}
+
+// Progress on stderr: one rewritten line on a terminal, a line every few seconds otherwise.
+class Progress {
+ public:
+  Progress(bool enabled, int64_t total) : enabled_(enabled), total_(total), start_(Clock::now()), last_(start_) {
+    tty_ = ::isatty(2) != 0;
+  }
+  void update(int64_t done, double audio_seconds, bool final) {
+    if (!enabled_ || total_ == 0) return;
+    const auto now = Clock::now();
+    const double since = std::chrono::duration<double>(now - last_).count();
+    if (!final && since < (tty_ ? 0.2 : 5.0)) return;
+    last_ = now;
+    const double wall = std::chrono::duration<double>(now - start_).count();
+    const double speed = wall > 0 ? audio_seconds / wall : 0.0;
+    const double eta = done > 0 && done < total_ ? wall * static_cast<double>(total_ - done) / done : 0.0;
+    std::fprintf(stderr, "%sembed-audio: %lld/%lld tracks, %.1f s of audio, %.0fx real time, ETA %.0f s%s",
+                 tty_ ? "\r" : "", static_cast<long long>(done), static_cast<long long>(total_), audio_seconds, speed,
+                 eta, tty_ && !final ? "   " : "\n");
+    std::fflush(stderr);
+  }
+
+ private:
+  bool enabled_, tty_ = false;
+  int64_t total_;
+  Clock::time_point start_, last_;
+};
+
+}  // namespace
+
+// ---- Encoder spec and options ----
+
+AudioEncoderSpec AudioEncoderSpec::parse(const std::string& text) {
+  AudioEncoderSpec s;
+  const auto with_path = [&](const std::string& prefix, Kind kind) {
+    s.kind = kind;
+    s.path = text.substr(prefix.size());
+    if (s.path.empty()) throw Error("audio.encoder: '" + text + "' needs a path after '" + prefix + "'");
+    return s;
+  };
+  if (text == "builtin") return s;
+  if (text.rfind("pase-npy:", 0) == 0) return with_path("pase-npy:", Kind::PaseNpy);
+  if (text.rfind("torchscript:", 0) == 0) return with_path("torchscript:", Kind::TorchScript);
+  throw Error("audio.encoder: unknown encoder '" + text + "' (builtin, pase-npy:DIR or torchscript:PATH)");
+}
+
+std::string AudioEncoderSpec::text() const {
+  switch (kind) {
+    case Kind::Builtin: return "builtin";
+    case Kind::PaseNpy: return "pase-npy:" + path.string();
+    case Kind::TorchScript: return "torchscript:" + path.string();
+  }
+  return "?";
+}
+
+EmbedAudioOptions EmbedAudioOptions::from_config(const config::Config& cfg) {
+  EmbedAudioOptions o;
+  if (!cfg.is_null("data.root")) o.data_root = cfg.get_string("data.root");
+  if (!cfg.is_null("prepare.out")) o.cache_dir = cfg.get_string("prepare.out");
+  o.encoder = AudioEncoderSpec::parse(cfg.get_string("audio.encoder"));
+  o.builtin = audio::BuiltinOptions::from_config(cfg);
+  o.resample_quality = audio::parse_resample_quality(cfg.get_string("audio.resample_quality"));
+  o.frame_tolerance = cfg.get_int("audio.frame_tolerance");
+  if (o.frame_tolerance < 0) throw Error("audio.frame_tolerance: must be >= 0");
+  o.torchscript_stack = cfg.get_int("audio.torchscript.stack");
+  if (o.torchscript_stack < 1) throw Error("audio.torchscript.stack: must be >= 1");
+  o.fps = cfg.get_double("data.fps");
+  return o;
+}
+
+std::string EmbedAudioReport::summary() const {
+  char buf[320];
+  const double speed = seconds > 0 ? audio_seconds / seconds : 0.0;
+  std::snprintf(buf, sizeof buf,
+                "processed %lld, skipped %lld tracks; %.1f s of audio in %.2f s (%.0fx real time); encoder %s, dim %lld",
+                static_cast<long long>(processed), static_cast<long long>(skipped), audio_seconds, seconds, speed,
+                encoder.c_str(), static_cast<long long>(dim));
+  return buf;
+}
+
+int64_t bvh_frame_count(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "cannot open BVH file");
+  std::string line;
+  bool motion = false;
+  long lineno = 0;
+  while (std::getline(in, line)) {
+    ++lineno;
+    const std::string s = trim(line);
+    if (!motion) {
+      motion = s == "MOTION";
+      continue;
+    }
+    if (s.empty()) continue;
+    if (s.rfind("Frames:", 0) != 0) fail_at(path, lineno, "expected 'Frames: N' after MOTION");
+    const std::string v = trim(s.substr(7));
+    char* end = nullptr;
+    const long long n = std::strtoll(v.c_str(), &end, 10);
+    if (v.empty() || *end != '\0' || n < 0) fail_at(path, lineno, "bad frame count '" + v + "'");
+    return n;
+  }
+  fail(path, motion ? "no 'Frames:' line after MOTION" : "no MOTION section");
+}
+
+// ---- embed-audio ----
+
+EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
+  const auto t0 = Clock::now();
+  if (options.data_root.empty()) throw Error("embed-audio: no corpus given (--data or data.root)");
+  if (options.cache_dir.empty()) throw Error("embed-audio: no cache directory given (--out or prepare.out)");
+  if (!(options.fps > 0)) throw Error("data.fps: must be positive");
+  if (options.frame_tolerance < 0) throw Error("audio.frame_tolerance: must be >= 0");
+  const fs::path root = fs::absolute(options.data_root).lexically_normal();
+  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+  const int threads = std::max(1, options.threads);
+
+  // ---- 1. Check every input before writing anything. ----
+  std::vector<AudioTrack> tracks;
+  for (const auto& split : options.splits) {
+    if (!fs::is_directory(root / split)) {
+      spdlog::info("embed-audio: no {} split under {}", split, root.string());
+      continue;
+    }
+    for (const Clip& c : read_split(root, split))
+      for (const Role role : {Role::MainAgent, Role::Interlocutor}) {
+        AudioTrack t;
+        t.split = split;
+        t.prefix = c.prefix;
+        t.role = role;
+        t.src = c.track(role);
+        tracks.push_back(std::move(t));
+      }
+  }
+  if (tracks.empty()) fail(root, "no trn, val or tst split with clips: nothing to embed");
+
+  AudioEncoderSpec spec = options.encoder;
+  if (spec.kind != AudioEncoderSpec::Kind::Builtin) spec.path = fs::absolute(spec.path).lexically_normal();
+  if (spec.kind == AudioEncoderSpec::Kind::PaseNpy && !fs::is_directory(spec.path))
+    fail(spec.path, "no such directory of PASE+ .npy files");
+
+  // ---- The encoder and its key (first: a bad module or setting fails before any hashing). ----
+  IndexHeader header;
+  header.data_root = root.string();
+  header.fps = options.fps;
+  header.encoder_text = spec.text();
+  std::optional<audio::BuiltinEncoder> builtin;
+  std::optional<audio::TorchScriptEncoder> script;
+  const std::string common = "|fps=" + std::to_string(options.fps);
+  const std::string resample = std::string("|resample=") + audio::resample_quality_name(options.resample_quality);
+  switch (spec.kind) {
+    case AudioEncoderSpec::Kind::Builtin:
+      builtin.emplace(options.builtin, options.fps);
+      header.dim = builtin->dim();
+      header.encoder_hash = fs_util::hash_bytes(options.builtin.key() + common + resample);
+      header.settings = {{"key", options.builtin.key()}, {"resample_quality", audio::resample_quality_name(options.resample_quality)}};
+      break;
+    case AudioEncoderSpec::Kind::TorchScript:
+      script.emplace(spec.path, options.torchscript_stack, options.fps);
+      header.dim = script->dim();
+      header.encoder_hash = fs_util::hash_bytes("torchscript-v1|" + fs_util::hash_file(spec.path) + "|stack=" +
+                                                std::to_string(options.torchscript_stack) + common + resample);
+      header.settings = {{"module", spec.path.string()},
+                         {"stack", options.torchscript_stack},
+                         {"module_dim", script->module_dim()},
+                         {"module_frames_per_second", script->module_fps()},
+                         {"resample_quality", audio::resample_quality_name(options.resample_quality)}};
+      break;
+    case AudioEncoderSpec::Kind::PaseNpy:
+      header.dim = 0;  // from the files
+      header.encoder_hash = fs_util::hash_bytes("pase-npy-v1" + common);
+      header.settings = {{"directory", spec.path.string()}, {"frame_tolerance", options.frame_tolerance}};
+      break;
+  }
+
+  // Every WAV header and duration, every PASE+ file; content hashes.
+  parallel_for(tracks.size(), threads, [&](size_t i) {
+    AudioTrack& t = tracks[i];
+    t.info = audio::read_audio_info(t.src.wav);
+    t.audio_frames = audio::frames_for_duration(t.info.frames, t.info.sample_rate, options.fps);
+    if (t.src.has_bvh()) {
+      t.frames = bvh_frame_count(t.src.bvh);
+      if (std::llabs(t.audio_frames - t.frames) > options.frame_tolerance)
+        fail(t.src.wav, "lasts " + seconds_text(t.info.seconds()) + " = " + std::to_string(t.audio_frames) +
+                            " frames at " + number_text(options.fps) + " fps, but the motion " + t.src.bvh.string() +
+                            " has " + std::to_string(t.frames) + " frames (they may differ by at most "
+                            "audio.frame_tolerance = " + std::to_string(options.frame_tolerance) + ")");
+    } else {
+      t.frames = t.audio_frames;
+    }
+    if (t.frames < 1) fail(t.src.wav, "too short: no motion frame at " + number_text(options.fps) + " fps");
+    if (spec.kind == AudioEncoderSpec::Kind::PaseNpy) {
+      t.source = find_pase_file(spec.path, t);
+      t.source_hash = fs_util::hash_file(t.source);
+    }
+    t.wav_hash = fs_util::hash_file(t.src.wav);
+  });
+
+  // ---- 2. What is up to date. ----
+  const auto old_index = read_old_index(cache);
+  std::map<std::string, json> old;
+  if (old_index && old_index->at("encoder").value("hash", "") == header.encoder_hash) {
+    for (const auto& e : old_index->value("tracks", json::array()))
+      if (e.is_object())
+        old[e.value("split", "") + "/" + e.value("prefix", "") + "/" + e.value("role", "")] = e;
+  }
+  std::set<std::string> old_keys;
+  if (old_index)
+    for (const auto& e : old_index->value("tracks", json::array()))
+      if (e.is_object()) old_keys.insert(e.value("split", "") + "/" + e.value("prefix", "") + "/" + e.value("role", ""));
+  int64_t stale = 0;
+  for (auto& t : tracks) {
+    const auto it = old.find(t.key());
+    const auto str = [](const json& e, const char* k) {
+      return e.contains(k) && e[k].is_string() ? e[k].get<std::string>() : std::string();
+    };
+    t.stale = it == old.end() || str(it->second, "wav_hash") != t.wav_hash ||
+              str(it->second, "source_hash") != t.source_hash || it->second.value("frames", int64_t{-1}) != t.frames ||
+              !fs::exists(cache / t.file());
+    t.done = !t.stale;
+    if (t.stale) ++stale;
+  }
+  if (spec.kind == AudioEncoderSpec::Kind::PaseNpy && stale < static_cast<int64_t>(tracks.size()))
+    header.dim = old_index->at("encoder").value("dim", int64_t{0});
+
+  EmbedAudioReport report;
+  report.encoder = header.encoder_text;
+  report.skipped = static_cast<int64_t>(tracks.size()) - stale;
+  fs::create_directories(cache);
+  // From here on an interrupted run leaves an index that lists only consistent tracks.
+  if (stale > 0) write_index(cache, header, tracks, false);
+
+  // ---- 3. Encode what is stale. ----
+  std::vector<size_t> todo;
+  for (size_t i = 0; i < tracks.size(); ++i)
+    if (tracks[i].stale) todo.push_back(i);
+  std::mutex mu;
+  Progress progress(options.progress, static_cast<int64_t>(todo.size()));
+  auto last_index = Clock::now();
+  double audio_seconds = 0.0;
+  int64_t finished = 0;
+
+  auto encode_track = [&](size_t k) {
+    AudioTrack& t = tracks[todo[k]];
+    torch::Tensor feats;  // (N, D) float32
+    if (spec.kind == AudioEncoderSpec::Kind::PaseNpy) {
+      torch::Tensor raw = npy::load(t.source);
+      if (!raw.is_floating_point()) fail(t.source, "expected floating-point features");
+      if (raw.dim() != 2) fail(t.source, "expected a 2-D array (frames, 768), got " + std::to_string(raw.dim()) + "-D");
+      feats = audio::fit_frame_count(raw.to(torch::kFloat32), t.frames, options.frame_tolerance, t.source, t.reference());
+      std::lock_guard<std::mutex> lock(mu);
+      if (header.dim == 0) header.dim = feats.size(1);
+      if (feats.size(1) != header.dim)
+        fail(t.source, std::to_string(feats.size(1)) + " features per frame, other clips have " + std::to_string(header.dim));
+    } else {
+      const audio::Audio a = audio::read_audio_16k(t.src.wav, options.resample_quality);
+      feats = builtin ? builtin->encode_tensor(a.samples, t.frames) : script->encode(a.samples, t.frames, t.src.wav.string());
+    }
+    const torch::Tensor half = feats.contiguous().to(torch::kFloat16);
+    if (!torch::isfinite(half).all().item<bool>())
+      fail(spec.kind == AudioEncoderSpec::Kind::PaseNpy ? t.source : t.src.wav,
+           "features are NaN/Inf or beyond the float16 range (|x| > 65504)");
+    npy::save(cache / t.file(), half);
+    std::lock_guard<std::mutex> lock(mu);
+    t.done = true;
+    ++finished;
+    audio_seconds += t.info.seconds();
+    const bool last = finished == static_cast<int64_t>(todo.size());
+    if (!last && std::chrono::duration<double>(Clock::now() - last_index).count() >= 1.0) {
+      write_index(cache, header, tracks, false);
+      last_index = Clock::now();
+    }
+    progress.update(finished, audio_seconds, last);
+  };
+  try {
+    parallel_for(todo.size(), script ? 1 : threads, encode_track);
+  } catch (...) {
+    try {
+      write_index(cache, header, tracks, false);  // what finished stays usable on the next run
+    } catch (...) {
+    }
+    throw;
+  }
+
+  // ---- 4. The complete index; outputs of tracks no longer in the corpus go. ----
+  write_index(cache, header, tracks, true);
+  std::set<std::string> live;
+  for (const auto& t : tracks) live.insert(t.key());
+  for (const auto& key : old_keys) {
+    if (live.count(key)) continue;
+    const auto a = key.find('/'), b = key.rfind('/');
+    const std::string role = key.substr(b + 1);
+    if (a == std::string::npos || a == b) continue;
+    if (role != role_name(Role::MainAgent) && role != role_name(Role::Interlocutor)) continue;
+    std::error_code ec;
+    fs::remove(cache / (key.substr(0, a) + "/" + key.substr(a + 1, b - a - 1) + "_" + role + ".audio.npy"), ec);
+  }
+
+  report.processed = finished;
+  report.audio_seconds = audio_seconds;
+  report.dim = header.dim;
+  report.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return report;
+}
+
+// ---- Read side ----
+
+std::string AudioFeatureCache::track_file(const std::string& split, const std::string& prefix, Role role) {
+  return split + "/" + prefix + "_" + role_name(role) + ".audio.npy";
+}
+
+AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
+  const fs::path ipath = dir / kIndexFile;
+  if (!fs::exists(ipath)) fail(dir, "no audio feature cache here (audio_index.json missing): run `llanim embed-audio`");
+  const json j = read_json(ipath);
+  if (j.value("format", "") != kFormat || j.value("version", 0) != kVersion)
+    fail(ipath, "not an audio feature index of version " + std::to_string(kVersion));
+  if (!j.value("complete", false))
+    fail(ipath, "the audio cache is incomplete (an earlier embed-audio stopped): run `llanim embed-audio` again");
+  AudioFeatureCache c;
+  c.dir_ = dir;
+  try {
+    c.fps_ = j.at("fps").get<double>();
+    c.dim_ = j.at("encoder").at("dim").get<int64_t>();
+    c.encoder_ = j.at("encoder").at("id").get<std::string>();
+    for (const auto& e : j.at("tracks")) {
+      Entry x;
+      x.split = e.at("split").get<std::string>();
+      x.prefix = e.at("prefix").get<std::string>();
+      x.role = parse_role(e.at("role").get<std::string>(), ipath);
+      x.frames = e.at("frames").get<int64_t>();
+      x.wav = e.at("wav").get<std::string>();
+      x.file = track_file(x.split, x.prefix, x.role);
+      c.by_key_[x.split + "/" + x.prefix + "/" + role_name(x.role)] = c.entries_.size();
+      c.entries_.push_back(std::move(x));
+    }
+  } catch (const json::exception& e) {
+    fail(ipath, std::string("malformed audio index: ") + e.what());
+  }
+  return c;
+}
+
+const AudioFeatureCache::Entry* AudioFeatureCache::find(const std::string& split, const std::string& prefix,
+                                                        Role role) const {
+  const auto it = by_key_.find(split + "/" + prefix + "/" + role_name(role));
+  return it == by_key_.end() ? nullptr : &entries_[it->second];
+}
+
+bool AudioFeatureCache::has(const std::string& split, const std::string& prefix, Role role) const {
+  return find(split, prefix, role) != nullptr;
+}
+
+torch::Tensor AudioFeatureCache::features(const std::string& split, const std::string& prefix, Role role) const {
+  const Entry* e = find(split, prefix, role);
+  if (!e) fail(dir_ / kIndexFile, "no audio features for " + split + "/" + prefix + "_" + role_name(role));
+  const fs::path p = dir_ / e->file;
+  const torch::Tensor t = npy::load(p);
+  if (t.dim() != 2 || t.size(0) != e->frames || t.size(1) != dim_)
+    fail(p, "expected (" + std::to_string(e->frames) + ", " + std::to_string(dim_) + ") features, got " +
+                std::to_string(t.dim()) + "-D " + (t.dim() >= 1 ? std::to_string(t.size(0)) : std::string("")) +
+                " rows");
+  return t.to(torch::kFloat32);
+}
+
+}  // namespace llanim::data

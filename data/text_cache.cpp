@@ -1,0 +1,322 @@
+// Text feature cache (see text_cache.h): embed-text's writer and the training-side reader.
+#include "data/text_cache.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "core/config/config.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "core/util/npy.h"
+#include "data/tsv.h"
+
+namespace llanim::data {
+
+namespace {
+
+using nlohmann::json;
+constexpr int kIndexVersion = 1;
+
+fs::path with_suffix(const fs::path& dir, const std::string& stem, const std::string& suffix) {
+  return dir / (stem + suffix);
+}
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  char buf[64];
+  const long t = std::lround(s);
+  if (t >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t % 3600) / 60);
+  else if (t >= 60) std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
+  else std::snprintf(buf, sizeof buf, "%lds", t);
+  return buf;
+}
+
+// First frame index t >= 0 with t / fps >= x.
+int64_t first_frame_at_or_after(double x, double fps) {
+  int64_t t = std::max<int64_t>(0, static_cast<int64_t>(std::floor(x * fps)));
+  while (static_cast<double>(t) / fps < x) ++t;
+  while (t > 0 && static_cast<double>(t - 1) / fps >= x) --t;
+  return t;
+}
+
+}  // namespace
+
+std::string text_track_stem(const std::string& split, const std::string& prefix, Role role) {
+  return split + "/" + prefix + "_" + role_name(role);
+}
+
+torch::Tensor expand_words_to_frames(const std::vector<double>& starts, const std::vector<double>& ends,
+                                     const torch::Tensor& emb, int64_t t0, int64_t t1, double fps) {
+  if (t1 < t0) throw Error("expand_words_to_frames: t1 < t0");
+  if (!(fps > 0)) throw Error("expand_words_to_frames: fps must be positive");
+  if (emb.dim() != 2 || emb.size(0) != static_cast<int64_t>(starts.size()) || starts.size() != ends.size())
+    throw Error("expand_words_to_frames: starts, ends and emb rows must agree");
+  const int64_t D = emb.size(1);
+  torch::Tensor out = torch::zeros({t1 - t0, D}, torch::kFloat32);
+  if (t1 == t0 || starts.empty()) return out;
+  const torch::Tensor e = emb.to(torch::kFloat32);
+  for (size_t w = 0; w < starts.size(); ++w) {  // in time order: a later word overwrites an overlap
+    const int64_t a = std::max(t0, first_frame_at_or_after(starts[w], fps));
+    const int64_t b = std::min(t1, first_frame_at_or_after(ends[w], fps));  // frames with t/fps < end
+    if (b > a) out.narrow(0, a - t0, b - a).copy_(e[static_cast<int64_t>(w)].expand({b - a, D}));
+  }
+  return out;
+}
+
+// ---- reader ---------------------------------------------------------------------------------
+
+TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
+  const fs::path ipath = dir / "text_index.json";
+  if (!fs::exists(ipath)) fail(dir, "no text feature cache here (text_index.json missing): run `llanim embed-text`");
+  json j;
+  try {
+    j = json::parse(fs_util::read_file(ipath));
+    TextFeatureCache c;
+    c.dir_ = dir;
+    c.dim_ = j.at("dim").get<int64_t>();
+    for (auto it = j.at("tracks").begin(); it != j.at("tracks").end(); ++it)
+      c.n_words_[it.key()] = it.value().at("n_words").get<int64_t>();
+    return c;
+  } catch (const json::exception& e) {
+    fail(ipath, std::string("bad text index: ") + e.what());
+  }
+}
+
+bool TextFeatureCache::has(const std::string& split, const std::string& prefix, Role role) const {
+  return n_words_.count(text_track_stem(split, prefix, role)) > 0;
+}
+
+std::vector<std::string> TextFeatureCache::tracks() const {
+  std::vector<std::string> t;
+  for (const auto& [k, v] : n_words_) t.push_back(k);
+  return t;
+}
+
+WordEmbeddings TextFeatureCache::words(const std::string& split, const std::string& prefix, Role role) const {
+  const std::string stem = text_track_stem(split, prefix, role);
+  const auto it = n_words_.find(stem);
+  if (it == n_words_.end()) fail(dir_ / "text_index.json", "no text features for " + stem);
+  WordEmbeddings w;
+  const fs::path table = with_suffix(dir_, stem, ".text.json");
+  try {
+    for (const auto& e : json::parse(fs_util::read_file(table))) {
+      w.starts.push_back(e.at("start").get<double>());
+      w.ends.push_back(e.at("end").get<double>());
+    }
+  } catch (const json::exception& e) {
+    fail(table, std::string("bad word table: ") + e.what());
+  }
+  const fs::path npy_path = with_suffix(dir_, stem, ".text.npy");
+  w.emb = npy::load(npy_path);
+  if (w.emb.dim() != 2 || w.emb.size(0) != it->second || w.emb.size(1) != dim_ ||
+      static_cast<int64_t>(w.starts.size()) != it->second)
+    fail(npy_path, "shape does not match the index (" + std::to_string(it->second) + " words, dim " +
+                       std::to_string(dim_) + ")");
+  return w;
+}
+
+torch::Tensor TextFeatureCache::frames(const std::string& split, const std::string& prefix, Role role,
+                                       int64_t num_frames, double fps) const {
+  const WordEmbeddings w = words(split, prefix, role);
+  return expand_words_to_frames(w.starts, w.ends, w.emb, 0, num_frames, fps);
+}
+
+// ---- writer ---------------------------------------------------------------------------------
+
+EmbedTextOptions EmbedTextOptions::from_config(const config::Config& cfg) {
+  EmbedTextOptions o;
+  if (!cfg.is_null("data.root")) o.data_root = cfg.get_string("data.root");
+  if (!cfg.is_null("text.out")) o.cache_dir = cfg.get_string("text.out");
+  if (!cfg.is_null("llm.model")) o.model = cfg.get_string("llm.model");
+  if (!cfg.is_null("llm.tokenizer")) o.tokenizer = cfg.get_string("llm.tokenizer");
+  o.fps = cfg.get_double("data.fps");
+  o.embed = llm::TextEmbedOptions::from_config(cfg);
+  o.llama = llm::LlamaOptions::from_config(cfg);
+  return o;
+}
+
+std::string EmbedTextReport::summary() const {
+  char buf[384];
+  const double rate = seconds > 0 ? static_cast<double>(tokens) / seconds : 0.0;
+  const double ratio = word_bytes > 0 ? static_cast<double>(frame_bytes) / static_cast<double>(word_bytes) : 0.0;
+  std::snprintf(buf, sizeof buf,
+                "processed %lld, skipped %lld tracks; %lld words, %lld tokens in %.2f s (%.0f tokens/s); cache %.2f MB "
+                "word-level float16 vs %.2f MB frame-level float32 over the spoken spans (%.1fx smaller)",
+                static_cast<long long>(processed), static_cast<long long>(skipped), static_cast<long long>(words),
+                static_cast<long long>(tokens), seconds, rate, static_cast<double>(word_bytes) / 1e6,
+                static_cast<double>(frame_bytes) / 1e6, ratio);
+  return buf;
+}
+
+namespace {
+
+struct TextTrack {
+  std::string split, prefix;
+  Role role = Role::MainAgent;
+  fs::path tsv;
+  std::string tsv_hash;
+  std::vector<Word> words;
+  llm::WordAlignment alignment;
+  std::string stem() const { return text_track_stem(split, prefix, role); }
+};
+
+}  // namespace
+
+EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::Config* cfg,
+                                 const std::function<void(const std::string&)>& progress_cb) {
+  using clock = std::chrono::steady_clock;
+  const auto t_start = clock::now();
+  if (options.data_root.empty()) throw Error("embed-text: no corpus given (--data or data.root)");
+  if (options.cache_dir.empty()) throw Error("embed-text: no cache directory given (--out or text.out)");
+  if (options.model.empty()) throw Error("embed-text: no model given (--model or llm.model)");
+  if (options.tokenizer.empty()) throw Error("embed-text: no tokenizer given (--tokenizer or llm.tokenizer)");
+  const auto progress = progress_cb ? progress_cb : [](const std::string& line) {
+    std::printf("%s\n", line.c_str());
+    std::fflush(stdout);
+  };
+  const fs::path root = fs::absolute(options.data_root).lexically_normal();
+  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+
+  // 1. Read and check every transcript, and the model and tokenizer, before writing anything.
+  std::vector<TextTrack> tracks;
+  for (const auto& split : options.splits) {
+    if (split != "trn" && !fs::is_directory(root / split)) continue;
+    for (const Clip& c : read_split(root, split))
+      for (const Role role : {Role::MainAgent, Role::Interlocutor}) {
+        TextTrack t;
+        t.split = split;
+        t.prefix = c.prefix;
+        t.role = role;
+        t.tsv = c.track(role).tsv;
+        t.tsv_hash = fs_util::hash_file(t.tsv);
+        t.words = read_transcript(t.tsv);
+        tracks.push_back(std::move(t));
+      }
+  }
+  const auto model = llm::LlamaModel::open(options.model, options.llama);
+  const llm::TextEmbedder embedder(model, llm::Tokenizer::load(options.tokenizer), options.embed);
+  const std::string key = embedder.key();
+  const int64_t D = embedder.dim();
+
+  // 2. What is already done: same key, same transcript hash, both files present.
+  const fs::path ipath = cache / "text_index.json";
+  json index = {{"version", kIndexVersion}, {"tracks", json::object()}};
+  if (fs::exists(ipath)) {
+    try {
+      const json old = json::parse(fs_util::read_file(ipath));
+      if (old.value("version", 0) == kIndexVersion && old.value("key", "") == key && old.contains("tracks"))
+        index["tracks"] = old["tracks"];
+      else
+        spdlog::info("embed-text: model, tokenizer or settings changed: recomputing every track");
+    } catch (const json::exception&) {
+      spdlog::warn("embed-text: unreadable {}: recomputing every track", ipath.string());
+    }
+  }
+  index["key"] = key;
+  index["dim"] = D;
+  index["model"] = {{"path", fs::absolute(options.model).string()},
+                    {"format", llm::format_name(model->checkpoint().format())},
+                    {"fingerprint", model->checkpoint().fingerprint()},
+                    {"config", model->config().describe()}};
+  index["tokenizer"] = {{"path", fs::absolute(options.tokenizer).string()}, {"hash", embedder.tokenizer().hash()}};
+  index["settings"] = {{"layer", options.embed.layer},
+                       {"window", embedder.window()},
+                       {"window_overlap", options.embed.window_overlap},
+                       {"dtype", "float16"}};
+  // Drop entries of tracks that are no longer in the corpus.
+  {
+    json kept = json::object();
+    for (const auto& t : tracks)
+      if (index["tracks"].contains(t.stem())) kept[t.stem()] = index["tracks"][t.stem()];
+    index["tracks"] = kept;
+  }
+  std::vector<TextTrack*> todo;
+  EmbedTextReport report;
+  for (auto& t : tracks) {
+    const std::string stem = t.stem();
+    const bool done = index["tracks"].contains(stem) && index["tracks"][stem].value("transcript_hash", "") == t.tsv_hash &&
+                      fs::exists(with_suffix(cache, stem, ".text.npy")) && fs::exists(with_suffix(cache, stem, ".text.json"));
+    if (done) {
+      ++report.skipped;
+    } else {
+      index["tracks"].erase(stem);
+      todo.push_back(&t);
+    }
+  }
+  std::vector<std::string> words_text;
+  int64_t todo_tokens = 0;
+  for (auto* t : todo) {
+    words_text.clear();
+    for (const auto& w : t->words) words_text.push_back(w.text);
+    t->alignment = llm::align_words(embedder.tokenizer(), words_text);
+    todo_tokens += static_cast<int64_t>(t->alignment.ids.size()) + 1;
+  }
+  fs::create_directories(cache);
+  if (cfg) cfg->save(cache / "text_config.yaml");
+  auto write_index = [&] { fs_util::write_file_atomic(ipath, index.dump(1) + "\n"); };
+  write_index();
+
+  // 3. Batches of tracks up to batch_tokens: one forward pass (one read of each layer) per batch.
+  const auto t_model = clock::now();
+  int64_t done_tokens = 0;
+  const int64_t total = static_cast<int64_t>(tracks.size());
+  for (size_t i0 = 0; i0 < todo.size();) {
+    size_t i1 = i0;
+    int64_t batch_tokens = 0;
+    while (i1 < todo.size() &&
+           (i1 == i0 || batch_tokens + static_cast<int64_t>(todo[i1]->alignment.ids.size()) + 1 <= options.embed.batch_tokens))
+      batch_tokens += static_cast<int64_t>(todo[i1++]->alignment.ids.size()) + 1;
+    std::vector<llm::WordAlignment> batch;
+    for (size_t i = i0; i < i1; ++i) batch.push_back(todo[i]->alignment);
+    const auto states = embedder.word_states(batch);
+    for (size_t i = i0; i < i1; ++i) {
+      const TextTrack& t = *todo[i];
+      const std::string stem = t.stem();
+      json table = json::array();
+      for (size_t w = 0; w < t.words.size(); ++w) {
+        std::vector<int64_t> ids;
+        for (int64_t j : t.alignment.word_tokens[w]) ids.push_back(t.alignment.ids[static_cast<size_t>(j)]);
+        table.push_back({{"start", t.words[w].start}, {"end", t.words[w].end}, {"text", t.words[w].text}, {"tokens", ids}});
+      }
+      npy::save(with_suffix(cache, stem, ".text.npy"), states[i - i0].to(torch::kFloat16));
+      fs_util::write_file_atomic(with_suffix(cache, stem, ".text.json"), table.dump() + "\n");
+      index["tracks"][stem] = {{"split", t.split},
+                               {"prefix", t.prefix},
+                               {"role", role_name(t.role)},
+                               {"transcript", t.tsv.string()},
+                               {"transcript_hash", t.tsv_hash},
+                               {"n_words", static_cast<int64_t>(t.words.size())},
+                               {"n_tokens", static_cast<int64_t>(t.alignment.ids.size())}};
+      ++report.processed;
+      report.words += static_cast<int64_t>(t.words.size());
+    }
+    write_index();
+    done_tokens += batch_tokens;
+    const double el = std::chrono::duration<double>(clock::now() - t_model).count();
+    const double rate = el > 0 ? static_cast<double>(done_tokens) / el : 0.0;
+    char line[256];
+    std::snprintf(line, sizeof line, "embed-text: tracks %lld/%lld done (%lld skipped), %.0f tokens/s, ETA %s",
+                  static_cast<long long>(report.processed + report.skipped), static_cast<long long>(total),
+                  static_cast<long long>(report.skipped), rate,
+                  format_duration(rate > 0 ? static_cast<double>(todo_tokens - done_tokens) / rate : 0.0).c_str());
+    progress(line);
+    i0 = i1;
+  }
+  index["complete"] = true;
+  write_index();
+  report.tokens = embedder.tokens_processed();
+  for (const auto& t : tracks) {
+    report.word_bytes += static_cast<int64_t>(t.words.size()) * D * 2;
+    double end = 0;
+    for (const auto& w : t.words) end = std::max(end, w.end);
+    report.frame_bytes += static_cast<int64_t>(std::ceil(end * options.fps)) * D * 4;
+  }
+  report.seconds = std::chrono::duration<double>(clock::now() - t_start).count();
+  return report;
+}
+
+}  // namespace llanim::data

@@ -1,0 +1,291 @@
+// librosa-compatible onset detection (see onset.h) in float64: the STFT with LibTorch's FFT in
+// cache-sized blocks of frames, the sparse mel projection and everything after on plain vectors.
+#include "eval/onset.h"
+
+#include <algorithm>
+#include <cfloat>
+#include <cmath>
+#include <complex>
+#include <limits>
+
+#include <torch/torch.h>
+
+#include "core/util/error.h"
+
+namespace llanim::eval {
+
+PadMode parse_pad_mode(const std::string& text) {
+  if (text == "constant") return PadMode::Constant;
+  if (text == "reflect") return PadMode::Reflect;
+  throw Error("pad mode must be constant or reflect, got '" + text + "'");
+}
+
+Backtrack parse_backtrack(const std::string& text) {
+  if (text == "none") return Backtrack::None;
+  if (text == "rms") return Backtrack::Rms;
+  if (text == "envelope") return Backtrack::Envelope;
+  throw Error("backtrack must be none, rms or envelope, got '" + text + "'");
+}
+
+const char* backtrack_name(Backtrack b) {
+  switch (b) {
+    case Backtrack::None: return "none";
+    case Backtrack::Rms: return "rms";
+    case Backtrack::Envelope: return "envelope";
+  }
+  return "none";
+}
+
+namespace {
+
+constexpr double kMinLogHz = 1000.0;
+constexpr double kFsp = 200.0 / 3.0;
+const double kMinLogMel = kMinLogHz / kFsp;  // 15
+const double kLogStep = std::log(6.4) / 27.0;
+
+int frames_of(double seconds, int sr, int hop) {
+  // numpy: `seconds * sr // hop` on floats.
+  return static_cast<int>(std::floor((seconds * sr) / hop));
+}
+
+}  // namespace
+
+double hz_to_mel(double hz) {
+  if (hz >= kMinLogHz) return kMinLogMel + std::log(hz / kMinLogHz) / kLogStep;
+  return hz / kFsp;
+}
+
+double mel_to_hz(double mel) {
+  if (mel >= kMinLogMel) return kMinLogHz * std::exp(kLogStep * (mel - kMinLogMel));
+  return kFsp * mel;
+}
+
+std::vector<double> mel_filterbank(int sr, int n_fft, int n_mels, double fmin, double fmax) {
+  if (sr <= 0 || n_fft <= 0 || n_mels <= 0) throw Error("mel filterbank: bad sizes");
+  if (fmax <= 0) fmax = sr / 2.0;
+  const int bins = 1 + n_fft / 2;
+  // mel_frequencies(n_mels + 2, fmin, fmax): numpy.linspace on the mel scale, back to Hz.
+  const int m = n_mels + 2;
+  const double lo = hz_to_mel(fmin), hi = hz_to_mel(fmax);
+  std::vector<double> mel_f(m);
+  const double step = (hi - lo) / (m - 1);
+  for (int i = 0; i < m; ++i) mel_f[i] = mel_to_hz(i == m - 1 ? hi : lo + i * step);
+  std::vector<double> w(static_cast<size_t>(n_mels) * bins, 0.0);
+  for (int i = 0; i < n_mels; ++i) {
+    const double d0 = mel_f[i + 1] - mel_f[i], d1 = mel_f[i + 2] - mel_f[i + 1];
+    const double enorm = 2.0 / (mel_f[i + 2] - mel_f[i]);
+    for (int k = 0; k < bins; ++k) {
+      const double f = double(k) * sr / n_fft;  // fft_frequencies
+      const double lower = -(mel_f[i] - f) / d0, upper = (mel_f[i + 2] - f) / d1;
+      // librosa keeps the weights in float32: the triangle is stored, then scaled in place.
+      const float tri = static_cast<float>(std::max(0.0, std::min(lower, upper)));
+      w[static_cast<size_t>(i) * bins + k] = static_cast<float>(double(tri) * enorm);
+    }
+  }
+  return w;
+}
+
+PeakPickFrames peak_pick_frames(const OnsetOptions& o, int sr, int hop) {
+  return {frames_of(o.pre_max, sr, hop), frames_of(o.post_max, sr, hop) + 1,
+          frames_of(o.pre_avg, sr, hop), frames_of(o.post_avg, sr, hop) + 1,
+          frames_of(o.wait, sr, hop)};
+}
+
+std::vector<int64_t> peak_pick(const std::vector<double>& x, int pre_max, int post_max, int pre_avg,
+                               int post_avg, double delta, int wait) {
+  if (pre_max < 0 || pre_avg < 0 || wait < 0 || post_max <= 0 || post_avg <= 0 || delta < 0)
+    throw Error("peak_pick: pre_max, pre_avg, wait must be >= 0, post_max, post_avg > 0, delta >= 0");
+  const int64_t n = static_cast<int64_t>(x.size());
+  std::vector<int64_t> peaks;
+  if (n == 0) return peaks;
+  const auto max_of = [&](int64_t a, int64_t b) {
+    return *std::max_element(x.begin() + std::max<int64_t>(0, a), x.begin() + std::min(b, n));
+  };
+  const auto mean_of = [&](int64_t a, int64_t b) {
+    a = std::max<int64_t>(0, a);
+    b = std::min(b, n);
+    double s = 0;
+    for (int64_t i = a; i < b; ++i) s += x[static_cast<size_t>(i)];
+    return s / double(b - a);
+  };
+  // The first frame is special-cased in librosa: only the post windows apply.
+  int64_t i = 1;
+  if (x[0] >= max_of(0, post_max) && x[0] >= mean_of(0, post_avg) + delta) {
+    peaks.push_back(0);
+    i = wait + 1;
+  }
+  while (i < n) {
+    const double v = x[static_cast<size_t>(i)];
+    if (v != max_of(i - pre_max, i + post_max) || v < mean_of(i - pre_avg, i + post_avg) + delta) {
+      ++i;
+      continue;
+    }
+    peaks.push_back(i);
+    i += wait + 1;
+  }
+  return peaks;
+}
+
+std::vector<int64_t> onset_backtrack(const std::vector<int64_t>& events, const std::vector<double>& e) {
+  std::vector<int64_t> minima{0};
+  for (size_t i = 1; i + 1 < e.size(); ++i)
+    if (e[i] <= e[i - 1] && e[i] < e[i + 1]) minima.push_back(static_cast<int64_t>(i));
+  std::vector<int64_t> out;
+  out.reserve(events.size());
+  for (const int64_t ev : events) {
+    const auto it = std::upper_bound(minima.begin(), minima.end(), ev);
+    out.push_back(*(it - 1));  // minima[0] == 0 <= ev
+  }
+  return out;
+}
+
+std::vector<double> OnsetAnalysis::onset_times() const {
+  std::vector<double> t;
+  t.reserve(onsets.size());
+  for (const int64_t f : onsets) t.push_back(frame_time(f));
+  return t;
+}
+
+OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const SpectralOptions& s,
+                            const OnsetOptions& o, bool keep_spectrogram) {
+  if (y.empty()) throw Error("onset detection: empty signal");
+  if (sr <= 0 || s.n_fft < 2 || s.hop_length < 1 || s.n_mels < 1 || o.lag < 1 || o.max_size < 1)
+    throw Error("onset detection: bad parameters (sample rate, n_fft, hop_length, n_mels, lag, max_size)");
+  torch::NoGradGuard no_grad;
+  const auto f64 = torch::TensorOptions().dtype(torch::kFloat64);
+  const int64_t n = static_cast<int64_t>(y.size()), N = s.n_fft, hop = s.hop_length;
+  // Centred frames: n_fft / 2 samples of padding on both sides (zeros, or numpy's 'reflect').
+  const int64_t p = s.center ? N / 2 : 0;
+  if (!s.center && n < N) throw Error("onset detection: uncentred frames need at least n_fft samples");
+  if (s.center && s.pad_mode == PadMode::Reflect && n <= p)
+    throw Error("onset detection: reflect padding needs more than " + std::to_string(p) + " samples, got " +
+                std::to_string(n));
+  std::vector<double> xp(static_cast<size_t>(n + 2 * p), 0.0);
+  std::copy(y.begin(), y.end(), xp.begin() + p);
+  if (s.center && s.pad_mode == PadMode::Reflect)
+    for (int64_t i = 1; i <= p; ++i) {
+      xp[static_cast<size_t>(p - i)] = y[static_cast<size_t>(i)];
+      xp[static_cast<size_t>(p + n - 1 + i)] = y[static_cast<size_t>(n - 1 - i)];
+    }
+  const int64_t T = 1 + (static_cast<int64_t>(xp.size()) - N) / hop;
+  const int64_t bins = N / 2 + 1, M = s.n_mels;
+  std::vector<double> window(static_cast<size_t>(N));
+  for (int64_t k = 0; k < N; ++k) window[static_cast<size_t>(k)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * double(k) / double(N));
+  // Power spectrum |X|^2, (T, bins). Frames go through the FFT in blocks that stay in cache (one
+  // whole-clip frame matrix would be mostly page faults).
+  std::vector<double> power(static_cast<size_t>(T * bins));
+  {
+    constexpr int64_t kBlock = 64;
+    std::vector<double> frames(static_cast<size_t>(kBlock * N));
+    const double* px = xp.data();
+    for (int64_t t0 = 0; t0 < T; t0 += kBlock) {
+      const int64_t nb = std::min(kBlock, T - t0);
+      for (int64_t t = 0; t < nb; ++t) {
+        const double* src = px + (t0 + t) * hop;
+        double* dst = frames.data() + t * N;
+        for (int64_t k = 0; k < N; ++k) dst[k] = src[k] * window[static_cast<size_t>(k)];
+      }
+      const auto spec = torch::fft::rfft(torch::from_blob(frames.data(), {nb, N}, f64), N, 1).contiguous();
+      const auto* z = reinterpret_cast<const std::complex<double>*>(spec.data_ptr<c10::complex<double>>());
+      double* dst = power.data() + t0 * bins;
+      for (int64_t i = 0; i < nb * bins; ++i) dst[i] = std::norm(z[i]);
+    }
+  }
+
+  // Mel projection over each filter's nonzero bins only, then power_to_db.
+  const std::vector<double> fb = mel_filterbank(sr, static_cast<int>(N), s.n_mels, s.fmin, s.fmax);
+  std::vector<int64_t> lo_bin(static_cast<size_t>(M), 0), hi_bin(static_cast<size_t>(M), 0);
+  for (int64_t m = 0; m < M; ++m) {
+    const double* w = fb.data() + m * bins;
+    int64_t a = 0, b = bins;
+    while (a < bins && w[a] == 0.0) ++a;
+    while (b > a && w[b - 1] == 0.0) --b;
+    lo_bin[static_cast<size_t>(m)] = a;
+    hi_bin[static_cast<size_t>(m)] = b;
+  }
+  std::vector<double> dbv(static_cast<size_t>(T * M));
+  const double ref_db = 10.0 * std::log10(std::max(s.amin, 1.0));
+  double db_max = -std::numeric_limits<double>::infinity();
+  for (int64_t t = 0; t < T; ++t) {
+    const double* p = power.data() + t * bins;
+    for (int64_t m = 0; m < M; ++m) {
+      const double* w = fb.data() + m * bins;
+      double v = 0;
+      for (int64_t k = lo_bin[static_cast<size_t>(m)]; k < hi_bin[static_cast<size_t>(m)]; ++k) v += w[k] * p[k];
+      const double d = 10.0 * std::log10(std::max(v, s.amin)) - ref_db;
+      dbv[static_cast<size_t>(t * M + m)] = d;
+      db_max = std::max(db_max, d);
+    }
+  }
+  if (s.top_db > 0)
+    for (double& d : dbv) d = std::max(d, db_max - s.top_db);
+
+  OnsetAnalysis out;
+  out.sample_rate = sr;
+  out.hop_length = s.hop_length;
+  out.frames = static_cast<int>(T);
+  out.n_mels = s.n_mels;
+
+  // Onset strength: positive flux against the (max-filtered) previous frame, mean over bands.
+  const double* S = dbv.data();
+  std::vector<double> ref;
+  const double* R = S;
+  if (o.max_size > 1) {  // scipy.ndimage.maximum_filter1d(S, max_size, axis=bands), mode 'reflect'
+    ref.resize(static_cast<size_t>(T * M));
+    const int64_t half = o.max_size / 2;
+    for (int64_t t = 0; t < T; ++t)
+      for (int64_t m = 0; m < M; ++m) {
+        double best = -std::numeric_limits<double>::infinity();
+        for (int64_t j = m - half; j < m - half + o.max_size; ++j) {
+          int64_t r = j;
+          while (r < 0 || r >= M) r = r < 0 ? -r - 1 : 2 * M - r - 1;
+          best = std::max(best, S[t * M + r]);
+        }
+        ref[static_cast<size_t>(t * M + m)] = best;
+      }
+    R = ref.data();
+  }
+  const int64_t lag = o.lag;
+  const int64_t pad = lag + (s.center ? N / (2 * hop) : 0);
+  out.envelope.assign(static_cast<size_t>(T), 0.0);
+  for (int64_t t = pad; t < T; ++t) {
+    const int64_t a = t - pad;  // flux between frames a and a + lag
+    if (a + lag >= T) break;
+    double sum = 0;
+    for (int64_t m = 0; m < M; ++m) sum += std::max(0.0, S[(a + lag) * M + m] - R[a * M + m]);
+    out.envelope[static_cast<size_t>(t)] = sum / double(M);
+  }
+
+  // Frame RMS from the magnitude spectrum (librosa.feature.rms(S=|STFT|, frame_length=n_fft)):
+  // the DC and (even n_fft) Nyquist bins count half.
+  out.rms.resize(static_cast<size_t>(T));
+  for (int64_t t = 0; t < T; ++t) {
+    const double* p = power.data() + t * bins;
+    double sum = 0;
+    for (int64_t k = 0; k < bins; ++k) sum += p[k];
+    sum -= 0.5 * p[0];
+    if (N % 2 == 0) sum -= 0.5 * p[bins - 1];
+    out.rms[static_cast<size_t>(t)] = std::sqrt(2.0 * sum / double(N * N));
+  }
+
+  // onset_detect: normalise, peak-pick, backtrack.
+  std::vector<double> env = out.envelope;
+  const double lo = *std::min_element(env.begin(), env.end());
+  for (double& v : env) v -= lo;
+  const double hi = *std::max_element(env.begin(), env.end());
+  const bool finite = std::all_of(env.begin(), env.end(), [](double v) { return std::isfinite(v); });
+  if (hi > 0 && finite) {
+    for (double& v : env) v /= hi + DBL_MIN;
+    const PeakPickFrames w = peak_pick_frames(o, sr, s.hop_length);
+    out.peaks = peak_pick(env, w.pre_max, w.post_max, w.pre_avg, w.post_avg, o.delta, w.wait);
+  }
+  switch (o.backtrack) {
+    case Backtrack::None: out.onsets = out.peaks; break;
+    case Backtrack::Rms: out.onsets = onset_backtrack(out.peaks, out.rms); break;
+    case Backtrack::Envelope: out.onsets = onset_backtrack(out.peaks, env); break;
+  }
+  if (keep_spectrogram) out.mel_db.assign(dbv.begin(), dbv.end());
+  return out;
+}
+
+}  // namespace llanim::eval

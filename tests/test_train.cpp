@@ -1,0 +1,196 @@
+// End-to-end tests of `llanim train` and `llanim generate` on a tiny synthetic corpus: a resumed
+// run ends with bit-identical weights, the loss falls, NaN inputs stop the run with a message
+// naming the step and the term, generated BVH reads back with the clip's frame count, and bad
+// run directories are clear errors.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/motion/bvh.h"
+#include "core/util/npy.h"
+#include "data/motion_cache.h"
+#include "test_util.h"
+#include "train/checkpoint.h"
+
+namespace llanim {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::run_llanim;
+
+// A tiny model and schedule; every test trains the same configuration, on one thread (two
+// OpenMP threads on a tiny model only add synchronisation, and other tests run beside it).
+const std::string kTiny =
+    " --set model.variant=audio --set model.d_model=32 --set model.n_head=2 --set model.d_head=16"
+    " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
+    " --set model.mem_len=30 --set model.dropout=0.1 --set model.n_speakers=4 --set model.audio_dim=0"
+    " --set model.text_dim=0 --set train.batch=4 --set train.lr=1e-3 --set train.log_every=1"
+    " --set train.val_every=1 --set train.checkpoint_every=1 --quiet";
+
+class TrainCommand : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new testing::ScratchDir();
+    const fs::path corpus = *root_ / "corpus", cache = *root_ / "cache";
+    auto run = [](const std::string& args) {
+      const auto r = run_llanim("--threads 1 " + args);
+      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
+    };
+    run("synth --out " + corpus.string() +
+        " --set synth.clips=4 --set synth.seconds=8 --set synth.speakers=2");
+    run("prepare --data " + corpus.string() + " --out " + cache.string());
+    run("embed-audio --data " + corpus.string() + " --out " + cache.string());
+  }
+  static void TearDownTestSuite() {
+    delete root_;
+    root_ = nullptr;
+  }
+  static fs::path cache() { return *root_ / "cache"; }
+  static fs::path corpus() { return *root_ / "corpus"; }
+  static std::string train_args(const fs::path& out, int epochs) {
+    return "--threads 1 train --cache " + cache().string() + " --out " + out.string() + " --set train.epochs=" +
+           std::to_string(epochs) + kTiny;
+  }
+  static testing::ScratchDir* root_;
+};
+testing::ScratchDir* TrainCommand::root_ = nullptr;
+
+std::map<std::string, torch::Tensor> final_weights(const fs::path& run) {
+  return train::load_weights(train::resolve_checkpoint(run, "last"));
+}
+
+std::vector<nlohmann::json> read_jsonl(const fs::path& file) {
+  std::vector<nlohmann::json> out;
+  std::ifstream in(file);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty()) out.push_back(nlohmann::json::parse(line));
+  return out;
+}
+
+TEST_F(TrainCommand, ResumedRunEndsWithBitIdenticalWeights) {
+  testing::ScratchDir tmp;
+  const auto a = run_llanim(train_args(tmp / "straight", 2));
+  ASSERT_EQ(a.status, 0) << a.output;
+  // Interrupted mid-epoch (the memory is checkpointed too), then resumed twice.
+  const auto b1 = run_llanim(train_args(tmp / "resumed", 2) + " --stop-after-steps 7");
+  ASSERT_EQ(b1.status, 0) << b1.output;
+  EXPECT_NE(b1.output.find("stopped"), std::string::npos) << b1.output;
+  const auto b2 = run_llanim("--threads 1 train --resume " + (tmp / "resumed").string() + " --stop-after-steps 30 --quiet");
+  ASSERT_EQ(b2.status, 0) << b2.output;
+  const auto b3 = run_llanim("--threads 1 train --resume " + (tmp / "resumed").string() + " --quiet");
+  ASSERT_EQ(b3.status, 0) << b3.output;
+  EXPECT_NE(b3.output.find("finished"), std::string::npos) << b3.output;
+  const auto wa = final_weights(tmp / "straight"), wb = final_weights(tmp / "resumed");
+  ASSERT_EQ(wa.size(), wb.size());
+  ASSERT_GT(wa.size(), 10u);
+  for (const auto& [name, t] : wa) EXPECT_TRUE(torch::equal(t, wb.at(name))) << name;
+  // metrics.jsonl of the resumed run has each step once, as the uninterrupted run.
+  const auto ma = read_jsonl(tmp / "straight" / "metrics.jsonl"), mb = read_jsonl(tmp / "resumed" / "metrics.jsonl");
+  ASSERT_EQ(ma.size(), mb.size());
+  for (size_t i = 0; i < ma.size(); ++i) {
+    EXPECT_EQ(ma[i].value("step", -1), mb[i].value("step", -1));
+    if (ma[i].contains("loss")) EXPECT_EQ(ma[i]["loss"].get<double>(), mb[i]["loss"].get<double>()) << i;
+  }
+  // The run directory is self-contained.
+  for (const char* f : {"config.yaml", "train.log", "normalizer.json", "skeleton.bvh", "checkpoints/best"})
+    EXPECT_TRUE(fs::exists(tmp / "resumed" / f)) << f;
+}
+
+TEST_F(TrainCommand, LossFallsAndEveryTermIsLogged) {
+  testing::ScratchDir tmp;
+  const auto r = run_llanim(train_args(tmp / "run", 6));
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto lines = read_jsonl(tmp / "run" / "metrics.jsonl");
+  std::vector<double> train_loss, val_loss;
+  for (const auto& j : lines) {
+    if (j.contains("val_loss")) {
+      val_loss.push_back(j["val_loss"].get<double>());
+      continue;
+    }
+    for (const char* k : {"step", "epoch", "loss", "rot", "pos", "root_pos", "vel", "root_vel", "acc", "kinetic",
+                          "lr", "grad_norm", "frames_per_s"})
+      ASSERT_TRUE(j.contains(k)) << k << " missing in " << j.dump();
+    train_loss.push_back(j["loss"].get<double>());
+  }
+  ASSERT_GE(train_loss.size(), 20u);
+  ASSERT_EQ(val_loss.size(), 6u);
+  auto mean = [](const std::vector<double>& v, size_t a, size_t b) {
+    double s = 0;
+    for (size_t i = a; i < b; ++i) s += v[i];
+    return s / static_cast<double>(b - a);
+  };
+  const size_t n = train_loss.size(), k = n / 5;
+  EXPECT_LT(mean(train_loss, n - k, n), 0.8 * mean(train_loss, 0, k));
+  EXPECT_LT(val_loss.back(), val_loss.front());
+}
+
+TEST_F(TrainCommand, GenerateWritesOneBvhPerClipWithItsFrameCount) {
+  testing::ScratchDir tmp;
+  ASSERT_EQ(run_llanim(train_args(tmp / "run", 1)).status, 0);
+  const auto r = run_llanim("--threads 1 generate --run " + (tmp / "run").string() + " --split val --batch 1 --out " +
+                            (tmp / "gen").string() + " --quiet");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto motion = data::MotionCache::open(cache());
+  const auto skeleton_header = motion::format_bvh_header(motion.skeleton());
+  int64_t clips = 0, calls = 0;
+  for (const auto& e : motion.entries()) {
+    if (e.split != "val" || e.role != data::Role::MainAgent) continue;
+    const fs::path f = tmp / "gen" / (e.prefix + "_main-agent.bvh");
+    ASSERT_TRUE(fs::exists(f)) << f;
+    const auto bvh = motion::read_bvh(f);
+    EXPECT_EQ(bvh.num_frames, e.frames);
+    EXPECT_EQ(motion::format_bvh_header(bvh.skeleton), skeleton_header);
+    ++clips;
+    calls += (e.frames + 14) / 15;  // ceil(N / W), W = 15
+  }
+  ASSERT_GT(clips, 0);
+  EXPECT_NE(r.output.find(std::to_string(calls) + " model calls"), std::string::npos) << r.output;
+}
+
+TEST_F(TrainCommand, NanFeaturesStopTheRunNamingStepAndTerm) {
+  testing::ScratchDir tmp;
+  // A copy of the cache whose audio features of every clip hold a NaN.
+  fs::copy(cache(), tmp / "cache", fs::copy_options::recursive);
+  for (const auto& e : fs::recursive_directory_iterator(tmp / "cache")) {
+    if (e.path().string().find(".audio.npy") == std::string::npos) continue;
+    auto x = npy::load(e.path()).to(torch::kFloat32);
+    x[x.size(0) / 2][0] = std::numeric_limits<float>::quiet_NaN();
+    npy::save(e.path(), x.to(torch::kFloat16));
+  }
+  const auto r = run_llanim("--threads 1 train --cache " + (tmp / "cache").string() + " --out " + (tmp / "run").string() +
+                            " --set train.epochs=1" + kTiny);
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("loss term"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("NaN"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("step "), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(tmp / "run" / "checkpoints" / "last"));
+}
+
+TEST_F(TrainCommand, BadRunDirectoriesAreClearErrors) {
+  testing::ScratchDir tmp;
+  ASSERT_EQ(run_llanim(train_args(tmp / "run", 1)).status, 0);
+  auto again = run_llanim(train_args(tmp / "run", 1));
+  EXPECT_NE(again.status, 0);
+  EXPECT_NE(again.output.find("already holds a run"), std::string::npos) << again.output;
+  fs::create_directories(tmp / "empty");
+  auto resume = run_llanim("--threads 1 train --resume " + (tmp / "empty").string());
+  EXPECT_NE(resume.status, 0);
+  EXPECT_NE(resume.output.find("empty"), std::string::npos) << resume.output;
+  auto gen = run_llanim("--threads 1 generate --run " + (tmp / "empty").string() + " --out " + (tmp / "g").string());
+  EXPECT_NE(gen.status, 0);
+  EXPECT_NE(gen.output.find("config.yaml"), std::string::npos) << gen.output;
+  // A truncated checkpoint.
+  const fs::path last = train::resolve_checkpoint(tmp / "run", "last");
+  fs::resize_file(last / "model.pt", 100);
+  auto bad = run_llanim("--threads 1 generate --run " + (tmp / "run").string() + " --checkpoint last --split val --out " +
+                        (tmp / "g").string());
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("model.pt"), std::string::npos) << bad.output;
+  EXPECT_FALSE(fs::exists(tmp / "g" / "val_2023_v0_000_main-agent.bvh"));
+}
+
+}  // namespace
+}  // namespace llanim

@@ -1,0 +1,137 @@
+// Generation of BVH from a trained run (see generator.h).
+#include "train/generator.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include <spdlog/spdlog.h>
+
+#include "core/config/config.h"
+#include "core/model/gesture_model.h"
+#include "core/motion/bvh.h"
+#include "core/motion/normalizer.h"
+#include "core/motion/pose.h"
+#include "core/motion/savitzky_golay.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "data/genea.h"
+#include "train/checkpoint.h"
+#include "train/trainer.h"
+#include "train/training_data.h"
+
+namespace llanim::train {
+
+std::string GenerateReport::summary() const {
+  char buf[200];
+  std::snprintf(buf, sizeof buf, "%lld clips, %lld frames, %lld model calls in %.2f s (%.0f frames/s)",
+                (long long)clips, (long long)frames, (long long)model_calls, seconds,
+                frames / std::max(seconds, 1e-9));
+  return buf;
+}
+
+namespace {
+
+// Stacks frames [lo, hi) of one feature of every clip in `batch` into (B, hi - lo, D).
+template <class F>
+torch::Tensor stack_rows(const std::vector<const GenerationClip*>& batch, F&& rows) {
+  std::vector<torch::Tensor> parts;
+  for (const GenerationClip* c : batch) parts.push_back(rows(*c));
+  return torch::stack(parts);
+}
+
+}  // namespace
+
+GenerateReport generate(const GenerateRequest& req) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const config::Config cfg = load_run_config(req.run_dir);
+  const model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
+  DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());
+  if (req.cache) {
+    sources.motion_cache = *req.cache;
+    sources.audio_cache = *req.cache;
+    sources.text_cache = *req.cache;
+  }
+  const motion::Normalizer normalizer = motion::Normalizer::load(req.run_dir / "normalizer");
+  const motion::Skeleton skeleton = motion::read_bvh_skeleton(req.run_dir / "skeleton.bvh");
+  const fs::path ckpt = resolve_checkpoint(req.run_dir, req.checkpoint);
+
+  std::vector<GenerationClip> clips = load_generation_clips(sources, req.split);
+  for (const auto& c : clips) {
+    for (const SpeakerTrack* t : {&c.main, &c.interlocutor}) {
+      if (t->speaker < 0 || t->speaker >= mcfg.n_speakers)
+        throw Error(c.prefix + ": speaker id " + std::to_string(t->speaker) + " is outside the run's " +
+                    std::to_string(mcfg.n_speakers) + " speakers");
+      if (mcfg.uses_audio() && t->audio.size(1) != mcfg.audio_dim)
+        throw Error(sources.audio_cache.string() + ": " + std::to_string(t->audio.size(1)) +
+                    "-d audio features, the run was trained on " + std::to_string(mcfg.audio_dim));
+      if (mcfg.uses_text() && t->text_words.size(1) != mcfg.text_dim)
+        throw Error(sources.text_cache.string() + ": " + std::to_string(t->text_words.size(1)) +
+                    "-d text features, the run was trained on " + std::to_string(mcfg.text_dim));
+    }
+  }
+
+  model::GestureModel net(mcfg);
+  assign_weights(*net, load_weights(ckpt), ckpt.string());
+  net->eval();
+  torch::NoGradGuard no_grad;
+  const motion::SavitzkyGolay smooth(static_cast<int>(cfg.get_int("motion.smoothing.window")),
+                                     static_cast<int>(cfg.get_int("motion.smoothing.order")));
+  const double fps = cfg.get_int("data.fps");
+
+  // Longest first, so that each batch holds clips of similar length.
+  std::vector<const GenerationClip*> order;
+  for (const auto& c : clips) order.push_back(&c);
+  std::stable_sort(order.begin(), order.end(),
+                   [](const GenerationClip* a, const GenerationClip* b) { return a->frames > b->frames; });
+  fs::create_directories(req.out_dir);
+  GenerateReport report;
+  const int64_t W = mcfg.seg_len;
+  const int64_t per_batch = std::max<int64_t>(1, req.batch_clips);
+  for (size_t first = 0; first < order.size(); first += per_batch) {
+    const std::vector<const GenerationClip*> batch(order.begin() + first,
+                                                   order.begin() + std::min(order.size(), first + per_batch));
+    const int64_t B = static_cast<int64_t>(batch.size());
+    const int64_t n_max = batch.front()->frames;
+    const int64_t windows = (n_max + W - 1) / W;
+    // Each row is its own clip; frames past a clip's end are padding, never attended by its
+    // real frames (causal mask).
+    const torch::Tensor clip_ids = torch::arange(B, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
+    model::Memory mem;
+    std::vector<torch::Tensor> outputs;
+    for (int64_t w = 0; w < windows; ++w) {
+      const int64_t lo = w * W, hi = lo + W;
+      auto speaker_inputs = [&](bool main) {
+        model::SpeakerInputs in;
+        auto pick = [&](const GenerationClip& c) -> const SpeakerTrack& { return main ? c.main : c.interlocutor; };
+        if (mcfg.uses_audio()) in.audio = stack_rows(batch, [&](const GenerationClip& c) { return audio_frames(pick(c), lo, hi); });
+        if (mcfg.uses_text()) in.text = stack_rows(batch, [&](const GenerationClip& c) { return text_frames(pick(c), lo, hi); });
+        std::vector<int64_t> ids;
+        for (const GenerationClip* c : batch) ids.push_back(pick(*c).speaker);
+        in.speaker = torch::tensor(ids, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
+        return in;
+      };
+      auto out = net->forward(speaker_inputs(true), speaker_inputs(false), clip_ids, mem);
+      mem = out.memory;
+      outputs.push_back(out.pose);
+      ++report.model_calls;
+    }
+    const torch::Tensor pred = torch::cat(outputs, 1);  // (B, windows * W, P)
+    for (int64_t b = 0; b < B; ++b) {
+      const GenerationClip& c = *batch[static_cast<size_t>(b)];
+      torch::Tensor pose = normalizer.denormalize(pred[b].slice(0, 0, c.frames).to(torch::kFloat64));
+      pose = smooth(pose);
+      const motion::BvhMotion bvh = motion::pose_to_bvh(pose.to(torch::kFloat32), skeleton, 1.0 / fps);
+      motion::write_bvh(req.out_dir / data::clip_file_name(c.prefix, data::Role::MainAgent, "bvh"), bvh);
+      report.frames += c.frames;
+      ++report.clips;
+    }
+    if (req.progress)
+      spdlog::info("generated {}/{} clips", report.clips, clips.size());
+  }
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return report;
+}
+
+}  // namespace llanim::train

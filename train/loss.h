@@ -1,0 +1,77 @@
+// The LLAnimation training loss (SPEC 1, 2): L1 terms on the pose vector and on joint positions
+// from differentiable forward kinematics, with their temporal differences:
+//   total = rot * L1(pose) + pos * L1(positions) + root_pos * L1(root)
+//         + vel * L1(d positions) + root_vel * L1(d root) + acc * L1(d^2 positions)
+//         + kinetic * L1((d positions)^2)
+// pose: the normalised pose vector (root xyz + 6D per joint, as the model predicts it; the UEA
+// release's "rotation" term covers the whole vector). Positions are world joint positions in the
+// skeleton's units (cm for GENEA) computed with the root translation set to zero, so they are
+// relative to the root (the root's own rotation still applies), of every joint but the root,
+// end sites included unless `end_sites: false`; root = the de-normalised root xyz (cm).
+// d = difference between consecutive frames (per frame, not per second: the UEA release's
+// convention, for which the default weights were chosen; at 30 fps 1 cm/frame = 30 cm/s).
+// Every L1 is a mean over the frames that count (valid, see below) and the values in a frame.
+// With `detach_positions` the positions come from detached predictions (the UEA release's
+// behaviour), so only the pose term has a gradient.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "core/config/config.h"
+#include "core/motion/forward_kinematics.h"
+#include "core/motion/normalizer.h"
+#include "core/motion/pose.h"
+#include "core/motion/skeleton.h"
+
+namespace llanim::train {
+
+struct LossWeights {
+  double rot = 1, pos = 0.01, root_pos = 0.01, vel = 0.5, root_vel = 0.5, acc = 0.5, kinetic = 0.2;
+  bool detach_positions = false;
+  bool end_sites = true;   // end sites take part in the position terms
+  // From the `loss:` section; Error naming the key for a negative weight.
+  static LossWeights from_config(const config::Config& cfg);
+};
+
+class GestureLoss {
+ public:
+  GestureLoss(const motion::Skeleton& skeleton, const motion::PoseLayout& layout, const motion::Normalizer& normalizer,
+              LossWeights weights);
+
+  struct Terms {
+    torch::Tensor total;                          // scalar, weighted sum
+    std::map<std::string, torch::Tensor> parts;   // unweighted: rot, pos, root_pos, vel, root_vel, acc, kinetic
+  };
+  // pred, target: (B, W, pose_dim) normalised; valid: (B, W) bool or float, the frames that count.
+  // The first `context` frames (e.g. the last frames of the previous segment, prediction
+  // detached) count only as the earlier ends of velocity and acceleration differences: a
+  // difference counts when every frame in it is valid and its last frame is not context.
+  Terms operator()(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& valid,
+                   int64_t context = 0) const;
+
+  // pose: (..., pose_dim) de-normalised -> (..., P, 3) root-relative positions of the joints the
+  // position terms use (in skeleton order), differentiable.
+  torch::Tensor joint_positions(const torch::Tensor& pose) const;
+  // (..., pose_dim) normalised -> de-normalised.
+  torch::Tensor denormalize(const torch::Tensor& x) const;
+
+  const LossWeights& weights() const { return weights_; }
+  const std::vector<int64_t>& position_joints() const { return position_joints_; }
+
+ private:
+  motion::Skeleton skeleton_;
+  motion::PoseLayout layout_;
+  motion::KinematicTree tree_;
+  LossWeights weights_;
+  torch::Tensor center_, scale_;          // (pose_dim) float64
+  std::vector<int64_t> position_joints_;  // joints of the position terms
+  torch::Tensor position_index_;          // the same as an int64 tensor
+  std::vector<int64_t> slot_;             // per joint: its rotation slot, or R (identity) for end sites
+  torch::Tensor slot_index_;
+};
+
+}  // namespace llanim::train

@@ -1,0 +1,443 @@
+// The training loop of `llanim train` (see trainer.h).
+#include "train/trainer.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <unistd.h>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/sinks/basic_file_sink.h>
+#include <spdlog/spdlog.h>
+
+#include "core/config/config.h"
+#include "core/model/gesture_model.h"
+#include "core/motion/bvh.h"
+#include "core/motion/pose.h"
+#include "core/util/error.h"
+#include "core/util/fs.h"
+#include "train/checkpoint.h"
+#include "train/loss.h"
+#include "train/stream_iterator.h"
+#include "train/training_data.h"
+
+namespace llanim::train {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+std::string format_duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "?";
+  char buf[32];
+  const auto total = static_cast<int64_t>(s + 0.5);
+  if (total >= 3600) std::snprintf(buf, sizeof buf, "%lldh%02lldm", (long long)(total / 3600), (long long)(total / 60 % 60));
+  else std::snprintf(buf, sizeof buf, "%lldm%02llds", (long long)(total / 60), (long long)(total % 60));
+  return buf;
+}
+
+// Adds run_dir/train.log to the default logger for the lifetime of the object.
+class RunLog {
+ public:
+  explicit RunLog(const fs::path& file) {
+    sink_ = std::make_shared<spdlog::sinks::basic_file_sink_mt>(file.string(), /*truncate=*/false);
+    sink_->set_pattern("[%Y-%m-%d %H:%M:%S] %l %v");
+    spdlog::default_logger()->sinks().push_back(sink_);
+  }
+  ~RunLog() {
+    auto& sinks = spdlog::default_logger()->sinks();
+    sinks.erase(std::remove(sinks.begin(), sinks.end(), sink_), sinks.end());
+  }
+
+ private:
+  std::shared_ptr<spdlog::sinks::basic_file_sink_mt> sink_;
+};
+
+model::SpeakerInputs inputs(const torch::Tensor& audio, const torch::Tensor& text, const torch::Tensor& speaker) {
+  model::SpeakerInputs in;
+  in.audio = audio;
+  in.text = text;
+  in.speaker = speaker;
+  return in;
+}
+
+// Memory <-> named tensors, to checkpoint mid-epoch.
+std::map<std::string, torch::Tensor> memory_tensors(const model::Memory& m) {
+  std::map<std::string, torch::Tensor> out;
+  if (m.empty()) return out;
+  for (size_t i = 0; i < m.hidden.size(); ++i) out["memory.hidden." + std::to_string(i)] = m.hidden[i];
+  out["memory.clip_ids"] = m.clip_ids;
+  return out;
+}
+
+model::Memory memory_from(const std::map<std::string, torch::Tensor>& t) {
+  model::Memory m;
+  auto it = t.find("memory.clip_ids");
+  if (it == t.end()) return m;
+  m.clip_ids = it->second;
+  for (size_t i = 0;; ++i) {
+    auto h = t.find("memory.hidden." + std::to_string(i));
+    if (h == t.end()) break;
+    m.hidden.push_back(h->second);
+  }
+  return m;
+}
+
+// Keeps metrics.jsonl lines up to `global_step` (a resumed run rewrites what came after).
+void truncate_metrics(const fs::path& file, int64_t global_step) {
+  if (!fs::exists(file)) return;
+  std::istringstream in(fs_util::read_file(file));
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    try {
+      const auto j = nlohmann::json::parse(line);
+      if (j.value("step", int64_t{0}) > global_step) continue;
+    } catch (const nlohmann::json::exception&) {
+      continue;  // a line cut by the interruption
+    }
+    kept += line + "\n";
+  }
+  fs_util::write_file_atomic(file, kept);
+}
+
+struct ValResult {
+  double loss = 0.0;
+  std::map<std::string, double> parts;
+};
+
+// Mean validation loss over one pass of the val streams (eval mode, memory carried).
+ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it) {
+  torch::NoGradGuard no_grad;
+  net->eval();
+  it.seek(0, 0);
+  model::Memory mem;
+  ValResult r;
+  double weight = 0.0;
+  for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
+    Batch b = it.next();
+    auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
+                            inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
+    mem = out.memory;
+    const auto terms = loss(out.pose, b.target, b.valid);
+    const double w = b.valid.sum().item<double>();
+    r.loss += terms.total.item<double>() * w;
+    for (const auto& [k, v] : terms.parts) r.parts[k] += v.item<double>() * w;
+    weight += w;
+  }
+  net->train();
+  if (weight > 0) {
+    r.loss /= weight;
+    for (auto& kv : r.parts) kv.second /= weight;
+  }
+  return r;
+}
+
+// Deletes periodic checkpoints beyond the newest `keep`, never the best or the last.
+void prune_checkpoints(const fs::path& run_dir, int64_t keep) {
+  const fs::path dir = run_dir / "checkpoints";
+  std::set<std::string> protect;
+  for (const char* p : {"best", "last"}) {
+    if (fs::exists(dir / p)) {
+      std::string n = fs_util::read_file(dir / p);
+      while (!n.empty() && std::isspace(static_cast<unsigned char>(n.back()))) n.pop_back();
+      protect.insert(n);
+    }
+  }
+  std::vector<std::string> steps;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string n = e.path().filename().string();
+    if (e.is_directory() && n.rfind("step-", 0) == 0) steps.push_back(n);
+  }
+  std::sort(steps.begin(), steps.end());
+  int64_t kept = 0;
+  for (auto it = steps.rbegin(); it != steps.rend(); ++it) {
+    if (protect.count(*it)) continue;
+    if (++kept > keep) fs::remove_all(dir / *it);
+  }
+}
+
+std::string step_name(int64_t global_step) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "step-%08lld", static_cast<long long>(global_step));
+  return buf;
+}
+
+}  // namespace
+
+TrainOptions TrainOptions::from_config(const config::Config& cfg) {
+  TrainOptions o;
+  o.batch = cfg.get_int("train.batch");
+  o.epochs = cfg.get_int("train.epochs");
+  o.lr = cfg.get_double("train.lr");
+  o.weight_decay = cfg.get_double("train.weight_decay");
+  const auto betas = cfg.get_doubles("train.betas");
+  if (betas.size() != 2) throw Error("config: train.betas must be [beta1, beta2]");
+  o.beta1 = betas[0];
+  o.beta2 = betas[1];
+  o.eps = cfg.get_double("train.eps");
+  o.grad_clip = cfg.get_double("train.grad_clip");
+  o.schedule = cfg.get_string("train.schedule");
+  if (o.schedule != "constant" && o.schedule != "cosine")
+    throw Error("config: train.schedule must be constant or cosine, not '" + o.schedule + "'");
+  o.warmup_steps = cfg.get_int("train.warmup");
+  o.val_every = cfg.get_int("train.val_every");
+  o.checkpoint_every = cfg.get_int("train.checkpoint_every");
+  o.keep_checkpoints = cfg.get_int("train.keep_checkpoints");
+  o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
+  o.seed = static_cast<uint64_t>(cfg.get_int("runtime.seed"));
+  if (o.batch < 1 || o.epochs < 1) throw Error("config: train.batch and train.epochs must be positive");
+  return o;
+}
+
+double TrainOptions::lr_at(int64_t step, int64_t total_steps) const {
+  if (warmup_steps > 0 && step < warmup_steps) return lr * static_cast<double>(step + 1) / static_cast<double>(warmup_steps);
+  if (schedule == "constant") return lr;
+  const double span = std::max<int64_t>(1, total_steps - warmup_steps);
+  const double t = std::min(1.0, static_cast<double>(step - warmup_steps) / span);
+  return 0.5 * lr * (1.0 + std::cos(M_PI * t));
+}
+
+config::Config load_run_config(const fs::path& run_dir, const std::vector<std::string>& overrides) {
+  const fs::path file = run_dir / "config.yaml";
+  if (!fs::exists(file)) fail(run_dir, "is not a run directory (no config.yaml)");
+  return config::Config::load(file, overrides);
+}
+
+TrainReport train(config::Config cfg, const TrainRequest& req) {
+  const TrainOptions opt = TrainOptions::from_config(cfg);
+  const std::string variant = cfg.get_string("model.variant");
+  const bool use_audio = variant != "text", use_text = variant != "audio";
+  const DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
+  const fs::path& run_dir = req.run_dir;
+  const fs::path ckpt_dir = run_dir / "checkpoints";
+  if (req.resume) {
+    if (!fs::exists(ckpt_dir / "last")) fail(run_dir, "has no checkpoint to resume from (checkpoints/last)");
+  } else {
+    if (fs::exists(run_dir / "config.yaml") || fs::exists(ckpt_dir))
+      fail(run_dir, "already holds a run (use --resume to continue it, or choose another --out)");
+  }
+
+  // Data first: a missing feature cache fails before anything is written.
+  TrainingData trn = load_training_data(sources, "trn", sources.swap_roles);
+  std::optional<TrainingData> val;
+  if (opt.val_every > 0) {
+    try {
+      val = load_training_data(sources, "val", false);
+    } catch (const Error& e) {
+      spdlog::warn("no validation data ({}); validation loss is skipped", e.what());
+    }
+  }
+  // Feature dims: 0 in the config takes the cache's; any other value must agree with it.
+  auto take_dim = [&](const char* key, int64_t cache_dim, const fs::path& cache) {
+    const int64_t dim = cfg.get_int(key);
+    if (dim == 0) cfg.set(std::string(key) + "=" + std::to_string(cache_dim));
+    else if (dim != cache_dim)
+      throw Error(std::string("config: ") + key + " is " + std::to_string(dim) + " but " + cache.string() +
+                  " holds " + std::to_string(cache_dim) + "-d features (set it to 0 to take the cache's)");
+  };
+  if (use_audio) take_dim("model.audio_dim", trn.audio_dim, sources.audio_cache);
+  if (use_text) take_dim("model.text_dim", trn.text_dim, sources.text_cache);
+  take_dim("model.pose_dim", trn.pose_dim, sources.motion_cache);
+  const model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
+  if (trn.max_speaker >= mcfg.n_speakers)
+    throw Error("config: model.n_speakers is " + std::to_string(mcfg.n_speakers) + " but the data has speaker id " +
+                std::to_string(trn.max_speaker));
+
+  fs::create_directories(ckpt_dir);
+  if (!req.resume) {
+    // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
+    // with it, so generation and animation need no access to the training cache.
+    trn.normalizer.save(run_dir / "normalizer");
+    fs_util::write_file_atomic(run_dir / "skeleton.bvh", motion::format_bvh_header(trn.skeleton));
+    cfg.save(run_dir / "config.yaml");
+  }
+  RunLog log(run_dir / "train.log");
+  const std::string config_hash = fs_util::hash_bytes(cfg.to_yaml());
+
+  torch::manual_seed(opt.seed);
+  model::GestureModel net(mcfg);
+  const motion::PoseLayout layout = motion::PoseLayout::from(trn.skeleton);
+  const GestureLoss loss(trn.skeleton, layout, trn.normalizer, LossWeights::from_config(cfg));
+  torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(opt.lr)
+                                                       .betas({opt.beta1, opt.beta2})
+                                                       .weight_decay(opt.weight_decay)
+                                                       .eps(opt.eps));
+  IteratorOptions io;
+  io.batch = opt.batch;
+  io.segment = mcfg.seg_len;
+  io.seed = opt.seed;
+  io.use_audio = mcfg.uses_audio();
+  io.use_text = mcfg.uses_text();
+  StreamIterator it(std::move(trn.clips), io);
+  std::optional<StreamIterator> val_it;
+  if (val) {
+    IteratorOptions vo = io;
+    vo.shuffle = false;
+    int64_t frames = 0;
+    for (const auto& c : val->clips) frames += c.frames();
+    vo.batch = std::max<int64_t>(1, std::min<int64_t>(opt.batch, frames / mcfg.seg_len));
+    val_it.emplace(std::move(val->clips), vo);
+  }
+
+  TrainingState st;
+  model::Memory mem;
+  st.config_hash = config_hash;
+  if (req.resume) {
+    const fs::path last = resolve_checkpoint(run_dir, "last");
+    st = load_checkpoint(last, *net, &optimizer);
+    if (!st.config_hash.empty() && st.config_hash != config_hash)
+      spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
+                   "not match an uninterrupted one", (run_dir / "config.yaml").string());
+    st.config_hash = config_hash;
+    mem = memory_from(st.extra);
+    st.extra.clear();
+    if (st.epoch < opt.epochs) it.seek(st.epoch, st.step);
+    truncate_metrics(run_dir / "metrics.jsonl", st.global_step);
+    spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(),
+                 st.epoch, st.step, st.global_step);
+  } else {
+    spdlog::info("training {} ({} variant, {} parameters) on {} examples, {} frames per epoch, {} steps per epoch",
+                 run_dir.string(), mcfg.variant, [&] {
+                   int64_t n = 0;
+                   for (const auto& p : net->parameters()) n += p.numel();
+                   return n;
+                 }(), it.clips().size(), it.frames_per_epoch(), it.steps_per_epoch());
+  }
+
+  std::ofstream metrics(run_dir / "metrics.jsonl", std::ios::app);
+  if (!metrics) fail(run_dir / "metrics.jsonl", "cannot open for writing");
+  const int64_t total_steps = opt.epochs * it.steps_per_epoch();
+  std::vector<torch::Tensor> params = net->parameters();
+  TrainReport report;
+  const auto t0 = Clock::now();
+  auto window_t0 = Clock::now();
+  double window_frames = 0.0, total_frames = 0.0;
+  const bool tty = req.progress && ::isatty(STDERR_FILENO);
+  int64_t steps_this_run = 0;
+  net->train();
+
+  auto save = [&](bool with_memory) {
+    TrainingState s = st;
+    s.epoch = it.epoch();
+    s.step = it.step();
+    if (with_memory) s.extra = memory_tensors(mem);
+    const fs::path dir = ckpt_dir / step_name(st.global_step);
+    save_checkpoint(dir, *net, &optimizer, s);
+    set_checkpoint_pointer(run_dir, "last", dir);
+    return dir;
+  };
+
+  while (it.epoch() < opt.epochs) {
+    if (it.at_epoch_start()) mem = model::Memory{};
+    Batch b = it.next();
+    const double lr = opt.lr_at(st.global_step, total_steps);
+    for (auto& group : optimizer.param_groups())
+      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+    auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
+                            inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
+    mem = out.memory;
+    const auto terms = loss(out.pose, b.target, b.valid);
+    auto where = [&] {
+      return "step " + std::to_string(st.global_step + 1) + " (epoch " + std::to_string(b.epoch + 1) + ")";
+    };
+    auto last_good = [&] {
+      return fs::exists(ckpt_dir / "last") ? "; the last good checkpoint is " + resolve_checkpoint(run_dir, "last").string()
+                                           : std::string("; no checkpoint was written yet");
+    };
+    for (const auto& [name, v] : terms.parts)
+      if (!std::isfinite(v.item<double>()))
+        throw Error(run_dir.string() + ": " + where() + ": loss term '" + name + "' is " +
+                    (std::isnan(v.item<double>()) ? "NaN" : "Inf") + last_good());
+    optimizer.zero_grad();
+    terms.total.backward();
+    const double max_norm = opt.grad_clip > 0 ? opt.grad_clip : std::numeric_limits<double>::infinity();
+    const double grad_norm = torch::nn::utils::clip_grad_norm_(params, max_norm);
+    if (!std::isfinite(grad_norm))
+      throw Error(run_dir.string() + ": " + where() + ": the gradient norm is " + (std::isnan(grad_norm) ? "NaN" : "Inf") +
+                  " (loss " + std::to_string(terms.total.item<double>()) + ")" + last_good());
+    optimizer.step();
+    ++st.global_step;
+    ++steps_this_run;
+    const double frames = b.valid.sum().item<double>();
+    window_frames += frames;
+    total_frames += frames;
+    report.last_loss = terms.total.item<double>();
+    const bool epoch_done = it.at_epoch_start();
+
+    if (st.global_step % opt.log_every == 0 || epoch_done) {
+      const double fps = window_frames / std::max(1e-9, seconds_since(window_t0));
+      nlohmann::json j;
+      j["step"] = st.global_step;
+      j["epoch"] = b.epoch + 1;
+      j["loss"] = report.last_loss;
+      for (const auto& [k, v] : terms.parts) j[k] = v.item<double>();
+      j["lr"] = lr;
+      j["grad_norm"] = grad_norm;
+      j["frames_per_s"] = fps;
+      metrics << j.dump() << "\n" << std::flush;
+      const double eta = (total_steps - st.global_step) * (opt.batch * mcfg.seg_len) / std::max(fps, 1e-9);
+      char line[256];
+      std::snprintf(line, sizeof line, "epoch %lld/%lld step %lld/%lld loss %.4f %.0f frames/s ETA %s",
+                    (long long)(b.epoch + 1), (long long)opt.epochs, (long long)st.global_step, (long long)total_steps,
+                    report.last_loss, fps, format_duration(eta).c_str());
+      if (tty) std::fprintf(stderr, "\r%s\033[K", line);
+      else if (req.progress) spdlog::info("{}", line);
+      window_frames = 0.0;
+      window_t0 = Clock::now();
+    }
+
+    if (epoch_done) {
+      const int64_t done = it.epoch();  // epochs completed
+      std::optional<double> val_loss;
+      if (val_it && (done % opt.val_every == 0 || done == opt.epochs)) {
+        const ValResult v = validate(net, loss, *val_it);
+        val_loss = v.loss;
+        nlohmann::json j;
+        j["step"] = st.global_step;
+        j["epoch"] = done;
+        j["val_loss"] = v.loss;
+        for (const auto& [k, x] : v.parts) j["val_" + k] = x;
+        metrics << j.dump() << "\n" << std::flush;
+        if (tty) std::fprintf(stderr, "\n");
+        spdlog::info("epoch {}: validation loss {:.5f}", done, v.loss);
+      }
+      const bool improved = val_loss && *val_loss < st.best_val;
+      if (improved) st.best_val = *val_loss;
+      st.val = val_loss;
+      if (improved || done % std::max<int64_t>(1, opt.checkpoint_every) == 0 || done == opt.epochs) {
+        const fs::path dir = save(false);
+        if (improved) set_checkpoint_pointer(run_dir, "best", dir);
+        prune_checkpoints(run_dir, opt.keep_checkpoints);
+      }
+    }
+    if (req.stop_after_steps && steps_this_run >= *req.stop_after_steps && it.epoch() < opt.epochs) {
+      save(/*with_memory=*/!it.at_epoch_start());
+      if (tty) std::fprintf(stderr, "\n");
+      spdlog::info("stopped after {} steps as asked; resume with `llanim train --resume {}`", steps_this_run,
+                   run_dir.string());
+      break;
+    }
+  }
+  if (tty) std::fprintf(stderr, "\n");
+  // Without validation data the last checkpoint is also the best one.
+  if (!fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && it.epoch() >= opt.epochs)
+    set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
+  report.global_step = st.global_step;
+  report.epoch = it.epoch();
+  report.finished = it.epoch() >= opt.epochs;
+  if (std::isfinite(st.best_val)) report.best_val = st.best_val;
+  report.seconds = seconds_since(t0);
+  report.frames_per_s = total_frames / std::max(1e-9, report.seconds);
+  spdlog::info("{} {} steps in {:.1f} s ({:.0f} frames/s){}", report.finished ? "finished:" : "paused:",
+               steps_this_run, report.seconds, report.frames_per_s,
+               report.best_val ? fmt::format(", best validation loss {:.5f}", *report.best_val) : "");
+  return report;
+}
+
+}  // namespace llanim::train

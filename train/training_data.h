@@ -1,0 +1,58 @@
+// Training and validation examples from the caches: motion (`llanim prepare`), audio features
+// (`llanim embed-audio`) and text features (`llanim embed-text`), joined per clip and role into
+// TrainingClips for the stream iterator. The caches may share one directory (the demo's layout).
+//
+// A training example is a clip with its main agent predicted; with data.swap_roles also the same
+// clip with the roles swapped (both have motion in trn). Clips in data.exclude are left out.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/motion/normalizer.h"
+#include "core/motion/skeleton.h"
+#include "train/stream_iterator.h"
+
+namespace llanim::config {
+class Config;
+}
+
+namespace llanim::train {
+
+namespace fs = std::filesystem;
+
+struct DataSources {
+  fs::path motion_cache;   // train.cache
+  fs::path audio_cache;    // train.audio_cache (default: the motion cache)
+  fs::path text_cache;     // train.text_cache (default: the motion cache)
+  bool use_audio = true, use_text = true;
+  bool swap_roles = true;              // data.swap_roles
+  std::vector<std::string> exclude;    // data.exclude
+  static DataSources from_config(const config::Config& cfg, bool use_audio, bool use_text);
+};
+
+struct TrainingData {
+  std::vector<TrainingClip> clips;
+  motion::Normalizer normalizer;       // from the motion cache (fitted on trn)
+  motion::Skeleton skeleton;
+  int64_t audio_dim = 0, text_dim = 0, pose_dim = 0;
+  int64_t max_speaker = -1;            // largest speaker id seen
+  double fps = 30.0;
+};
+
+// Examples of one split. `with_swaps`: add role-swapped examples (training only). Errors name the
+// cache and the missing track (e.g. audio features not computed for a clip).
+TrainingData load_training_data(const DataSources& sources, const std::string& split, bool with_swaps);
+
+// Inputs of one clip for generation: both speakers' features, no target needed. `frames` is the
+// number of frames to generate (the main agent's audio feature rows, else the interlocutor's motion).
+struct GenerationClip {
+  std::string prefix;
+  int64_t frames = 0;
+  SpeakerTrack main, interlocutor;
+};
+std::vector<GenerationClip> load_generation_clips(const DataSources& sources, const std::string& split);
+
+}  // namespace llanim::train
