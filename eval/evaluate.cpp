@@ -1,11 +1,12 @@
-// The evaluation driver (see evaluate.h): clips matched by name, per-clip features computed in
-// parallel over clips (each worker parses, runs forward kinematics and extracts every feature,
-// then drops the positions), set metrics from pooled per-clip summaries, bootstrap intervals.
+// The evaluation driver (see evaluate.h): clips matched by name; per clip, BVH parsing and the
+// audio onsets on worker threads, then forward kinematics and every motion feature (positions are
+// dropped after); set metrics from pooled per-clip summaries; bootstrap intervals.
 #include "eval/evaluate.h"
 
 #include <ATen/Parallel.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -13,6 +14,7 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "core/motion/bvh.h"
 #include "core/motion/forward_kinematics.h"
@@ -194,27 +196,63 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
   if (fgd_model) fgd_index = fgd_model->joint_index(skeleton);
   if (manifest) GestureDetector(torch::zeros({2, skeleton.num_joints(), 3}, torch::kFloat64), skeleton, 30.0, sem);
 
-  // Per-clip pass, in parallel over clips.
+  // Per-clip pass. LibTorch work stays on this thread (its operations use the intra-op thread
+  // pool); the torch-free work (BVH parsing, audio reading, resampling, onset detection) runs on
+  // worker threads, a batch of clips at a time, so that no OpenMP region is ever nested in another
+  // (nested, spinning OpenMP teams slow everything down by an order of magnitude).
   const auto t_pass = clock_type::now();
-  at::parallel_for(0, n, 1, [&](int64_t begin, int64_t end) {
-    for (int64_t i = begin; i < end; ++i) {
-      ClipWork& w = clips[static_cast<size_t>(i)];
-      const auto process = [&](const fs::path& file, bool generated) {
+  const auto workers = static_cast<size_t>(std::max(1, at::get_num_threads()));
+  const size_t batch = 2 * workers;
+  for (size_t b0 = 0; b0 < clips.size(); b0 += batch) {
+    const size_t b1 = std::min(clips.size(), b0 + batch);
+    std::vector<motion::BvhMotion> gen(b1 - b0), rea(b1 - b0);
+    std::vector<std::exception_ptr> errors(b1 - b0);
+    std::atomic<size_t> next{b0};
+    const auto work = [&] {
+      for (size_t i = next++; i < b1; i = next++) {
+        ClipWork& w = clips[i];
+        try {
+          for (const bool generated : {true, false}) {
+            const fs::path& file = generated ? w.gen_bvh : w.real_bvh;
+            const auto t = clock_type::now();
+            motion::BvhMotion m = motion::read_bvh(file);
+            w.t_parse += since(t);
+            if (!m.skeleton.same_as(skeleton))
+              fail(file, "has another skeleton than " + clips.front().real_bvh.string() + ": " +
+                             skeleton_difference(m.skeleton, skeleton));
+            if (m.num_frames <= chunk_frames)
+              fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(chunk_frames) +
+                             "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
+            (generated ? gen : rea)[i - b0] = std::move(m);
+          }
+          if (!w.wav.empty()) {
+            const auto t = clock_type::now();
+            w.audio = audio_beats(w.wav, beat, w.figure);
+            w.audio_times = w.audio.onset_times();
+            w.has_audio = true;
+            w.t_audio += since(t);
+          }
+        } catch (...) {
+          errors[i - b0] = std::current_exception();
+        }
+      }
+    };
+    std::vector<std::thread> pool;
+    for (size_t k = 0; k < std::min(workers, b1 - b0); ++k) pool.emplace_back(work);
+    for (auto& t : pool) t.join();
+    for (const auto& e : errors)
+      if (e) std::rethrow_exception(e);  // the first failing clip in name order
+    for (size_t i = b0; i < b1; ++i) {
+      ClipWork& w = clips[i];
+      for (const bool generated : {true, false}) {
+        motion::BvhMotion& m = (generated ? gen : rea)[i - b0];
         auto t = clock_type::now();
-        const motion::BvhMotion m = motion::read_bvh(file);
-        w.t_parse += since(t);
-        if (!m.skeleton.same_as(skeleton))
-          fail(file, "has another skeleton than " + clips.front().real_bvh.string() + ": " +
-                         skeleton_difference(m.skeleton, skeleton));
-        if (m.num_frames <= chunk_frames)
-          fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(chunk_frames) +
-                         "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
-        t = clock_type::now();
         const torch::Tensor world = motion::world_positions(m);
         w.t_fk += since(t);
-        const double fps = 1.0 / m.frame_time;
+        const double clip_fps = 1.0 / m.frame_time;
         (generated ? w.frames : w.real_frames) = m.num_frames;
         (generated ? w.frame_time : w.real_frame_time) = m.frame_time;
+        m.values = {};
         if (fgd_model) {
           t = clock_type::now();
           (generated ? w.lat_gen : w.lat_real) = fgd_model->latents(fgd_model->chunks(world, fgd_index));
@@ -225,28 +263,19 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
         (generated ? w.pose_gen : w.pose_real) = Moments::of(pose_vectors(world, fd_index));
         w.t_fd += since(t);
         t = clock_type::now();
-        (generated ? w.speed_gen : w.speed_real) = joint_speeds(world, beat_index, fps, beat.variant);
+        (generated ? w.speed_gen : w.speed_real) = joint_speeds(world, beat_index, clip_fps, beat.variant);
         if (w.figure)
-          (generated ? w.fig_speed_gen : w.fig_speed_real) = joint_speeds(world, fig_index, fps, beat.variant)[0];
+          (generated ? w.fig_speed_gen : w.fig_speed_real) = joint_speeds(world, fig_index, clip_fps, beat.variant)[0];
         w.t_audio += since(t);
         if (w.triggers) {
           t = clock_type::now();
-          const GestureDetector det(world, skeleton, fps, sem);
+          const GestureDetector det(world, skeleton, clip_fps, sem);
           (generated ? w.sem_gen : w.sem_real) = score_clip(det, *w.triggers, sem);
           w.t_sem += since(t);
         }
-      };
-      process(w.gen_bvh, true);
-      process(w.real_bvh, false);
-      if (!w.wav.empty()) {
-        const auto t = clock_type::now();
-        w.audio = audio_beats(w.wav, beat, w.figure);
-        w.audio_times = w.audio.onset_times();
-        w.has_audio = true;
-        w.t_audio += since(t);
       }
     }
-  });
+  }
   const double pass_seconds = since(t_pass);
 
   const double frame_time = clips.front().real_frame_time;
@@ -519,8 +548,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     };
     enum { kFgd, kFdk, kFdg, kBa, kBaReal, kRec, kRecReal, kCount };
     std::vector<std::array<double, kCount>> res(draws.size());
-    at::parallel_for(0, boot_samples, 1, [&](int64_t b0, int64_t b1) {
-      for (int64_t b = b0; b < b1; ++b) {
+    {  // one resample after the other: the linear algebra inside uses the intra-op pool
+      for (int64_t b = 0; b < boot_samples; ++b) {
         const auto& d = draws[static_cast<size_t>(b)];
         auto& r = res[static_cast<size_t>(b)];
         auto counts = torch::zeros({n}, torch::kFloat64);
@@ -535,7 +564,7 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
         r[kRec] = v(set_recall(d, false));
         r[kRecReal] = v(set_recall(d, true));
       }
-    });
+    }
     const auto ci = [&](Metric& m, int k) {
       if (!m.value) return;
       std::vector<double> x;

@@ -1,5 +1,6 @@
-// librosa-compatible onset detection (see onset.h) in float64: the STFT with LibTorch's FFT in
-// cache-sized blocks of frames, the sparse mel projection and everything after on plain vectors.
+// librosa-compatible onset detection (see onset.h) in float64 on plain vectors, with a small
+// radix-2 real FFT: no LibTorch here, so clips can be analysed on worker threads without nesting
+// LibTorch's OpenMP pool.
 #include "eval/onset.h"
 
 #include <algorithm>
@@ -7,8 +8,6 @@
 #include <cmath>
 #include <complex>
 #include <limits>
-
-#include <torch/torch.h>
 
 #include "core/util/error.h"
 
@@ -47,6 +46,51 @@ int frames_of(double seconds, int sr, int hop) {
   // numpy: `seconds * sr // hop` on floats.
   return static_cast<int>(std::floor((seconds * sr) / hop));
 }
+
+// Power spectrum of a real signal of length n (a power of two) by one complex FFT of n / 2
+// points (iterative radix 2) and the usual split into even and odd parts.
+class RealFft {
+ public:
+  explicit RealFft(int64_t n) : n_(n), h_(n / 2), rev_(static_cast<size_t>(h_)), tw_(static_cast<size_t>(h_ / 2 + 1)),
+                                post_(static_cast<size_t>(h_ + 1)), z_(static_cast<size_t>(h_)) {
+    int bits = 0;
+    while ((int64_t(1) << bits) < h_) ++bits;
+    for (int64_t i = 0; i < h_; ++i) {
+      int64_t r = 0;
+      for (int b = 0; b < bits; ++b) r |= ((i >> b) & 1) << (bits - 1 - b);
+      rev_[static_cast<size_t>(i)] = r;
+    }
+    for (int64_t j = 0; j <= h_ / 2; ++j) tw_[static_cast<size_t>(j)] = std::polar(1.0, -2.0 * M_PI * double(j) / double(h_));
+    for (int64_t k = 0; k <= h_; ++k) post_[static_cast<size_t>(k)] = std::polar(1.0, -2.0 * M_PI * double(k) / double(n_));
+  }
+
+  // x: n samples -> out: n / 2 + 1 values |X_k|^2.
+  void power(const double* x, double* out) const {
+    auto& z = z_;
+    for (int64_t i = 0; i < h_; ++i) z[static_cast<size_t>(rev_[static_cast<size_t>(i)])] = {x[2 * i], x[2 * i + 1]};
+    for (int64_t len = 2; len <= h_; len <<= 1) {
+      const int64_t half = len / 2, step = h_ / len;
+      for (int64_t s = 0; s < h_; s += len)
+        for (int64_t j = 0; j < half; ++j) {
+          const std::complex<double> w = tw_[static_cast<size_t>(j * step)];
+          const std::complex<double> a = z[static_cast<size_t>(s + j)], b = w * z[static_cast<size_t>(s + j + half)];
+          z[static_cast<size_t>(s + j)] = a + b;
+          z[static_cast<size_t>(s + j + half)] = a - b;
+        }
+    }
+    for (int64_t k = 0; k <= h_; ++k) {
+      const std::complex<double> zk = z[static_cast<size_t>(k % h_)], zc = std::conj(z[static_cast<size_t>((h_ - k) % h_)]);
+      const std::complex<double> even = 0.5 * (zk + zc), odd = std::complex<double>(0.0, -0.5) * (zk - zc);
+      out[k] = std::norm(even + post_[static_cast<size_t>(k)] * odd);
+    }
+  }
+
+ private:
+  int64_t n_, h_;
+  std::vector<int64_t> rev_;
+  std::vector<std::complex<double>> tw_, post_;
+  mutable std::vector<std::complex<double>> z_;
+};
 
 }  // namespace
 
@@ -149,11 +193,10 @@ std::vector<double> OnsetAnalysis::onset_times() const {
 OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const SpectralOptions& s,
                             const OnsetOptions& o, bool keep_spectrogram) {
   if (y.empty()) throw Error("onset detection: empty signal");
-  if (sr <= 0 || s.n_fft < 2 || s.hop_length < 1 || s.n_mels < 1 || o.lag < 1 || o.max_size < 1)
+  if (sr <= 0 || s.hop_length < 1 || s.n_mels < 1 || o.lag < 1 || o.max_size < 1)
     throw Error("onset detection: bad parameters (sample rate, n_fft, hop_length, n_mels, lag, max_size)");
-  torch::NoGradGuard no_grad;
-  const auto f64 = torch::TensorOptions().dtype(torch::kFloat64);
   const int64_t n = static_cast<int64_t>(y.size()), N = s.n_fft, hop = s.hop_length;
+  if (N < 4 || (N & (N - 1)) != 0) throw Error("onset detection: n_fft must be a power of two, got " + std::to_string(N));
   // Centred frames: n_fft / 2 samples of padding on both sides (zeros, or numpy's 'reflect').
   const int64_t p = s.center ? N / 2 : 0;
   if (!s.center && n < N) throw Error("onset detection: uncentred frames need at least n_fft samples");
@@ -171,24 +214,15 @@ OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const Spectral
   const int64_t bins = N / 2 + 1, M = s.n_mels;
   std::vector<double> window(static_cast<size_t>(N));
   for (int64_t k = 0; k < N; ++k) window[static_cast<size_t>(k)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * double(k) / double(N));
-  // Power spectrum |X|^2, (T, bins). Frames go through the FFT in blocks that stay in cache (one
-  // whole-clip frame matrix would be mostly page faults).
+  // Power spectrum |X|^2 of every windowed frame, (T, bins).
   std::vector<double> power(static_cast<size_t>(T * bins));
   {
-    constexpr int64_t kBlock = 64;
-    std::vector<double> frames(static_cast<size_t>(kBlock * N));
-    const double* px = xp.data();
-    for (int64_t t0 = 0; t0 < T; t0 += kBlock) {
-      const int64_t nb = std::min(kBlock, T - t0);
-      for (int64_t t = 0; t < nb; ++t) {
-        const double* src = px + (t0 + t) * hop;
-        double* dst = frames.data() + t * N;
-        for (int64_t k = 0; k < N; ++k) dst[k] = src[k] * window[static_cast<size_t>(k)];
-      }
-      const auto spec = torch::fft::rfft(torch::from_blob(frames.data(), {nb, N}, f64), N, 1).contiguous();
-      const auto* z = reinterpret_cast<const std::complex<double>*>(spec.data_ptr<c10::complex<double>>());
-      double* dst = power.data() + t0 * bins;
-      for (int64_t i = 0; i < nb * bins; ++i) dst[i] = std::norm(z[i]);
+    const RealFft fft(N);
+    std::vector<double> frame(static_cast<size_t>(N));
+    for (int64_t t = 0; t < T; ++t) {
+      const double* src = xp.data() + t * hop;
+      for (int64_t k = 0; k < N; ++k) frame[static_cast<size_t>(k)] = src[k] * window[static_cast<size_t>(k)];
+      fft.power(frame.data(), power.data() + t * bins);
     }
   }
 

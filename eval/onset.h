@@ -22,7 +22,8 @@
 //      bins weighted 1/2) or the onset envelope.
 //
 // Onset times are frame * hop / sr. Everything is float64 (librosa works in float32, so values
-// agree to about 1e-6 relative; a peak decided by a tie could differ). Torch is used only inside.
+// agree to about 1e-6 relative; a peak decided by a tie could differ). n_fft must be a power of
+// two (librosa's 2048 is). Torch-free and thread-safe.
 #pragma once
 
 #include <cstdint>

@@ -158,7 +158,9 @@ TEST(Onset, ClickTrainOnsetsAreTheClicks) {
     for (const double x : t) EXPECT_TRUE(near(x, clicks)) << sr << " Hz: onset at " << x << " s is no click";
     // At 22050 Hz librosa's windows (wait 1 frame, pre_max 1) give one onset per click; at 16 kHz
     // they are 0 frames wide, so a click may give a cluster of adjacent onsets.
-    if (sr == 22050) EXPECT_EQ(t.size(), clicks.size());
+    if (sr == 22050) {
+      EXPECT_EQ(t.size(), clicks.size());
+    }
     // Backtracked to the RMS minimum: the quiet frame before the click enters the 2048-sample window.
     o.backtrack = Backtrack::Rms;
     const auto b = detect_onsets(click_train(clicks, sr, 5.0), sr, SpectralOptions{}, o).onset_times();

@@ -100,6 +100,12 @@ void MappedFile::release(uint64_t offset, uint64_t length) const {
   if (end > begin) ::madvise(const_cast<uint8_t*>(data_ + begin), end - begin, MADV_DONTNEED);
 }
 
+void MappedFile::prefetch(uint64_t offset, uint64_t length) const {
+  const uint64_t page = static_cast<uint64_t>(::sysconf(_SC_PAGESIZE));
+  const uint64_t begin = offset / page * page, end = std::min(size_, offset + length);
+  if (end > begin) ::madvise(const_cast<uint8_t*>(data_ + begin), end - begin, MADV_WILLNEED);
+}
+
 // ---- Checkpoint ---------------------------------------------------------------------------
 
 std::string layer_tensor(int64_t layer, const std::string& suffix) {
@@ -218,9 +224,29 @@ torch::Tensor stored_view(const TensorEntry& e) {
 
 }  // namespace
 
+namespace {
+
+// bfloat16 -> float32 is a 16-bit shift; done here in parallel because it runs over every weight
+// of a big model once per forward pass (7B: 6.7e9 values).
+torch::Tensor bf16_to_f32(const uint8_t* p, const std::vector<int64_t>& shape) {
+  torch::Tensor out = torch::empty(shape, torch::kFloat32);
+  const int64_t n = out.numel();
+  auto* o = reinterpret_cast<uint32_t*>(out.data_ptr<float>());
+  at::parallel_for(0, n, 1 << 16, [&](int64_t a, int64_t b) {
+    for (int64_t i = a; i < b; ++i) {
+      uint16_t h;
+      std::memcpy(&h, p + 2 * i, 2);
+      o[i] = static_cast<uint32_t>(h) << 16;
+    }
+  });
+  return out;
+}
+
+}  // namespace
+
 torch::Tensor Checkpoint::get(const std::string& name) const {
   const TensorEntry& e = entry(name);
-  torch::Tensor t = stored_view(e);
+  torch::Tensor t = e.type == StoredType::BF16 ? bf16_to_f32(e.file->data() + e.offset, e.shape) : stored_view(e);
   if (t.scalar_type() != torch::kFloat32) t = t.to(torch::kFloat32);
   if (e.rope_permute_heads > 0) t = interleaved_to_half(t, e.rope_permute_heads);
   return t;
@@ -246,6 +272,11 @@ torch::Tensor Checkpoint::rows(const std::string& name, const torch::Tensor& ids
 void Checkpoint::release(const std::string& name) const {
   const TensorEntry& e = entry(name);
   e.file->release(e.offset, e.nbytes);
+}
+
+void Checkpoint::prefetch(const std::string& name) const {
+  const TensorEntry& e = entry(name);
+  e.file->prefetch(e.offset, e.nbytes);
 }
 
 uint64_t Checkpoint::stored_bytes() const {

@@ -58,6 +58,8 @@ class MappedFile {
   const fs::path& path() const { return path_; }
   // Drops the resident pages of [offset, offset + length) (they are re-read if touched again).
   void release(uint64_t offset, uint64_t length) const;
+  // Asks the OS to start reading [offset, offset + length) in the background.
+  void prefetch(uint64_t offset, uint64_t length) const;
 
  private:
   MappedFile() = default;
@@ -103,6 +105,8 @@ class Checkpoint {
   torch::Tensor rows(const std::string& name, const torch::Tensor& ids) const;
   // Lets the OS drop the mapped pages of a tensor (layer-by-layer evaluation of big models).
   void release(const std::string& name) const;
+  // Starts reading a tensor's pages in the background (the next layer, while this one computes).
+  void prefetch(const std::string& name) const;
 
   // Total bytes of weight data as stored, and as float32.
   uint64_t stored_bytes() const;

@@ -53,11 +53,15 @@ LlamaModel::LayerWeights LlamaModel::load_layer(int64_t l) const {
 
 LlamaModel::Timing LlamaModel::timing() const { return timing_; }
 
+namespace {
+const char* const kLayerTensors[] = {"input_layernorm.weight", "post_attention_layernorm.weight",
+                                     "self_attn.q_proj.weight", "self_attn.k_proj.weight",
+                                     "self_attn.v_proj.weight", "self_attn.o_proj.weight",
+                                     "mlp.gate_proj.weight", "mlp.up_proj.weight", "mlp.down_proj.weight"};
+}
+
 void LlamaModel::release_layer(int64_t l) const {
-  for (const char* s : {"input_layernorm.weight", "post_attention_layernorm.weight", "self_attn.q_proj.weight",
-                        "self_attn.k_proj.weight", "self_attn.v_proj.weight", "self_attn.o_proj.weight",
-                        "mlp.gate_proj.weight", "mlp.up_proj.weight", "mlp.down_proj.weight"})
-    ckpt_->release(layer_tensor(l, s));
+  for (const char* s : kLayerTensors) ckpt_->release(layer_tensor(l, s));
 }
 
 const LlamaModel::LayerWeights& LlamaModel::layer_weights(int64_t l, LayerWeights& scratch) const {
@@ -134,6 +138,8 @@ std::vector<torch::Tensor> LlamaModel::hidden_states(const std::vector<std::vect
   for (int64_t l = 0; l < layer && l < c.n_layers; ++l) {
     LayerWeights scratch;
     const LayerWeights& w = layer_weights(l, scratch);
+    if (!resident_ && l + 1 < layer)  // read the next layer from disk while this one computes
+      for (const char* s : kLayerTensors) ckpt_->prefetch(layer_tensor(l + 1, s));
     const auto t0 = std::chrono::steady_clock::now();
     // Attention: q, k, v projections of every token (written in place, chunk by chunk), then
     // causal attention per sequence.

@@ -24,6 +24,10 @@
 #include "core/model/dropout.h"
 #include "core/util/error.h"
 
+// Floating-point exceptions are never enabled here; without this GCC keeps the selects and
+// roundings of the softmax loops scalar.
+#pragma GCC optimize("no-trapping-math")
+
 namespace llanim::model {
 
 namespace {
@@ -63,13 +67,18 @@ void gemm(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const T* A
 }
 
 // ---- softmax rows -------------------------------------------------------------------------
-// exp for arguments <= 0 (a softmax after subtracting the row maximum), branch-free so that the
-// loop vectorises: Cody-Waite reduction x = n ln2 + r, |r| <= ln2 / 2, a degree-6 Taylor
-// polynomial for e^r (error < 2e-7 relative), 2^n from the exponent bits. Arguments below -87
-// return e^-87 (~1.6e-38), which the callers multiply by the 0/1 mask anyway.
+// The row loops are written to vectorise (AVX2 clones via target_clones; trapping math off for
+// this file, see the pragma above, so that selects and roundings need no scalar fallback), with
+// eight partial maxima and sums for the reductions.
+//
+// exp for arguments <= 0 (a softmax after subtracting the row maximum): Cody-Waite reduction
+// x = n ln2 + r, |r| <= ln2 / 2, with n rounded by the 1.5 * 2^23 trick, a degree-6 Taylor
+// polynomial for e^r and 2^n from the exponent bits; relative error below 3e-7 on [-87, 0].
+// Arguments below -87 are clamped (the callers turn them into exact zeros).
 inline float exp_nonpositive(float x) {
   x = x < -87.0f ? -87.0f : x;
-  const float n = std::floor(x * 1.44269504088896341f + 0.5f);
+  const float t = x * 1.44269504088896341f;
+  const float n = (t + 12582912.0f) - 12582912.0f;
   float r = x - n * 0.693145751953125f;
   r = r - n * 1.428606765330187045e-06f;
   float p = 1.0f / 720.0f;
@@ -85,44 +94,53 @@ inline float exp_nonpositive(float x) {
   return p * scale;
 }
 inline double exp_nonpositive(double x) { return std::exp(x); }
-
-// s[j] <- mask ? s[j] + pos[j] : -inf; returns the row maximum (-inf when nothing is allowed).
 template <typename T>
-__attribute__((target_clones("avx2", "default"))) T add_positional_and_mask(T* s, const T* pos, const bool* mask,
-                                                                           int64_t n) {
+constexpr T exp_floor() { return std::is_same_v<T, float> ? T(-87) : T(-700); }
+
+// s: one score row (content part), pos: its shifted positional scores, bias: 0 where the key is
+// allowed and -inf where it is masked. s <- softmax(s + pos + bias) (zeros if nothing is allowed).
+template <typename T>
+__attribute__((target_clones("avx2", "default"))) void softmax_row(T* s, const T* pos, const T* bias, int64_t n) {
   const T neg_inf = -std::numeric_limits<T>::infinity();
-  for (int64_t j = 0; j < n; ++j) s[j] = mask[j] ? s[j] + pos[j] : neg_inf;
+  for (int64_t j = 0; j < n; ++j) s[j] = s[j] + pos[j] + bias[j];
+  T lanes[8];
+  for (int l = 0; l < 8; ++l) lanes[l] = neg_inf;
+  int64_t j = 0;
+  for (; j + 8 <= n; j += 8)
+    for (int l = 0; l < 8; ++l) lanes[l] = s[j + l] > lanes[l] ? s[j + l] : lanes[l];
   T mx = neg_inf;
-  for (int64_t j = 0; j < n; ++j) mx = s[j] > mx ? s[j] : mx;
-  return mx;
-}
-
-// s[j] <- mask ? exp(s[j] - mx) : 0; returns the sum.
-template <typename T>
-__attribute__((target_clones("avx2", "default"))) T exp_row(T* s, const bool* mask, int64_t n, T mx) {
-  for (int64_t j = 0; j < n; ++j) s[j] = exp_nonpositive(s[j] - mx) * static_cast<T>(mask[j]);
-  T sum = 0;
-  for (int64_t j = 0; j < n; ++j) sum += s[j];
-  return sum;
-}
-
-template <typename T>
-void softmax_row(T* s, const T* pos, const bool* mask, int64_t n) {
-  const T mx = add_positional_and_mask(s, pos, mask, n);
-  if (mx == -std::numeric_limits<T>::infinity()) {
-    std::fill(s, s + n, T(0));
+  for (; j < n; ++j) mx = s[j] > mx ? s[j] : mx;
+  for (int l = 0; l < 8; ++l) mx = lanes[l] > mx ? lanes[l] : mx;
+  if (mx == neg_inf) {
+    for (j = 0; j < n; ++j) s[j] = T(0);
     return;
   }
-  const T inv = T(1) / exp_row(s, mask, n, mx);
-  for (int64_t j = 0; j < n; ++j) s[j] *= inv;
+  for (j = 0; j < n; ++j) {
+    const T x = s[j] - mx;
+    const T e = exp_nonpositive(x);
+    s[j] = x > exp_floor<T>() ? e : T(0);
+  }
+  for (int l = 0; l < 8; ++l) lanes[l] = T(0);
+  for (j = 0; j + 8 <= n; j += 8)
+    for (int l = 0; l < 8; ++l) lanes[l] += s[j + l];
+  T sum = 0;
+  for (; j < n; ++j) sum += s[j];
+  for (int l = 0; l < 8; ++l) sum += lanes[l];
+  const T inv = T(1) / sum;
+  for (j = 0; j < n; ++j) s[j] *= inv;
 }
 
 // dP[j] <- p[j] (dP[j] - sum_j p[j] dP[j]): the softmax backward, in place.
 template <typename T>
-void softmax_backward_row(const T* p, T* dp, int64_t n) {
+__attribute__((target_clones("avx2", "default"))) void softmax_backward_row(const T* p, T* dp, int64_t n) {
+  T lanes[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+  int64_t j = 0;
+  for (; j + 8 <= n; j += 8)
+    for (int l = 0; l < 8; ++l) lanes[l] += p[j + l] * dp[j + l];
   T dot = 0;
-  for (int64_t j = 0; j < n; ++j) dot += p[j] * dp[j];
-  for (int64_t j = 0; j < n; ++j) dp[j] = p[j] * (dp[j] - dot);
+  for (; j < n; ++j) dot += p[j] * dp[j];
+  for (int l = 0; l < 8; ++l) dot += lanes[l];
+  for (j = 0; j < n; ++j) dp[j] = p[j] * (dp[j] - dot);
 }
 
 // ---- attention dropout --------------------------------------------------------------------
@@ -131,6 +149,17 @@ template <typename T>
 void drop_row(const T* p, T* out, int64_t n, uint64_t seed, uint64_t base, double rate) {
   const T scale = static_cast<T>(1.0 / (1.0 - rate));
   for (int64_t j = 0; j < n; ++j) out[j] = dropout_keeps(seed, base + static_cast<uint64_t>(j), rate) ? p[j] * scale : T(0);
+}
+
+// ---- scratch ------------------------------------------------------------------------------
+// Per-thread buffers that persist across calls: fresh pages cost far more than the work on them
+// on this machine (cpu_runtime.h), and the kernels run every layer of every step.
+template <typename T>
+T* scratch(int slot, size_t n) {
+  thread_local std::vector<T> buffers[8];
+  auto& b = buffers[slot];
+  if (b.size() < n) b.resize(n);
+  return b.data();
 }
 
 // ---- tensors ------------------------------------------------------------------------------
@@ -181,6 +210,7 @@ void biased_queries(const T* q, int64_t sq, const T* u, const T* w, T scale, int
 
 struct ForwardArgs {
   torch::Tensor q, k, v, r, rw, rr, mask;
+  torch::Tensor bias;   // (B, Q, K) in the dtype: 0 where mask, -inf elsewhere (shared by the heads)
   double scale, dropatt;
   uint64_t seed;
 };
@@ -196,7 +226,7 @@ torch::Tensor forward_impl(const ForwardArgs& a, const Shapes& s, torch::Tensor&
   const T* r = a.r.data_ptr<T>();
   const T* rw = a.rw.data_ptr<T>();
   const T* rr = a.rr.data_ptr<T>();
-  const bool* mask = a.mask.data_ptr<bool>();
+  const T* bias = a.bias.data_ptr<T>();
   T* o = out.data_ptr<T>();
   T* p_all = P.defined() ? P.data_ptr<T>() : nullptr;
   const int64_t sqb = a.q.stride(0), sq = a.q.stride(1), skb = a.k.stride(0), sk = a.k.stride(1);
@@ -204,20 +234,24 @@ torch::Tensor forward_impl(const ForwardArgs& a, const Shapes& s, torch::Tensor&
   const T scale = static_cast<T>(a.scale);
   const bool drop = a.dropatt > 0.0;
   at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
-    std::vector<T> qa(Q * D), qb(Q * D), raw(Q * R), local(p_all ? 0 : Q * K), dropped(drop ? Q * K : 0);
+    T* qa = scratch<T>(0, Q * D);
+    T* qb = scratch<T>(1, Q * D);
+    T* raw = scratch<T>(2, Q * R);
+    T* local = p_all ? nullptr : scratch<T>(3, Q * K);
+    T* dropped = drop ? scratch<T>(4, Q * K) : nullptr;
     for (int64_t t = begin; t < end; ++t) {
       const int64_t b = t / H, h = t % H;
-      biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa.data(), qb.data());
-      T* p = p_all ? p_all + t * Q * K : local.data();
-      gemm<T>(false, true, Q, K, D, 1, qa.data(), D, k + b * skb + h * D, sk, 0, p, K);
-      gemm<T>(false, true, Q, R, D, 1, qb.data(), D, r + h * D, sr, 0, raw.data(), R);
-      const T* shifted = raw.data() + (Q - 1);
-      for (int64_t i = 0; i < Q; ++i) softmax_row(p + i * K, shifted + i * K, mask + (b * Q + i) * K, K);
+      biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+      T* p = p_all ? p_all + t * Q * K : local;
+      gemm<T>(false, true, Q, K, D, 1, qa, D, k + b * skb + h * D, sk, 0, p, K);
+      gemm<T>(false, true, Q, R, D, 1, qb, D, r + h * D, sr, 0, raw, R);
+      const T* shifted = raw + (Q - 1);
+      for (int64_t i = 0; i < Q; ++i) softmax_row<T>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
       const T* pv = p;
       if (drop) {
         for (int64_t i = 0; i < Q; ++i)
-          drop_row(p + i * K, dropped.data() + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
-        pv = dropped.data();
+          drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+        pv = dropped;
       }
       gemm<T>(false, false, Q, D, K, 1, pv, K, v + b * svb + h * D, sv, 0, o + b * Q * H * D + h * D, H * D);
     }
@@ -257,9 +291,17 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
   const bool drop = a.dropatt > 0.0;
   const T keep_scale = static_cast<T>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
   at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
-    std::vector<T> qa(Q * D), qb(Q * D), dP(Q * K), raw(Q * R), dqa(Q * D), dqb(Q * D), dropped(drop ? Q * K : 0);
+    T* qa = scratch<T>(0, Q * D);
+    T* qb = scratch<T>(1, Q * D);
+    T* raw = scratch<T>(2, Q * R);
+    T* dP = scratch<T>(3, Q * K);
+    T* dropped = drop ? scratch<T>(4, Q * K) : nullptr;
+    T* dqa = scratch<T>(5, Q * D);
+    T* dqb = scratch<T>(6, Q * D);
+    T* su = scratch<T>(7, 2 * D);
+    T* sw = su + D;
     for (int64_t h = begin; h < end; ++h) {
-      std::vector<T> su(D, T(0)), sw(D, T(0));
+      std::fill(su, su + 2 * D, T(0));
       for (int64_t b = 0; b < B; ++b) {
         const int64_t t = b * H + h;
         const T* p = p_all + t * Q * K;
@@ -269,10 +311,10 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
         const T* pv = p;
         if (drop) {
           for (int64_t i = 0; i < Q; ++i)
-            drop_row(p + i * K, dropped.data() + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
-          pv = dropped.data();
+            drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+          pv = dropped;
         }
-        gemm<T>(false, true, Q, K, D, 1, dO_bh, HD, v_bh, sv, 0, dP.data(), K);
+        gemm<T>(false, true, Q, K, D, 1, dO_bh, HD, v_bh, sv, 0, dP, K);
         gemm<T>(true, false, K, D, Q, 1, pv, K, dO_bh, HD, 0, dv + b * K * HD + h * D, HD);
         if (drop) {
           // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
@@ -282,15 +324,15 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
                                   ? dP[i * K + j] * keep_scale
                                   : T(0);
         }
-        for (int64_t i = 0; i < Q; ++i) softmax_backward_row(p + i * K, dP.data() + i * K, K);
-        biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa.data(), qb.data());
-        gemm<T>(false, false, Q, D, K, 1, dP.data(), K, k_bh, sk, 0, dqa.data(), D);
-        gemm<T>(true, false, K, D, Q, 1, dP.data(), K, qa.data(), D, 0, dk + b * K * HD + h * D, HD);
-        std::fill(raw.begin(), raw.begin() + off, T(0));
-        std::memcpy(raw.data() + off, dP.data(), sizeof(T) * Q * K);
-        std::fill(raw.begin() + off + Q * K, raw.end(), T(0));
-        gemm<T>(false, false, Q, D, R, 1, raw.data(), R, r + h * D, sr, 0, dqb.data(), D);
-        gemm<T>(true, false, R, D, Q, 1, raw.data(), R, qb.data(), D, b == 0 ? T(0) : T(1), dr + h * D, HD);
+        for (int64_t i = 0; i < Q; ++i) softmax_backward_row<T>(p + i * K, dP + i * K, K);
+        biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+        gemm<T>(false, false, Q, D, K, 1, dP, K, k_bh, sk, 0, dqa, D);
+        gemm<T>(true, false, K, D, Q, 1, dP, K, qa, D, 0, dk + b * K * HD + h * D, HD);
+        std::fill(raw, raw + off, T(0));
+        std::memcpy(raw + off, dP, sizeof(T) * Q * K);
+        std::fill(raw + off + Q * K, raw + Q * R, T(0));
+        gemm<T>(false, false, Q, D, R, 1, raw, R, r + h * D, sr, 0, dqb, D);
+        gemm<T>(true, false, R, D, Q, 1, raw, R, qb, D, b == 0 ? T(0) : T(1), dr + h * D, HD);
         T* dq_bh = dq + b * Q * HD + h * D;
         for (int64_t i = 0; i < Q; ++i)
           for (int64_t d = 0; d < D; ++d) {
@@ -315,8 +357,10 @@ using torch::autograd::tensor_list;
 ForwardArgs prepare(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v, const torch::Tensor& r,
                     const torch::Tensor& rw, const torch::Tensor& rr, const torch::Tensor& mask, double scale,
                     double dropatt, uint64_t seed) {
+  const auto m = mask.contiguous();
+  const auto bias = torch::zeros(m.sizes(), q.options()).masked_fill_(m.logical_not(), -std::numeric_limits<double>::infinity());
   return {packed_heads(q), packed_heads(k), packed_heads(v), packed_heads(r), rw.contiguous(), rr.contiguous(),
-          mask.contiguous(), scale, dropatt, seed};
+          m, bias, scale, dropatt, seed};
 }
 
 torch::Tensor run_forward(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
@@ -343,7 +387,7 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
   static tensor_list backward(AutogradContext* ctx, tensor_list grads) {
     const auto saved = ctx->get_saved_variables();
     ForwardArgs a{saved[0], saved[1], saved[2], saved[3], saved[4], saved[5],
-                  ctx->saved_data["mask"].toTensor(), ctx->saved_data["scale"].toDouble(),
+                  ctx->saved_data["mask"].toTensor(), torch::Tensor(), ctx->saved_data["scale"].toDouble(),
                   ctx->saved_data["dropatt"].toDouble(), static_cast<uint64_t>(ctx->saved_data["seed"].toInt())};
     const Shapes s = check_inputs(a.q, a.k, a.v, a.r, a.rw, a.rr, a.mask);
     const auto P = ctx->saved_data["P"].toTensor();

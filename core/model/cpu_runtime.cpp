@@ -3,6 +3,7 @@
 
 #include <ATen/Parallel.h>
 #include <c10/core/CPUAllocator.h>
+#include <malloc.h>
 #include <unistd.h>
 
 #include <cstdlib>
@@ -130,6 +131,10 @@ size_t default_cap() {
 
 void tune_cpu_runtime(const CpuRuntimeOptions& options) {
   if (options.caching_allocator && !g_installed) {
+    // The blocks below the cache's threshold (and other libraries' buffers) stay with glibc:
+    // keep its freed memory instead of trimming it back, and serve up to 32 MB from the heap.
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
     auto* alloc = CachingCpuAllocator::instance(options.max_cached_bytes ? options.max_cached_bytes : default_cap());
     c10::SetCPUAllocator(alloc, /*priority=*/100);
     g_installed = true;

@@ -7,7 +7,8 @@
 // allocator keeps freed blocks of 64 KB and more in size classes (1/8 of a power of two apart) and
 // reuses them, so after the first step a training or generation loop allocates no fresh pages.
 // Cached free memory is capped (default: a third of physical memory); beyond the cap blocks go
-// back to the system.
+// back to the system. Smaller blocks stay with glibc, told (mallopt) to keep freed heap memory
+// rather than trimming it and to serve blocks up to 32 MB from the heap.
 //
 // Flush-to-zero: denormal floats are 10-100x slower on x86; LibTorch's setFlushDenormal only sets
 // the calling thread, so it is set on every thread of the intra-op pool as well.

@@ -41,7 +41,9 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
       in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64);
     }
     const auto clips = torch::arange(B, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
-    const double gemm = sysinfo::measure_matmul_gflops(720, 1024, 4096);
+    // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
+    // the roofline the achieved rate is compared with.
+    const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
 
     torch::NoGradGuard no_grad;
     model::Memory memory;
@@ -54,6 +56,7 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
       const double t = std::chrono::duration<double>(clock::now() - a).count();
       if (s >= *warmup) times.push_back(t);
     }
+    const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     double total = 0;
     for (double t : times) total += t;
     const double fps = static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
@@ -75,9 +78,11 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value cache of %lld of %lld layers)\n",
                 done / 1e9, flops / 1e9, static_cast<long long>(mc.n_layers() - uncached),
                 static_cast<long long>(mc.n_layers()));
-    std::printf("GEMM         %.1f GFLOP/s measured now (720x1024 * 1024x4096)\n", gemm);
-    std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x)\n",
-                fps, fps * done / 1e9, fps / 30.0, kTargetFps);
+    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after) -> roofline %.0f frames/s\n", gemm,
+                gemm_before, gemm_after, gemm * 1e9 / done);
+    std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x), "
+                "%.0f%% of the roofline\n",
+                fps, fps * done / 1e9, fps / 30.0, kTargetFps, 100.0 * fps * done / 1e9 / gemm);
   });
 });
 

@@ -159,7 +159,9 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     auto& opt = *opt_ptr;
     const double clip_norm = cfg.get_double("train.grad_clip");
 
-    const double gemm = sysinfo::measure_matmul_gflops(720, 1024, 4096);
+    // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
+    // the roofline the achieved rate is compared with.
+    const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
     using clock = std::chrono::steady_clock;
     const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
     std::vector<double> t_fwd, t_loss, t_bwd, t_opt, t_step;
@@ -191,6 +193,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       t_opt.push_back(secs(d, e));
       t_step.push_back(secs(a, e));
     }
+    const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     const double step = median(t_step), fps = static_cast<double>(B * W) / step;
     const double flops = net->flops_per_frame(true, B);
     const double gflops = fps * flops / 1e9;
@@ -214,7 +217,8 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, AdamW %.1f)\n", 1e3 * step,
                 1e3 * median(t_fwd), 1e3 * median(t_loss), 1e3 * median(t_bwd), 1e3 * median(t_opt));
     std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
-    std::printf("GEMM         %.1f GFLOP/s measured now (720x1024 * 1024x4096) -> roofline %.0f frames/s\n", gemm, roofline);
+    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after the steps) -> roofline %.0f frames/s\n",
+                gemm, gemm_before, gemm_after, roofline);
     std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s; target 1.5x), "
                 "%.0f%% of the measured roofline, %.0f%% of SPEC's %.0f frames/s (target 75%%)\n",
                 fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
