@@ -120,8 +120,13 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
   const auto t_start = clock_type::now();
   const config::Config& cfg = opt.config;
   EvaluationReport rep;
-  rep.name = !opt.name.empty() ? opt.name : fs::absolute(opt.generated_dir).lexically_normal().filename().string();
-  if (rep.name.empty()) rep.name = opt.generated_dir.string();
+  if (!opt.name.empty()) {
+    rep.name = opt.name;
+  } else {
+    fs::path g = fs::absolute(opt.generated_dir).lexically_normal();
+    if (g.filename().empty()) g = g.parent_path();  // "dir/" -> "dir"
+    rep.name = g.filename().string();
+  }
 
   // Inputs and settings.
   const auto real_files = bvh_files_in(opt.real_dir);

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cfloat>
 #include <cmath>
-#include <complex>
 #include <limits>
 
 #include "core/util/error.h"
@@ -51,8 +50,8 @@ int frames_of(double seconds, int sr, int hop) {
 // points (iterative radix 2) and the usual split into even and odd parts.
 class RealFft {
  public:
-  explicit RealFft(int64_t n) : n_(n), h_(n / 2), rev_(static_cast<size_t>(h_)), tw_(static_cast<size_t>(h_ / 2 + 1)),
-                                post_(static_cast<size_t>(h_ + 1)), z_(static_cast<size_t>(h_)) {
+  explicit RealFft(int64_t n)
+      : n_(n), h_(n / 2), rev_(static_cast<size_t>(h_)), re_(static_cast<size_t>(h_)), im_(static_cast<size_t>(h_)) {
     int bits = 0;
     while ((int64_t(1) << bits) < h_) ++bits;
     for (int64_t i = 0; i < h_; ++i) {
@@ -60,36 +59,55 @@ class RealFft {
       for (int b = 0; b < bits; ++b) r |= ((i >> b) & 1) << (bits - 1 - b);
       rev_[static_cast<size_t>(i)] = r;
     }
-    for (int64_t j = 0; j <= h_ / 2; ++j) tw_[static_cast<size_t>(j)] = std::polar(1.0, -2.0 * M_PI * double(j) / double(h_));
-    for (int64_t k = 0; k <= h_; ++k) post_[static_cast<size_t>(k)] = std::polar(1.0, -2.0 * M_PI * double(k) / double(n_));
+    for (int64_t j = 0; j <= h_ / 2; ++j) {
+      twr_.push_back(std::cos(-2.0 * M_PI * double(j) / double(h_)));
+      twi_.push_back(std::sin(-2.0 * M_PI * double(j) / double(h_)));
+    }
+    for (int64_t k = 0; k <= h_; ++k) {
+      postr_.push_back(std::cos(-2.0 * M_PI * double(k) / double(n_)));
+      posti_.push_back(std::sin(-2.0 * M_PI * double(k) / double(n_)));
+    }
   }
 
-  // x: n samples -> out: n / 2 + 1 values |X_k|^2.
+  // x: n samples -> out: n / 2 + 1 values |X_k|^2. Complex products are written out in reals
+  // (std::complex multiplication checks for NaN/inf through a library call).
   void power(const double* x, double* out) const {
-    auto& z = z_;
-    for (int64_t i = 0; i < h_; ++i) z[static_cast<size_t>(rev_[static_cast<size_t>(i)])] = {x[2 * i], x[2 * i + 1]};
+    double* re = re_.data();
+    double* im = im_.data();
+    for (int64_t i = 0; i < h_; ++i) {
+      const auto r = static_cast<size_t>(rev_[static_cast<size_t>(i)]);
+      re[r] = x[2 * i];
+      im[r] = x[2 * i + 1];
+    }
     for (int64_t len = 2; len <= h_; len <<= 1) {
       const int64_t half = len / 2, step = h_ / len;
       for (int64_t s = 0; s < h_; s += len)
         for (int64_t j = 0; j < half; ++j) {
-          const std::complex<double> w = tw_[static_cast<size_t>(j * step)];
-          const std::complex<double> a = z[static_cast<size_t>(s + j)], b = w * z[static_cast<size_t>(s + j + half)];
-          z[static_cast<size_t>(s + j)] = a + b;
-          z[static_cast<size_t>(s + j + half)] = a - b;
+          const double wr = twr_[static_cast<size_t>(j * step)], wi = twi_[static_cast<size_t>(j * step)];
+          const int64_t a = s + j, b = a + half;
+          const double br = wr * re[b] - wi * im[b], bi = wr * im[b] + wi * re[b];
+          re[b] = re[a] - br;
+          im[b] = im[a] - bi;
+          re[a] += br;
+          im[a] += bi;
         }
     }
     for (int64_t k = 0; k <= h_; ++k) {
-      const std::complex<double> zk = z[static_cast<size_t>(k % h_)], zc = std::conj(z[static_cast<size_t>((h_ - k) % h_)]);
-      const std::complex<double> even = 0.5 * (zk + zc), odd = std::complex<double>(0.0, -0.5) * (zk - zc);
-      out[k] = std::norm(even + post_[static_cast<size_t>(k)] * odd);
+      const int64_t p = k % h_, q = (h_ - k) % h_;
+      // even = (Z_k + conj Z_{h-k}) / 2, odd = (Z_k - conj Z_{h-k}) / (2i), X_k = even + w^k odd
+      const double er = 0.5 * (re[p] + re[q]), ei = 0.5 * (im[p] - im[q]);
+      const double orr = 0.5 * (im[p] + im[q]), oi = -0.5 * (re[p] - re[q]);
+      const double pr = postr_[static_cast<size_t>(k)], pi = posti_[static_cast<size_t>(k)];
+      const double xr = er + pr * orr - pi * oi, xi = ei + pr * oi + pi * orr;
+      out[k] = xr * xr + xi * xi;
     }
   }
 
  private:
   int64_t n_, h_;
   std::vector<int64_t> rev_;
-  std::vector<std::complex<double>> tw_, post_;
-  mutable std::vector<std::complex<double>> z_;
+  std::vector<double> twr_, twi_, postr_, posti_;
+  mutable std::vector<double> re_, im_;
 };
 
 }  // namespace

@@ -13,6 +13,7 @@
 #include "core/util/fs.h"
 #include "data/motion_cache.h"
 #include "data/synth/synth.h"
+#include "eval/evaluate.h"
 #include "eval/fgd.h"
 #include "eval/fgd_model.h"
 #include "eval/fgd_training.h"
@@ -145,6 +146,19 @@ TEST_F(TinyFgd, CheckpointRoundTrips) {
   const auto& meta = root.at("llanim_fgd");
   EXPECT_EQ(meta.at("epochs").as_int(), 8);
   EXPECT_EQ(meta.at("loss").as_tensor().numel(), 8);
+}
+
+TEST_F(TinyFgd, EvaluateUsesTheOwnCheckpoint) {
+  eval::EvaluateOptions o;
+  o.real_dir = *dir_ / "corpus" / "val" / "main-agent" / "bvh";
+  o.generated_dir = o.real_dir;
+  o.fgd_checkpoint = *dir_ / "own.bin";
+  o.config.set("evaluate.bootstrap.samples=0");
+  const auto r = eval::evaluate(o);
+  ASSERT_TRUE(r.fgd.value);
+  EXPECT_NEAR(*r.fgd.value, 0.0, 1e-6);
+  EXPECT_EQ(r.info["fgd"]["kind"], "llanim");
+  EXPECT_EQ(r.info["fgd"]["joints"], 110);
 }
 
 TEST_F(TinyFgd, TruncatedOrForeignCheckpointIsAClearError) {

@@ -40,7 +40,9 @@ TEST(LlmTokenizer, SpansCoverTheInputBytes) {
     EXPECT_GE(enc.begin[i], prev_end) << "spans must not overlap or go backwards";
     EXPECT_LE(enc.end[i], static_cast<int64_t>(text.size()));
     if (enc.end[i] > enc.begin[i]) prev_end = enc.end[i];
-    if (enc.end[i] == enc.begin[i]) EXPECT_TRUE(tok.is_byte_piece(enc.ids[i]));
+    if (enc.end[i] == enc.begin[i]) {
+      EXPECT_TRUE(tok.is_byte_piece(enc.ids[i]));
+    }
   }
   EXPECT_EQ(prev_end, static_cast<int64_t>(text.size()));
   EXPECT_EQ(tok.decode(enc.ids), text);

@@ -371,6 +371,19 @@ TEST(GestureModel, KeyValueCacheGivesTheSameOutputs) {
       cached = a.memory;
       plain = b.memory;
     }
+    // Cached positional keys follow an in-place weight update (the optimiser's, or loading).
+    {
+      torch::NoGradGuard no_grad;
+      model->named_parameters()["transformer.self_layers.0.attention.r_net.weight"].add_(0.5);
+      model->named_parameters()["transformer.cross_layers.0.attention.r_net.weight"].add_(0.5);
+    }
+    SegmentOutput a;
+    {
+      torch::NoGradGuard no_grad;
+      a = model->forward(segs[0].main, segs[0].inter, segs[0].clip_ids, cached);
+    }
+    const auto b = model->forward(segs[0].main, segs[0].inter, segs[0].clip_ids, plain);
+    EXPECT_TENSOR_NEAR(a.pose, b.pose.detach(), 1e-5);
   }
 }
 

@@ -111,9 +111,12 @@ TEST_F(TextCacheCli, EmbedTextCacheResumeAndReader) {
         const auto frames = cache_r.frames(split, c.prefix, role, 30 * 12);
         ASSERT_EQ(frames.sizes(), (std::vector<int64_t>{360, 64}));
         const int64_t f0 = static_cast<int64_t>(std::ceil(words[0].start * 30.0 + 1e-9));
-        if (f0 > 0) EXPECT_EQ(frames[0].abs().sum().item<float>(), 0.0f);
-        if (words[0].end * 30.0 > static_cast<double>(f0) + 1e-9)
+        if (f0 > 0) {
+          EXPECT_EQ(frames[0].abs().sum().item<float>(), 0.0f);
+        }
+        if (words[0].end * 30.0 > static_cast<double>(f0) + 1e-9) {
           EXPECT_LE(max_abs_diff(frames[f0], we.emb[0].to(torch::kFloat32)), 0.0);
+        }
       }
   EXPECT_EQ(static_cast<int64_t>(index["tracks"].size()), tracks);
   EXPECT_GT(nonempty, 0);

@@ -56,11 +56,15 @@ TEST(TextWords, LastTokenMappingWithLlama2Tokenizer) {
     for (size_t k = 1; k < a.word_tokens[w].size(); ++k) EXPECT_EQ(a.word_tokens[w][k], a.word_tokens[w][k - 1] + 1);
     // Its embedding position is its last token (BOS is position 0).
     EXPECT_EQ(a.word_position[w], a.word_tokens[w].back() + 1);
-    if (w > 0) EXPECT_GT(a.word_position[w], a.word_position[w - 1]);
+    if (w > 0) {
+      EXPECT_GT(a.word_position[w], a.word_position[w - 1]);
+    }
   }
   // Tokens owned by no word are only whitespace pieces.
   for (size_t j = 0; j < a.ids.size(); ++j)
-    if (!owned[j]) EXPECT_EQ(tok.piece(a.ids[j]), kBoundary);
+    if (!owned[j]) {
+      EXPECT_EQ(tok.piece(a.ids[j]), kBoundary);
+    }
 }
 
 TEST(TextWords, EmptyTranscript) {
@@ -77,7 +81,9 @@ TEST(TextWords, WindowPlan) {
   for (size_t k = 0; k < w.size(); ++k) {
     EXPECT_EQ(w[k].keep, next) << "every token kept exactly once, in order";
     EXPECT_LE(w[k].end - w[k].begin, 4);
-    if (k > 0) EXPECT_GE(w[k].keep - w[k].begin, 2) << "at least 2 tokens of left context";
+    if (k > 0) {
+      EXPECT_GE(w[k].keep - w[k].begin, 2) << "at least 2 tokens of left context";
+    }
     next = w[k].end;
   }
   EXPECT_EQ(next, 10);

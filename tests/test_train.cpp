@@ -92,7 +92,9 @@ TEST_F(TrainCommand, ResumedRunEndsWithBitIdenticalWeights) {
   ASSERT_EQ(ma.size(), mb.size());
   for (size_t i = 0; i < ma.size(); ++i) {
     EXPECT_EQ(ma[i].value("step", -1), mb[i].value("step", -1));
-    if (ma[i].contains("loss")) EXPECT_EQ(ma[i]["loss"].get<double>(), mb[i]["loss"].get<double>()) << i;
+    if (ma[i].contains("loss")) {
+      EXPECT_EQ(ma[i]["loss"].get<double>(), mb[i]["loss"].get<double>()) << i;
+    }
   }
   // The run directory is self-contained.
   for (const char* f : {"config.yaml", "train.log", "normalizer.json", "skeleton.bvh", "checkpoints/best"})

@@ -31,7 +31,9 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
   }
   const auto kv = join_memory(kv_mem, kv_net(c));   // (B, K, 2 hd)
   if (kv_out) *kv_out = kv;
-  const auto attn = relative_attention(q_net(h), kv, r_net(r_emb), r_w_bias, r_r_bias, mask, dropatt_, is_training());
+  const bool inference = !is_training() && !torch::GradMode::is_enabled();
+  const auto attn = relative_attention(q_net(h), kv, r_cache_.get(r_net, r_emb, inference), r_w_bias, r_r_bias, mask,
+                                       dropatt_, is_training());
   return layer_norm(dropout_add(h, o_net(attn), dropout_, is_training()));
 }
 

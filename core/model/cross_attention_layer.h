@@ -29,6 +29,7 @@ class RelativeCrossAttentionImpl : public torch::nn::Module {
  private:
   int64_t n_head_, d_head_;
   double dropout_, dropatt_;
+  PositionalKeyCache r_cache_;
 };
 TORCH_MODULE(RelativeCrossAttention);
 

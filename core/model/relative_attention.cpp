@@ -80,6 +80,23 @@ torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv
   return out.view({B, Q, HD});
 }
 
+torch::Tensor PositionalKeyCache::get(torch::nn::Linear& r_net, const torch::Tensor& r_emb, bool inference) {
+  if (!inference) {
+    value_ = torch::Tensor();
+    return r_net(r_emb);
+  }
+  const auto& w = r_net->weight;
+  if (!value_.defined() || table_ != r_emb.data_ptr() || rows_ != r_emb.size(0) || weight_ != w.data_ptr() ||
+      version_ != static_cast<int64_t>(w._version())) {
+    value_ = r_net(r_emb);
+    table_ = r_emb.data_ptr();
+    rows_ = r_emb.size(0);
+    weight_ = w.data_ptr();
+    version_ = static_cast<int64_t>(w._version());
+  }
+  return value_;
+}
+
 RelativeMultiHeadAttentionImpl::RelativeMultiHeadAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head,
                                                                double dropout, double dropatt)
     : n_head_(n_head), d_head_(d_head), dropout_(dropout), dropatt_(dropatt) {
@@ -106,7 +123,8 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   }
   const auto kv = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));      // (B, K, 2 hd)
   if (kv_out) *kv_out = kv;
-  const auto r_head = r_net(r_emb);                                    // (K + 1, hd)
+  const bool inference = !is_training() && !torch::GradMode::is_enabled();
+  const auto r_head = r_cache_.get(r_net, r_emb, inference);            // (K + 1, hd)
   const auto attn = relative_attention(qkv.narrow(2, 0, hd), kv, r_head, r_w_bias, r_r_bias, mask, dropatt_,
                                        is_training());
   return layer_norm(dropout_add(w, o_net(attn), dropout_, is_training()));

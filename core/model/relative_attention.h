@@ -30,10 +30,17 @@ torch::Tensor relative_attention_reference(const torch::Tensor& q, const torch::
                                            const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
                                            double dropatt, bool training);
 
-// Keys/values of one attention layer for the memory frames, kept between segments in inference
-// (the projection weights do not change there, so caching them is exact).
-struct KeyValueCache {
-  torch::Tensor kv;   // (B, M, 2 * n_head * d_head): [keys | values] of the M memory frames
+// r_net(r_emb) of one layer, kept between calls in inference (eval mode, no gradient) while the
+// position table (the same tensor for the same klen) and the projection weights are unchanged.
+class PositionalKeyCache {
+ public:
+  torch::Tensor get(torch::nn::Linear& r_net, const torch::Tensor& r_emb, bool inference);
+
+ private:
+  torch::Tensor value_;
+  const void* table_ = nullptr;
+  const void* weight_ = nullptr;
+  int64_t rows_ = -1, version_ = -1;
 };
 
 // One layer's relative self-attention: LayerNorm(w + Dropout(o_net(Attention(...)))).
@@ -57,6 +64,7 @@ class RelativeMultiHeadAttentionImpl : public torch::nn::Module {
  private:
   int64_t n_head_, d_head_;
   double dropout_, dropatt_;
+  PositionalKeyCache r_cache_;
 };
 TORCH_MODULE(RelativeMultiHeadAttention);
 

@@ -88,13 +88,20 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
     const bool main_memory = cfg_.cross_memory == "main";
     for (int64_t c = 0; c < n_cross; ++c) {
       const int64_t l = n_self + c;
-      // The first cross layer's memory is the encoder output (UEA) or the interlocutor's input;
-      // the UEA form mixes two streams in its keys, so its keys/values are not cached.
+      // The first cross layer's memory is the encoder output (UEA) or the interlocutor's input.
+      // In the UEA form the current frames' keys/values come from the interlocutor, while as
+      // memory the same frames contribute kv_net(enc_out): that is what is cached (one product on
+      // the current frames instead of one on the whole memory in the next call).
       const bool mixed = c == 0 && main_memory;
       inputs.push_back(mixed ? enc_out : stream);
-      stream = cross_layers[c]->as<CrossAttentionLayer>()->forward(enc_out, stream, r_emb, r_w_bias, r_r_bias, mask,
-                                                                   mem_of(l), mixed ? torch::Tensor() : cache_of(l),
-                                                                   inference && !mixed ? &kvs[l] : nullptr);
+      auto& layer = *cross_layers[c]->as<CrossAttentionLayer>();
+      if (mixed && inference) {
+        const auto kv_enc = layer.attention->kv_net(enc_out);
+        const auto cached = cache_of(l);
+        kvs[l] = cached.defined() ? torch::cat({cached, kv_enc}, 1) : (M > 0 ? torch::Tensor() : kv_enc);
+      }
+      stream = layer.forward(enc_out, stream, r_emb, r_w_bias, r_r_bias, mask, mem_of(l), cache_of(l),
+                             inference && !mixed ? &kvs[l] : nullptr);
     }
     out = stream;
   }

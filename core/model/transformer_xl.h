@@ -25,8 +25,9 @@ struct Memory {
   std::vector<torch::Tensor> hidden;
   torch::Tensor clip_ids;   // (B, M) int64: clip id of each memory frame
   // Inference only (no gradient, eval mode): the keys/values of the memory frames per layer,
-  // (B, M, 2 n_head d_head), undefined for layers that cannot cache. Filled by forward when it
-  // runs without gradient; ignored in training.
+  // (B, M, 2 n_head d_head). Filled by forward when it runs without gradient in eval mode, used
+  // by the next such call (an entry that is undefined or of another length is recomputed from
+  // `hidden`); ignored in training.
   std::vector<torch::Tensor> kv;
 
   bool empty() const { return hidden.empty() || !hidden.front().defined() || hidden.front().size(1) == 0; }

@@ -160,7 +160,7 @@ BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FG
       std::printf("metrics      FGD %s, FD_k %.3f, FD_g %.3f, BA %.3f (real %.3f)\n",
                   rep.fgd.value ? std::to_string(*rep.fgd.value).c_str() : "n/a", rep.fd_k.value.value_or(NAN),
                   rep.fd_g.value.value_or(NAN), rep.ba.value.value_or(NAN), rep.ba_real.value.value_or(NAN));
-      std::printf("threads      %d (clips in parallel)\n", t["threads"].get<int>());
+      std::printf("threads      %d (BVH parsing and audio onsets on as many worker threads)\n", t["threads"].get<int>());
       std::printf("cpu seconds  parse %.2f, kinematics %.2f, FGD %.2f, FD %.2f, beat (speeds + audio onsets) %.2f\n",
                   cpu["bvh_parse"].get<double>(), cpu["kinematics"].get<double>(), cpu["fgd"].get<double>(),
                   cpu["fd"].get<double>(), cpu["beat"].get<double>());

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 
 #include "apps/llanim/commands/bench.h"
 #include "core/model/attention_kernel.h"
@@ -49,12 +50,17 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     model::Memory memory;
     using clock = std::chrono::steady_clock;
     std::vector<double> times;
+    double cpu = 0;
     for (int s = 0; s < *warmup + *windows; ++s) {
+      const std::clock_t cpu0 = std::clock();
       const auto a = clock::now();
       auto out = net->forward(main, inter, clips, memory);
       memory = std::move(out.memory);
       const double t = std::chrono::duration<double>(clock::now() - a).count();
-      if (s >= *warmup) times.push_back(t);
+      if (s >= *warmup) {
+        times.push_back(t);
+        cpu += static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+      }
     }
     const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     double total = 0;
@@ -67,17 +73,21 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     std::printf("threads      %d; BLAS attention kernel %s; %lld clips x %d windows after %d warm-up\n",
                 torch::get_num_threads(), model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
                 static_cast<long long>(B), *windows, *warmup);
-    std::printf("window       %8.1f ms per batch of %lld x %lld frames\n", 1e3 * total / static_cast<double>(times.size()),
-                static_cast<long long>(B), static_cast<long long>(W));
-    // Layers whose memory keys/values are cached skip projecting the memory (all but the first
-    // cross layer with model.cross_memory = main, see transformer_xl.h).
-    const int64_t uncached = (mc.n_cross_layers > 0 && mc.cross_memory == "main") ? 1 : 0;
-    const double memory_kv = (static_cast<double>(mc.mem_len) / static_cast<double>(W)) * 2.0 *
-                             static_cast<double>(mc.d_model) * 2.0 * static_cast<double>(mc.n_head * mc.d_head);
-    const double done = flops - static_cast<double>(mc.n_layers() - uncached) * memory_kv;
-    std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value cache of %lld of %lld layers)\n",
-                done / 1e9, flops / 1e9, static_cast<long long>(mc.n_layers() - uncached),
-                static_cast<long long>(mc.n_layers()));
+    std::printf("window       %8.1f ms per batch of %lld x %lld frames; CPU time %.0f%% of %d thread(s) x wall time, "
+                "%.1f frames per CPU-second\n",
+                1e3 * total / static_cast<double>(times.size()), static_cast<long long>(B), static_cast<long long>(W),
+                100.0 * cpu / (total * torch::get_num_threads()), torch::get_num_threads(),
+                static_cast<double>(B * W) * static_cast<double>(times.size()) / cpu);
+    // With the caches (transformer_xl.h, relative_attention.h) no layer projects its memory or the
+    // position table again; the UEA form of the first cross layer instead projects the current
+    // encoder output once more for its cache.
+    const double d = static_cast<double>(mc.d_model), hd = static_cast<double>(mc.n_head * mc.d_head);
+    const double memory_kv = (static_cast<double>(mc.mem_len) / static_cast<double>(W)) * 2.0 * d * 2.0 * hd;
+    const double positions = static_cast<double>(mc.mem_len + W + 1) / static_cast<double>(W * B) * 2.0 * d * hd;
+    const double extra = (mc.n_cross_layers > 0 && mc.cross_memory == "main") ? 2.0 * d * 2.0 * hd : 0.0;
+    const double done = flops - static_cast<double>(mc.n_layers()) * (memory_kv + positions) + extra;
+    std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value and position caches)\n",
+                done / 1e9, flops / 1e9);
     std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after) -> roofline %.0f frames/s\n", gemm,
                 gemm_before, gemm_after, gemm * 1e9 / done);
     std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x), "

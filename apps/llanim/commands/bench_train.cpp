@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <map>
 #include <random>
@@ -164,7 +165,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
     using clock = std::chrono::steady_clock;
     const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
-    std::vector<double> t_fwd, t_loss, t_bwd, t_opt, t_step;
+    std::vector<double> t_fwd, t_loss, t_bwd, t_opt, t_step, t_cpu;
     model::Memory memory;
     double last_loss = 0;
     std::ostringstream trace;
@@ -172,6 +173,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       std::unique_ptr<torch::autograd::profiler::RecordProfile> recorder;
       if (!profile->empty() && s == *warmup + *steps - 1)
         recorder = std::make_unique<torch::autograd::profiler::RecordProfile>(trace);
+      const std::clock_t cpu0 = std::clock();
       const auto a = clock::now();
       auto out = net->forward(main, inter, clips, memory);
       const auto b = clock::now();
@@ -192,6 +194,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       t_bwd.push_back(secs(c, d));
       t_opt.push_back(secs(d, e));
       t_step.push_back(secs(a, e));
+      t_cpu.push_back(static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC);
     }
     const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     const double step = median(t_step), fps = static_cast<double>(B * W) / step;
@@ -216,6 +219,11 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                 *warmup, last_loss);
     std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, AdamW %.1f)\n", 1e3 * step,
                 1e3 * median(t_fwd), 1e3 * median(t_loss), 1e3 * median(t_bwd), 1e3 * median(t_opt));
+    // On a shared machine the wall time includes time the threads spent descheduled; the process
+    // CPU time per step (all threads) shows how much of the machine the run actually had.
+    const double cpu = median(t_cpu), threads = static_cast<double>(torch::get_num_threads());
+    std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
+                1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
     std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
     std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after the steps) -> roofline %.0f frames/s\n",
                 gemm, gemm_before, gemm_after, roofline);
