@@ -81,6 +81,10 @@ llm:
 text:
   out: ~                  # text feature cache directory (`llanim embed-text --out`), usually the prepare cache
 
+animate:                  # `llanim animate`: a run applied to your own WAV + word-timed transcript (README "Animate")
+  max_overlap: 0.05       # seconds a word may start before the previous word ends (recogniser jitter); more is an error
+  end_tolerance: 0.05     # seconds the last word may end after the WAV does; more is an error
+
 evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evaluation")
   fgd_checkpoint: ~       # FGD feature extractor: the official GENEA 2023 fgd_autoencoder_30.bin or a
                           # `llanim train-fgd` checkpoint (--fgd-checkpoint overrides); null and no
@@ -222,3 +226,6 @@ sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 
   out: ~                  # sweep directory: <variant>-seed<seed>/ runs and table.{md,csv,tex} (`--out`)
   split: val              # split generated and evaluated (it needs real main-agent motion)
   evaluate: true          # evaluate each run against data.root's real motion and audio of `split`
+  train_fgd: false        # with evaluate.fgd_checkpoint null: first train an own FGD autoencoder on
+                          # train.cache (evaluate.train_fgd settings) into <out>/fgd_autoencoder.bin
+                          # (reused by reruns) and report FGD with it

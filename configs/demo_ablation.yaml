@@ -7,7 +7,12 @@ model:
   text_dim: 0
   audio_dim: 0
 
+evaluate:
+  train_fgd:
+    epochs: 30           # the own FGD autoencoder's loss has levelled off by then on the demo corpus
+
 sweep:
   variants: [audio, text, concat, cross]
   seeds: [1]
   split: val
+  train_fgd: true         # FGD with an own autoencoder trained on the demo's motion cache

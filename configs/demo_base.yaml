@@ -19,9 +19,17 @@ model:
   mem_len: 60
 
 train:
-  batch: 8
-  epochs: 30
+  batch: 16
+  epochs: 12
   lr: 5.0e-4
   weight_decay: 0.01
   schedule: cosine
   warmup: 50
+
+loss:
+  # The UEA release's training: only the rotation term has a gradient; the position, velocity,
+  # acceleration and kinetic terms are computed and logged. With gradients through every term
+  # (configs/default.yaml) the L1 velocity terms favour motion that barely moves: on the demo
+  # corpus, after 3 epochs, validation position error 73 cm and velocity error 0.14 (a static
+  # pose's) against 2.6 cm and 0.32 with this setting (README "Model and training").
+  detach_positions: true

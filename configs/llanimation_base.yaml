@@ -38,3 +38,11 @@ train:
   weight_decay: 0.01
   betas: [0.9, 0.999]
   schedule: constant
+
+loss:
+  # The UEA release's training: only the rotation term has a gradient; the position, velocity,
+  # acceleration and kinetic terms are computed and logged. With gradients through every term
+  # (configs/default.yaml) the L1 velocity terms favour motion that barely moves: on the demo
+  # corpus, after 3 epochs, validation position error 73 cm and velocity error 0.14 (a static
+  # pose's) against 2.6 cm and 0.32 with this setting (README "Model and training").
+  detach_positions: true

@@ -250,6 +250,21 @@ EmbedAudioOptions EmbedAudioOptions::from_config(const config::Config& cfg) {
   return o;
 }
 
+std::string audio_encoder_hash(const EmbedAudioOptions& options) {
+  const std::string common = "|fps=" + std::to_string(options.fps);
+  const std::string resample = std::string("|resample=") + audio::resample_quality_name(options.resample_quality);
+  switch (options.encoder.kind) {
+    case AudioEncoderSpec::Kind::Builtin:
+      return fs_util::hash_bytes(options.builtin.key() + common + resample);
+    case AudioEncoderSpec::Kind::TorchScript:
+      return fs_util::hash_bytes("torchscript-v1|" + fs_util::hash_file(options.encoder.path) + "|stack=" +
+                                 std::to_string(options.torchscript_stack) + common + resample);
+    case AudioEncoderSpec::Kind::PaseNpy:
+      return fs_util::hash_bytes("pase-npy-v1" + common);
+  }
+  return "";
+}
+
 std::string EmbedAudioReport::summary() const {
   char buf[320];
   const double speed = seconds > 0 ? audio_seconds / seconds : 0.0;
@@ -327,20 +342,17 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   header.encoder_text = spec.text();
   std::optional<audio::BuiltinEncoder> builtin;
   std::optional<audio::TorchScriptEncoder> script;
-  const std::string common = "|fps=" + std::to_string(options.fps);
-  const std::string resample = std::string("|resample=") + audio::resample_quality_name(options.resample_quality);
   switch (spec.kind) {
     case AudioEncoderSpec::Kind::Builtin:
       builtin.emplace(options.builtin, options.fps);
       header.dim = builtin->dim();
-      header.encoder_hash = fs_util::hash_bytes(options.builtin.key() + common + resample);
+      header.encoder_hash = audio_encoder_hash(options);
       header.settings = {{"key", options.builtin.key()}, {"resample_quality", audio::resample_quality_name(options.resample_quality)}};
       break;
     case AudioEncoderSpec::Kind::TorchScript:
       script.emplace(spec.path, options.torchscript_stack, options.fps);
       header.dim = script->dim();
-      header.encoder_hash = fs_util::hash_bytes("torchscript-v1|" + fs_util::hash_file(spec.path) + "|stack=" +
-                                                std::to_string(options.torchscript_stack) + common + resample);
+      header.encoder_hash = audio_encoder_hash(options);
       header.settings = {{"module", spec.path.string()},
                          {"stack", options.torchscript_stack},
                          {"module_dim", script->module_dim()},
@@ -349,7 +361,7 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
       break;
     case AudioEncoderSpec::Kind::PaseNpy:
       header.dim = 0;  // from the files
-      header.encoder_hash = fs_util::hash_bytes("pase-npy-v1" + common);
+      header.encoder_hash = audio_encoder_hash(options);
       header.settings = {{"directory", spec.path.string()}, {"frame_tolerance", options.frame_tolerance}};
       break;
   }

@@ -75,6 +75,10 @@ struct EmbedAudioReport {
 
 EmbedAudioReport embed_audio(const EmbedAudioOptions& options);
 
+// The cache key of the encoder these options describe (audio_index.json's encoder.hash): the
+// encoder kind, its settings (for a TorchScript module, the module file's hash), fps, resampling.
+std::string audio_encoder_hash(const EmbedAudioOptions& options);
+
 // Read side, for training and evaluation.
 class AudioFeatureCache {
  public:

@@ -9,13 +9,22 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <torch/torch.h>
 
+namespace llanim::config {
+class Config;
+}
 namespace llanim::model {
-class GestureModel;
+struct ModelConfig;
+}
+namespace llanim::motion {
+struct Skeleton;
+struct BvhMotion;
 }
 
 namespace llanim::train {
@@ -39,5 +48,30 @@ struct GenerateReport {
 };
 
 GenerateReport generate(const GenerateRequest& request);
+
+struct GenerationClip;
+
+// The model side of generation, shared by `llanim generate` and `llanim animate`: a run's model,
+// normaliser, skeleton and smoothing, loaded once.
+class GestureGenerator {
+ public:
+  // Errors name the run directory (no checkpoint, no normaliser or skeleton) or the checkpoint.
+  GestureGenerator(const fs::path& run_dir, const std::string& checkpoint);
+  const config::Config& config() const;
+  const model::ModelConfig& model_config() const;
+  const motion::Skeleton& skeleton() const;
+  const fs::path& checkpoint() const;
+  double fps() const;
+  // Checks a clip's inputs against the run: speaker ids, feature sizes. `source` names the input
+  // (the cache or the file) in the error.
+  void check(const GenerationClip& clip, const std::string& audio_source, const std::string& text_source) const;
+  // Motion of each clip of a batch: windows of W frames with the memory carried, ceil(max N / W)
+  // model calls (added to *model_calls), de-normalised, smoothed, as BVH at the run's frame rate.
+  std::vector<motion::BvhMotion> run(const std::vector<const GenerationClip*>& batch, int64_t* model_calls = nullptr) const;
+
+ private:
+  struct State;
+  std::shared_ptr<State> s_;
+};
 
 }  // namespace llanim::train

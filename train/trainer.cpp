@@ -12,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/config/config.h"
+#include "core/model/cpu_runtime.h"
 #include "core/model/gesture_model.h"
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
@@ -210,6 +211,7 @@ config::Config load_run_config(const fs::path& run_dir, const std::vector<std::s
 }
 
 TrainReport train(config::Config cfg, const TrainRequest& req) {
+  model::tune_cpu_runtime();  // caching allocator + flush-to-zero (core/model/cpu_runtime.h)
   const TrainOptions opt = TrainOptions::from_config(cfg);
   const std::string variant = cfg.get_string("model.variant");
   const bool use_audio = variant != "text", use_text = variant != "audio";

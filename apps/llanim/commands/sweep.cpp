@@ -6,7 +6,9 @@
 // Each run's config is the sweep config itself with model.variant, runtime.seed and train.out set,
 // so a sweep file is an ordinary config (`inherit:` a base such as llanimation_base.yaml) plus a
 // `sweep:` section. Layout: <out>/<variant>-seed<seed>/ (a run directory, plus generated/<split>/
-// and eval/ inside it), <out>/table.*, <out>/config.yaml.
+// and eval/ inside it), <out>/table.*, <out>/config.yaml, and <out>/fgd_autoencoder.bin when
+// sweep.train_fgd trains an own FGD feature extractor (no evaluate.fgd_checkpoint, e.g. a skeleton
+// other than GENEA's) on train.cache before the first evaluation.
 #include <cstdio>
 #include <fstream>
 
@@ -16,6 +18,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "eval/evaluate.h"
+#include "eval/fgd_training.h"
 #include "train/checkpoint.h"
 #include "train/generator.h"
 #include "train/trainer.h"
@@ -94,6 +97,25 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
       if (cfg.is_null("evaluate.manifest") && fs::exists(root / "manifest.json")) manifest = root / "manifest.json";
     }
     fs::create_directories(out);
+    if (do_eval && cfg.is_null("evaluate.fgd_checkpoint") && cfg.get_bool("sweep.train_fgd")) {
+      if (cfg.is_null("train.cache"))
+        throw Error("config: sweep.train_fgd needs train.cache (the motion cache the FGD autoencoder is trained on)");
+      const fs::path fgd = out / "fgd_autoencoder.bin";
+      if (fs::exists(fgd)) {
+        spdlog::info("sweep: FGD autoencoder {} already trained", fgd.string());
+      } else {
+        auto o = eval::FgdTrainOptions::from_config(cfg);
+        o.cache = cfg.get_string("train.cache");
+        spdlog::info("sweep: training an own FGD autoencoder ({} epochs) on {}", o.epochs, o.cache.string());
+        const auto rep = eval::train_fgd_autoencoder(o, fgd, [&](int64_t epoch, double loss) {
+          if (!args->quiet && ((epoch + 1) % 10 == 0 || epoch + 1 == o.epochs))
+            spdlog::info("sweep: FGD autoencoder epoch {}/{} loss {:.5f}", epoch + 1, o.epochs, loss);
+        });
+        spdlog::info("sweep: FGD autoencoder: {} joints, {} chunks, {:.1f} s -> {}", rep.joints.size(), rep.chunks,
+                     rep.seconds, fgd.string());
+      }
+      cfg.set("evaluate.fgd_checkpoint=" + yaml_quoted(fgd.string()));
+    }
     cfg.save(out / "config.yaml");
 
     std::vector<eval::EvaluationReport> reports;
