@@ -318,11 +318,13 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
     const double bytes = static_cast<double>(model->checkpoint().stored_bytes());
     if (flops > 1e10) {
       const double peak = sysinfo::measure_matmul_gflops(512, 1024, 1024);
-      const double est = flops / (0.6 * peak * 1e9) + bytes / 1e9;  // about 1 GB/s to read and convert
+      // Reading and converting bf16 weights ran at about 0.15 GB/s here (`llanim bench llm`: 2.7 s per
+      // 0.4 GB layer, page-fault bound).
+      const double est = flops / (0.6 * peak * 1e9) + bytes / 0.15e9;
       say("animate: text model " + model_path.string() + " (" + lc.describe() + ", " + fmt("%.1f", bytes / 1e9) +
           " GB): " + std::to_string(tokens) + " tokens, " + fmt("%.1f", flops / 1e12) + " TFLOP; estimate about " +
           fmt("%.0f", est) + " s on this machine (" + fmt("%.0f", peak) + " GFLOP/s measured peak at 60%, plus reading " +
-          "the weights at ~1 GB/s)");
+          "the weights at ~0.15 GB/s)");
     } else {
       say("animate: text model " + model_path.string() + " (" + lc.describe() + "): " + std::to_string(tokens) +
           " tokens, " + fmt("%.2f", flops / 1e9) + " GFLOP: well under a second");

@@ -51,7 +51,7 @@ void reset_peak() { std::ofstream("/proc/self/clear_refs") << "5"; }
 BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs the GEMM peak, peak RSS", [](CLI::App& sub) {
   auto shape = std::make_shared<std::string>("7b");
   auto layers = std::make_shared<int64_t>(2);
-  auto tokens = std::make_shared<int64_t>(4096);
+  auto tokens = std::make_shared<int64_t>(8192);  // = llm.batch_tokens: what embed-text pushes through each layer read
   auto seq = std::make_shared<int64_t>(512);
   auto dtype = std::make_shared<std::string>("bfloat16");
   auto keep = std::make_shared<bool>(false);
