@@ -67,6 +67,33 @@ TEST(TextWords, LastTokenMappingWithLlama2Tokenizer) {
     }
 }
 
+// A word that gets no token of its own (here an empty word: the joined text has two spaces in a
+// row, and the lone boundary piece belongs to no word) has an empty token list and takes the state
+// of the last token that starts before its end, i.e. of the context up to it (text_embedder.h).
+TEST(TextWords, WordWithoutItsOwnTokenTakesThePrecedingContext) {
+  LLANIM_ASSET_OR_SKIP(model, "llama2-tokenizer/tokenizer.model");
+  const auto tok = Tokenizer::load(model);
+  const std::vector<std::string> words = {"so", "", "yes"};
+  const WordAlignment a = align_words(tok, words);
+  ASSERT_EQ(a.word_tokens.size(), 3u);
+  ASSERT_FALSE(a.word_tokens[0].empty());
+  ASSERT_TRUE(a.word_tokens[1].empty()) << "the empty word should own no token";
+  ASSERT_FALSE(a.word_tokens[2].empty());
+  // "so" ends at byte 2, the empty word at byte 3 ("so" + " " + "" + " " + "yes"): the last
+  // token starting before byte 3 is at most the boundary piece after "so", never a token of "yes".
+  const Encoding e = tok.encode_with_spans(a.text);
+  int64_t expect = 0;
+  for (size_t i = 0; i < e.ids.size(); ++i)
+    if (e.begin[i] < 3) expect = static_cast<int64_t>(i) + 1;
+  EXPECT_EQ(a.word_position[1], expect);
+  EXPECT_GE(a.word_position[1], a.word_position[0]);
+  EXPECT_LT(a.word_position[1], a.word_tokens[2].front() + 1);
+  // A leading word without a token takes BOS (position 0).
+  const WordAlignment lead = align_words(tok, {"", "yes"});
+  ASSERT_TRUE(lead.word_tokens[0].empty());
+  EXPECT_EQ(lead.word_position[0], 0);
+}
+
 TEST(TextWords, EmptyTranscript) {
   LLANIM_ASSET_OR_SKIP(model, "llama2-tokenizer/tokenizer.model");
   const auto a = align_words(Tokenizer::load(model), {});
