@@ -2,6 +2,7 @@
 #include "apps/llanim/commands/bench.h"
 
 #include <algorithm>
+#include <cstdlib>
 
 namespace llanim::cli::bench {
 
@@ -12,6 +13,19 @@ std::vector<BenchInfo>& bench_registry() {
 
 BenchRegistrar::BenchRegistrar(const std::string& name, const std::string& description, Setup setup) {
   bench_registry().push_back({name, description, std::move(setup)});
+}
+
+std::filesystem::path find_asset(const std::string& relative) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> roots;
+  if (const char* env = std::getenv("LLANIM_ASSETS"); env && *env) roots.emplace_back(env);
+  roots.emplace_back(fs::current_path().parent_path() / "shared" / "assets");
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) roots.push_back(exe.parent_path().parent_path().parent_path() / "shared" / "assets");
+  for (const auto& r : roots)
+    if (fs::is_regular_file(r / relative, ec)) return r / relative;
+  return {};
 }
 
 namespace {

@@ -2,6 +2,7 @@
 // file registers itself with a static BenchRegistrar, like top-level commands do with Registrar.
 #pragma once
 
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -18,5 +19,10 @@ struct BenchInfo {
   Setup setup;
 };
 std::vector<BenchInfo>& bench_registry();
+
+// A file of the shared test assets (e.g. "genea2023/skeleton_header.bvh"): under $LLANIM_ASSETS,
+// ../shared/assets from the working directory, or beside the checkout that holds this
+// executable; empty when absent (benchmarks then fall back to built-in inputs).
+std::filesystem::path find_asset(const std::string& relative);
 
 }  // namespace llanim::cli::bench

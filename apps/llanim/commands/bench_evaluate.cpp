@@ -26,20 +26,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kPythonFramesPerSecond = 14.0;
 
-// $LLANIM_ASSETS, ../shared/assets from the working directory, or beside the checkout that holds
-// this executable.
-fs::path find_asset(const std::string& rel) {
-  std::vector<fs::path> roots;
-  if (const char* env = std::getenv("LLANIM_ASSETS"); env && *env) roots.emplace_back(env);
-  roots.emplace_back(fs::current_path().parent_path() / "shared" / "assets");
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) roots.push_back(exe.parent_path().parent_path().parent_path() / "shared" / "assets");
-  for (const auto& r : roots)
-    if (fs::is_regular_file(r / rel, ec)) return r / rel;
-  return {};
-}
-
 // Smooth motion: every channel a sum of two sinusoids around a random offset (rotations within
 // about +-40 degrees), so that joint speeds have minima to find.
 motion::BvhMotion smooth_motion(const motion::Skeleton& skeleton, int64_t frames, uint32_t seed) {

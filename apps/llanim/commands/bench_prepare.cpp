@@ -22,22 +22,6 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kPythonFramesPerSecond = 14.0;  // SPEC 7: official GENEA FGD chain in Python
 
-// The real GENEA header from the shared assets ($LLANIM_ASSETS, ../shared/assets from the working
-// directory, or beside the checkout holding this executable), if present.
-fs::path find_genea_header() {
-  std::vector<fs::path> roots;
-  if (const char* env = std::getenv("LLANIM_ASSETS"); env && *env) roots.emplace_back(env);
-  roots.emplace_back(fs::current_path().parent_path() / "shared" / "assets");
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) roots.push_back(exe.parent_path().parent_path().parent_path() / "shared" / "assets");
-  for (const auto& r : roots) {
-    const fs::path p = r / "genea2023" / "skeleton_header.bvh";
-    if (fs::is_regular_file(p, ec)) return p;
-  }
-  return {};
-}
-
 // Smooth random motion: every channel a sinusoid around a random offset; rotations within about
 // +-40 degrees, the root wandering a few tens of cm.
 motion::BvhMotion random_motion(const motion::Skeleton& skeleton, int64_t frames, uint32_t seed) {
@@ -76,7 +60,7 @@ BenchRegistrar reg("prepare", "BVH parse + forward kinematics + pose vectors of 
   sub.add_option("--repeats", *repeats, "timed repeats (the median is reported)")->check(CLI::PositiveNumber);
   sub.add_option("--header", *header, "BVH file whose skeleton to use (default: the GENEA header from the assets)");
   sub.callback([frames, repeats, header] {
-    const fs::path header_path = header->empty() ? find_genea_header() : fs::path(*header);
+    const fs::path header_path = header->empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(*header);
     const motion::Skeleton skeleton =
         header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
     const std::string source = header_path.empty() ? "built-in GENEA 2023 skeleton (assets not found)" : header_path.string();

@@ -37,20 +37,6 @@ namespace fs = std::filesystem;
 constexpr double kPythonTrainFps = 120.0;      // SPEC 7: PyTorch at the LLAnimation shape, batch 4, 2 threads
 constexpr double kSpecRooflineFps = 230.0;     // SPEC 7: the GEMM roofline of that work on two threads
 
-fs::path find_genea_header() {
-  std::vector<fs::path> roots;
-  if (const char* env = std::getenv("LLANIM_ASSETS"); env && *env) roots.emplace_back(env);
-  roots.emplace_back(fs::current_path().parent_path() / "shared" / "assets");
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) roots.push_back(exe.parent_path().parent_path().parent_path() / "shared" / "assets");
-  for (const auto& r : roots) {
-    const fs::path p = r / "genea2023" / "skeleton_header.bvh";
-    if (fs::is_regular_file(p, ec)) return p;
-  }
-  return {};
-}
-
 // Smooth random motion: every channel a sinusoid around a random offset (rotations within about
 // +-35 degrees, the root wandering some tens of cm).
 motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint32_t seed) {
@@ -120,7 +106,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     model::CpuRuntimeOptions rt;
     rt.caching_allocator = !*plain_runtime;
     model::tune_cpu_runtime(rt);
-    const fs::path header_path = header->empty() ? find_genea_header() : fs::path(*header);
+    const fs::path header_path = header->empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(*header);
     const motion::Skeleton skeleton =
         header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
     const auto layout = motion::PoseLayout::from(skeleton);
