@@ -68,6 +68,13 @@ foreach(mod data train eval)
   endif()
 endforeach()
 
+# A build against a CUDA LibTorch (-DTorch_DIR=<libtorch>/share/cmake/Torch -DLLANIM_CUDA=ON): the
+# NCCL process group for data-parallel training with runtime.device cuda (train/distributed.cpp).
+option(LLANIM_CUDA "Build against a CUDA LibTorch: NCCL process group (README \"Scaling out\")" OFF)
+if(LLANIM_CUDA)
+  target_compile_definitions(llanim_train PRIVATE LLANIM_CUDA)
+endif()
+
 # The command-line program. Subcommands register themselves (apps/llanim/command.h), so they are
 # compiled straight into the executable, not into a static library the linker could drop.
 file(GLOB LLANIM_APP_SRCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/apps/llanim/*.cpp

@@ -7,6 +7,8 @@
 runtime:
   threads: 0              # LibTorch intra-op threads; 0 = all cores. `--threads N` overrides.
   seed: 1                 # global random seed
+  device: cpu             # cpu | cuda (training; cuda needs a build against a CUDA LibTorch, README "Scaling out")
+  dtype: float32          # float32 | float64: training precision (float64 for reference checks; 2-3x slower)
 
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)
@@ -219,6 +221,19 @@ train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight de
   cache: ~                # motion cache of `llanim prepare` (`--cache` overrides)
   audio_cache: ~          # audio feature cache (`llanim embed-audio`); null = train.cache
   text_cache: ~           # text feature cache (`llanim embed-text`); null = train.cache
+
+distributed:              # data-parallel training over processes and machines (README "Scaling out"); where
+                          # torchrun's environment variables are set they win over these keys
+  world_size: 1           # processes in all (WORLD_SIZE); train.batch is split evenly between them
+  rank: 0                 # this process's rank, 0 .. world_size-1 (RANK); rank 0 writes the run directory
+  local_rank: 0           # rank on this machine (LOCAL_RANK): the GPU index with runtime.device cuda
+  master_addr: 127.0.0.1  # host of rank 0, which serves the rendezvous store (MASTER_ADDR)
+  master_port: 29500      # its TCP port (MASTER_PORT)
+  backend: auto           # auto (gloo on cpu, nccl on cuda) | gloo | nccl
+  interface: ~            # network interface for Gloo, e.g. eth0 (GLOO_SOCKET_IFNAME); null: loopback when
+                          # master_addr is loopback, else the address this host's name resolves to
+  timeout_s: 300.0        # rendezvous and every collective: a rank that has not answered by then fails the run
+  bucket_mb: 25.0         # gradients are all-reduced in buckets of about this many MiB
 
 sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 (README "Training and sweeps")
   variants: [audio, text, concat, cross]  # model.variant of each run

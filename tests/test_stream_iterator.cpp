@@ -131,5 +131,41 @@ TEST(StreamIterator, RejectsMisalignedFeatures) {
   EXPECT_THROW(StreamIterator(clips, opt), Error);
 }
 
+TEST(StreamIterator, ShardsTogetherAreTheSingleProcessBatch) {
+  std::vector<TrainingClip> clips;
+  for (int64_t c = 0; c < 5; ++c) clips.push_back(make_clip(c, 30 + 7 * c));
+  IteratorOptions opt;
+  opt.batch = 4;
+  opt.segment = 9;
+  opt.seed = 3;
+  StreamIterator whole(clips, opt);
+  std::vector<StreamIterator> shards;
+  for (int64_t r = 0; r < 2; ++r) {
+    IteratorOptions o = opt;
+    o.shard = r;
+    o.shards = 2;
+    shards.emplace_back(clips, o);
+    EXPECT_EQ(shards.back().local_batch(), 2);
+    EXPECT_EQ(shards.back().steps_per_epoch(), whole.steps_per_epoch());
+  }
+  for (int64_t s = 0; s < whole.steps_per_epoch() + 2; ++s) {   // into the next epoch's new order
+    const Batch w = whole.next();
+    const Batch a = shards[0].next(), b = shards[1].next();
+    for (auto field : {&Batch::target, &Batch::main_audio, &Batch::inter_text, &Batch::clip_ids, &Batch::valid,
+                       &Batch::main_speaker}) {
+      ASSERT_EQ((a.*field).size(0), 2);
+      EXPECT_TRUE(torch::equal(torch::cat({a.*field, b.*field}), w.*field)) << "step " << s;
+    }
+  }
+  IteratorOptions odd = opt;
+  odd.shards = 3;
+  try {
+    StreamIterator bad(clips, odd);
+    FAIL() << "a batch of 4 over 3 shards must be an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot be split evenly over 3"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace llanim::train

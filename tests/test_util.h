@@ -69,8 +69,9 @@ struct CommandResult {
   int status;
   std::string output;
 };
-inline CommandResult run_llanim(const std::string& args) {
-  const std::string cmd = std::string(LLANIM_BINARY) + " " + args + " 2>&1";
+// Runs a shell command line; returns {exit status, stdout+stderr}.
+inline CommandResult run_command(const std::string& command) {
+  const std::string cmd = command + " 2>&1";
   CommandResult r{-1, ""};
   FILE* p = ::popen(cmd.c_str(), "r");
   if (!p) return r;
@@ -81,5 +82,6 @@ inline CommandResult run_llanim(const std::string& args) {
   r.status = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
   return r;
 }
+inline CommandResult run_llanim(const std::string& args) { return run_command(std::string(LLANIM_BINARY) + " " + args); }
 
 }  // namespace llanim::testing

@@ -76,6 +76,7 @@ void save_checkpoint(const fs::path& dir, const torch::nn::Module& module,
     j["best_val"] = std::isfinite(state.best_val) ? nlohmann::json(state.best_val) : nlohmann::json();
     j["val"] = state.val ? nlohmann::json(*state.val) : nlohmann::json();
     j["config_hash"] = state.config_hash;
+    j["world_size"] = state.world_size;
     // state.json last: a directory with it is complete.
     fs_util::write_file_atomic(tmp / "state.json", j.dump(2) + "\n");
   });
@@ -138,6 +139,7 @@ TrainingState load_checkpoint(const fs::path& dir, torch::nn::Module& module,
     if (!j.at("best_val").is_null()) s.best_val = j.at("best_val").get<double>();
     if (!j.at("val").is_null()) s.val = j.at("val").get<double>();
     s.config_hash = j.value("config_hash", "");
+    s.world_size = j.value("world_size", int64_t{1});
   } catch (const nlohmann::json::exception& e) {
     fail(state_file, std::string("missing or malformed field: ") + e.what());
   }

@@ -9,7 +9,7 @@
 //       rng.pt        LibTorch's default CPU generator state (dropout), torch::save archive
 //       extra.pt      optional further named tensors (TrainingState::extra), torch::save archive
 //       state.json    {"epoch", "step" (iterator position of the next batch), "global_step",
-//                      "best_val", "val", "config_hash"}
+//                      "best_val", "val", "config_hash", "world_size" (processes that trained it)}
 //   <run>/checkpoints/last, best   one line each: the directory name of the latest checkpoint
 //                                  and of the one with the lowest validation loss
 #pragma once
@@ -32,6 +32,7 @@ struct TrainingState {
   double best_val = std::numeric_limits<double>::infinity();
   std::optional<double> val; // validation loss at this checkpoint, when measured
   std::string config_hash;   // hash of the resolved config the run was started with
+  int64_t world_size = 1;    // data-parallel processes (train/distributed.h); a resume must use as many
   // Further named tensors saved with the checkpoint in extra.pt (the trainer keeps the segment
   // memory there when it checkpoints mid-epoch).
   std::map<std::string, torch::Tensor> extra;

@@ -47,7 +47,7 @@ GestureLoss::GestureLoss(const motion::Skeleton& skeleton, const motion::PoseLay
 }
 
 torch::Tensor GestureLoss::denormalize(const torch::Tensor& x) const {
-  return x * scale_.to(x.scalar_type()) + center_.to(x.scalar_type());
+  return x * scale_.to(x.options()) + center_.to(x.options());
 }
 
 torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
@@ -60,10 +60,10 @@ torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
   const auto rot = motion::sixd_to_matrix(pose.narrow(-1, 3, 6 * R).reshape(six));   // (..., R, 3, 3)
   auto eye = shape;
   eye.insert(eye.end(), {1, 3, 3});
-  const auto local = torch::cat({rot, torch::eye(3, pose.options()).expand(eye)}, -3).index_select(-3, slot_index_);
+  const auto local = torch::cat({rot, torch::eye(3, pose.options()).expand(eye)}, -3).index_select(-3, slot_index_.to(pose.device()));
   // Root translation zero: offsets only, so positions are relative to the root's offset.
-  const auto p = motion::forward_kinematics(tree_, local, tree_.offsets.to(pose.scalar_type()));   // (..., J, 3)
-  return (p - p.select(-2, layout_.root_joint).unsqueeze(-2)).index_select(-2, position_index_);
+  const auto p = motion::forward_kinematics(tree_, local, tree_.offsets.to(pose.options()));   // (..., J, 3)
+  return (p - p.select(-2, layout_.root_joint).unsqueeze(-2)).index_select(-2, position_index_.to(pose.device()));
 }
 
 namespace {

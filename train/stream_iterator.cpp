@@ -48,6 +48,12 @@ StreamIterator::StreamIterator(std::vector<TrainingClip> clips, IteratorOptions 
   if (clips_.empty()) throw Error("training data: no clips");
   if (options_.batch < 1 || options_.segment < 1)
     throw Error("training data: batch and segment length must be positive");
+  if (options_.shards < 1 || options_.shard < 0 || options_.shard >= options_.shards)
+    throw Error("training data: shard " + std::to_string(options_.shard) + " of " + std::to_string(options_.shards) +
+                " does not exist");
+  if (options_.batch % options_.shards != 0)
+    throw Error("training data: a batch of " + std::to_string(options_.batch) + " streams cannot be split evenly over " +
+                std::to_string(options_.shards) + " processes (make train.batch a multiple of the world size)");
   pose_dim_ = clips_[0].pose.size(1);
   for (const auto& c : clips_) {
     const int64_t n = c.frames();
@@ -123,7 +129,7 @@ void StreamIterator::seek(int64_t epoch, int64_t step) {
 
 Batch StreamIterator::next() {
   build_epoch(epoch_);
-  const int64_t B = options_.batch, W = options_.segment;
+  const int64_t B = local_batch(), W = options_.segment, first_stream = options_.shard * B;
   Batch b;
   b.epoch = epoch_;
   b.step = step_;
@@ -143,7 +149,8 @@ Batch StreamIterator::next() {
   const int64_t seg_begin = step_ * W;
   const int64_t seg_end = std::min(seg_begin + W, stream_length_);
   for (int64_t s = 0; s < B; ++s) {
-    const int64_t g0 = s * stream_length_ + seg_begin, g1 = s * stream_length_ + seg_end;
+    const int64_t stream = first_stream + s;
+    const int64_t g0 = stream * stream_length_ + seg_begin, g1 = stream * stream_length_ + seg_end;
     // First span containing g0, then walk forward.
     auto it = std::upper_bound(spans_.begin(), spans_.end(), g0,
                                [](int64_t g, const Span& sp) { return g < sp.end; });

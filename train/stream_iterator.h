@@ -44,7 +44,7 @@ torch::Tensor frame_word_index(const std::vector<double>& starts, const std::vec
 torch::Tensor audio_frames(const SpeakerTrack& s, int64_t lo, int64_t hi);
 torch::Tensor text_frames(const SpeakerTrack& s, int64_t lo, int64_t hi);
 
-// One segment for all B streams.
+// One segment for all B streams (for this shard's B / shards streams).
 struct Batch {
   torch::Tensor main_audio, main_text;   // (B, W, Da), (B, W, Dt) float32 (undefined if unused)
   torch::Tensor inter_audio, inter_text; // the interlocutor's, same shapes
@@ -61,6 +61,10 @@ struct IteratorOptions {
   bool shuffle = true;      // per-epoch shuffle of the clip order
   uint64_t seed = 1;        // the order of epoch e depends only on (seed, e)
   bool use_audio = true, use_text = true;
+  // Data-parallel shard: the B streams are laid out as for one process and this iterator yields
+  // only the contiguous block [shard * B / shards, (shard + 1) * B / shards) of them, so the
+  // shards of one step together are exactly the single-process batch. B must divide evenly.
+  int64_t shard = 0, shards = 1;
 };
 
 class StreamIterator {
@@ -79,7 +83,8 @@ class StreamIterator {
   int64_t step() const { return step_; }
   int64_t steps_per_epoch() const { return steps_per_epoch_; }
   int64_t stream_length() const { return stream_length_; }  // frames per stream per epoch
-  int64_t frames_per_epoch() const { return stream_length_ * options_.batch; }
+  int64_t frames_per_epoch() const { return stream_length_ * options_.batch; }  // all shards
+  int64_t local_batch() const { return options_.batch / options_.shards; }     // streams of this shard
   const std::vector<TrainingClip>& clips() const { return clips_; }
   // The clip order of an epoch (indices into clips()).
   std::vector<int64_t> epoch_order(int64_t epoch) const;

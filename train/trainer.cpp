@@ -19,6 +19,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "train/checkpoint.h"
+#include "train/distributed.h"
 #include "train/loss.h"
 #include "train/stream_iterator.h"
 #include "train/training_data.h"
@@ -59,6 +60,38 @@ class RunLog {
   std::shared_ptr<spdlog::sinks::basic_file_sink_mt> sink_;
 };
 
+// runtime.device: cpu, or cuda (the GPU of this rank's LOCAL_RANK) with a CUDA LibTorch.
+torch::Device runtime_device(const config::Config& cfg, const DistributedConfig& dist) {
+  const std::string d = cfg.get_string("runtime.device");
+  if (d == "cpu") return torch::kCPU;
+  if (d != "cuda") throw Error("config: runtime.device must be cpu or cuda, not '" + d + "'");
+  if (!torch::cuda::is_available())
+    throw Error("config: runtime.device is cuda, but this LibTorch sees no CUDA device (Debian's libtorch is "
+                "CPU-only; README \"Scaling out\" says how to build llanim against a CUDA LibTorch)");
+  if (dist.local_rank >= static_cast<int64_t>(torch::cuda::device_count()))
+    throw Error("distributed: local rank " + std::to_string(dist.local_rank) + " has no GPU (this machine has " +
+                std::to_string(torch::cuda::device_count()) + ")");
+  return torch::Device(torch::kCUDA, static_cast<c10::DeviceIndex>(dist.local_rank));
+}
+
+// runtime.dtype: the floating-point type of the weights, features and targets.
+torch::ScalarType runtime_dtype(const config::Config& cfg) {
+  const std::string t = cfg.get_string("runtime.dtype");
+  if (t == "float32") return torch::kFloat32;
+  if (t == "float64") return torch::kFloat64;
+  throw Error("config: runtime.dtype must be float32 or float64, not '" + t + "'");
+}
+
+// The segment's tensors on the training device and in its floating-point type (a no-op for
+// float32 on CPU).
+void to_device(Batch& b, const torch::Device& device, torch::ScalarType dtype) {
+  for (auto* t : {&b.main_audio, &b.main_text, &b.inter_audio, &b.inter_text, &b.target})
+    if (t->defined() && (t->device() != device || t->scalar_type() != dtype)) *t = t->to(device, dtype);
+  if (device.is_cpu()) return;
+  for (auto* t : {&b.main_speaker, &b.inter_speaker, &b.clip_ids, &b.valid})
+    if (t->defined()) *t = t->to(device, /*non_blocking=*/true);
+}
+
 model::SpeakerInputs inputs(const torch::Tensor& audio, const torch::Tensor& text, const torch::Tensor& speaker) {
   model::SpeakerInputs in;
   in.audio = audio;
@@ -89,6 +122,41 @@ model::Memory memory_from(const std::map<std::string, torch::Tensor>& t) {
   return m;
 }
 
+// Data-parallel ranks each hold the memory of their own streams; a checkpoint holds the memory
+// of all B streams in the single-process layout (ranks' blocks in rank order), so it reads the
+// same whatever the world size.
+model::Memory gather_memory(const model::Memory& m, ProcessGroup& group) {
+  if (group.world_size() == 1 || m.empty()) return m;
+  model::Memory all;
+  for (const auto& h : m.hidden) all.hidden.push_back(group.all_gather_cat(h.detach(), "gathering the segment memory"));
+  all.clip_ids = group.all_gather_cat(m.clip_ids, "gathering the segment memory");
+  return all;
+}
+
+model::Memory memory_of_shard(const model::Memory& m, int64_t shard, int64_t shards, const fs::path& checkpoint) {
+  if (shards == 1 || m.empty()) return m;
+  const int64_t B = m.clip_ids.size(0);
+  if (B % shards != 0) fail(checkpoint, "its segment memory of " + std::to_string(B) + " streams cannot be split over " +
+                                            std::to_string(shards) + " processes");
+  const int64_t b = B / shards;
+  model::Memory out;
+  for (const auto& h : m.hidden) out.hidden.push_back(h.slice(0, shard * b, (shard + 1) * b).contiguous());
+  out.clip_ids = m.clip_ids.slice(0, shard * b, (shard + 1) * b).contiguous();
+  return out;
+}
+
+// The dropout generator's seed of one rank at one step: ranks must not share dropout masks, and a
+// resumed data-parallel run draws what an uninterrupted one would (the generator states of the
+// other ranks are not checkpointed).
+uint64_t rank_seed(uint64_t seed, int64_t rank, int64_t global_step) {
+  uint64_t x = seed * 0x9E3779B97F4A7C15ULL ^ (static_cast<uint64_t>(rank) + 1) * 0xBF58476D1CE4E5B9ULL ^
+               static_cast<uint64_t>(global_step) * 0x94D049BB133111EBULL;
+  x ^= x >> 31;  // splitmix64 finaliser
+  x *= 0xBF58476D1CE4E5B9ULL;
+  x ^= x >> 27;
+  return x & 0x7FFFFFFFFFFFFFFFULL;
+}
+
 // Keeps metrics.jsonl lines up to `global_step` (a resumed run rewrites what came after).
 void truncate_metrics(const fs::path& file, int64_t global_step) {
   if (!fs::exists(file)) return;
@@ -112,8 +180,9 @@ struct ValResult {
   std::map<std::string, double> parts;
 };
 
-// Mean validation loss over one pass of the val streams (eval mode, memory carried).
-ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it) {
+// Mean validation loss over one pass of the val streams (eval mode, memory carried); with
+// data-parallel ranks each takes its shard of the streams and the sums are all-reduced.
+ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it, ProcessGroup& group) {
   torch::NoGradGuard no_grad;
   net->eval();
   it.seek(0, 0);
@@ -122,6 +191,8 @@ ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIter
   double weight = 0.0;
   for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
     Batch b = it.next();
+    const torch::Tensor p0 = net->parameters().front();
+    to_device(b, p0.device(), p0.scalar_type());
     auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
                             inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
     mem = out.memory;
@@ -132,6 +203,15 @@ ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIter
     weight += w;
   }
   net->train();
+  if (group.world_size() > 1) {
+    std::vector<double> sums{r.loss, weight};
+    for (const auto& kv : r.parts) sums.push_back(kv.second);
+    sums = group.all_reduce_sum(sums, "all-reduce of the validation loss");
+    r.loss = sums[0];
+    weight = sums[1];
+    size_t k = 2;
+    for (auto& kv : r.parts) kv.second = sums[k++];
+  }
   if (weight > 0) {
     r.loss /= weight;
     for (auto& kv : r.parts) kv.second /= weight;
@@ -218,9 +298,27 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   const DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
   const fs::path& run_dir = req.run_dir;
   const fs::path ckpt_dir = run_dir / "checkpoints";
+
+  // Data-parallel ranks meet first; from here on every rank runs the same steps, and only rank 0
+  // writes the run directory. A rank that fails closes its connections, and the others fail at
+  // their next collective with an error saying so.
+  const DistributedConfig dist = DistributedConfig::from_config(cfg);
+  const torch::Device device = runtime_device(cfg, dist);
+  const torch::ScalarType dtype = runtime_dtype(cfg);
+  ProcessGroup group(dist, device);
+  const bool main_rank = group.is_main();
+  if (opt.batch % dist.world_size != 0)
+    throw Error("config: train.batch " + std::to_string(opt.batch) + " cannot be split evenly over " +
+                std::to_string(dist.world_size) + " processes (make it a multiple of the world size)");
+  if (dist.enabled()) {
+    if (!main_rank) spdlog::set_level(spdlog::level::warn);   // rank 0 speaks for the run
+    spdlog::info("data-parallel training: {} processes ({}), {} streams each", dist.world_size, group.backend(),
+                 opt.batch / dist.world_size);
+  }
+
   if (req.resume) {
     if (!fs::exists(ckpt_dir / "last")) fail(run_dir, "has no checkpoint to resume from (checkpoints/last)");
-  } else {
+  } else if (main_rank) {
     if (fs::exists(run_dir / "config.yaml") || fs::exists(ckpt_dir))
       fail(run_dir, "already holds a run (use --resume to continue it, or choose another --out)");
   }
@@ -251,6 +349,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     throw Error("config: model.n_speakers is " + std::to_string(mcfg.n_speakers) + " but the data has speaker id " +
                 std::to_string(trn.max_speaker));
 
+  std::optional<RunLog> log;
+  if (main_rank) {
   fs::create_directories(ckpt_dir);
   if (!req.resume) {
     // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
@@ -259,11 +359,13 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     fs_util::write_file_atomic(run_dir / "skeleton.bvh", motion::format_bvh_header(trn.skeleton));
     cfg.save(run_dir / "config.yaml");
   }
-  RunLog log(run_dir / "train.log");
+  log.emplace(run_dir / "train.log");
+  }
   const std::string config_hash = fs_util::hash_bytes(cfg.to_yaml());
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);
+  net->to(device, dtype);
   const motion::PoseLayout layout = motion::PoseLayout::from(trn.skeleton);
   const GestureLoss loss(trn.skeleton, layout, trn.normalizer, LossWeights::from_config(cfg));
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(opt.lr)
@@ -276,6 +378,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   io.seed = opt.seed;
   io.use_audio = mcfg.uses_audio();
   io.use_text = mcfg.uses_text();
+  io.shard = dist.rank;
+  io.shards = dist.world_size;
   StreamIterator it(std::move(trn.clips), io);
   std::optional<StreamIterator> val_it;
   if (val) {
@@ -284,23 +388,30 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     int64_t frames = 0;
     for (const auto& c : val->clips) frames += c.frames();
     vo.batch = std::max<int64_t>(1, std::min<int64_t>(opt.batch, frames / mcfg.seg_len));
+    vo.batch = std::max<int64_t>(dist.world_size, vo.batch / dist.world_size * dist.world_size);
     val_it.emplace(std::move(val->clips), vo);
   }
 
   TrainingState st;
   model::Memory mem;
   st.config_hash = config_hash;
+  st.world_size = dist.world_size;
   if (req.resume) {
     const fs::path last = resolve_checkpoint(run_dir, "last");
     st = load_checkpoint(last, *net, &optimizer);
+    if (st.world_size != dist.world_size)
+      fail(last, "was trained by " + std::to_string(st.world_size) + " process(es); resume it with the same world size, not " +
+                     std::to_string(dist.world_size));
     if (!st.config_hash.empty() && st.config_hash != config_hash)
       spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
                    "not match an uninterrupted one", (run_dir / "config.yaml").string());
     st.config_hash = config_hash;
-    mem = memory_from(st.extra);
+    mem = memory_of_shard(memory_from(st.extra), dist.rank, dist.world_size, last);
+    for (auto& h : mem.hidden) h = h.to(device);
+    if (mem.clip_ids.defined()) mem.clip_ids = mem.clip_ids.to(device);
     st.extra.clear();
     if (st.epoch < opt.epochs) it.seek(st.epoch, st.step);
-    truncate_metrics(run_dir / "metrics.jsonl", st.global_step);
+    if (main_rank) truncate_metrics(run_dir / "metrics.jsonl", st.global_step);
     spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(),
                  st.epoch, st.step, st.global_step);
   } else {
@@ -312,32 +423,51 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
                  }(), it.clips().size(), it.frames_per_epoch(), it.steps_per_epoch());
   }
 
-  std::ofstream metrics(run_dir / "metrics.jsonl", std::ios::app);
-  if (!metrics) fail(run_dir / "metrics.jsonl", "cannot open for writing");
+  // Every rank starts from rank 0's weights (the same seed gives the same ones, but a rank must
+  // not depend on that), and draws its own dropout masks.
+  {
+    torch::NoGradGuard no_grad;
+    std::vector<torch::Tensor> state;
+    for (const auto& p : net->parameters()) state.push_back(p);
+    for (const auto& b : net->buffers()) state.push_back(b);
+    group.broadcast(state, 0, "broadcast of the parameters from rank 0");
+  }
+  if (dist.enabled()) torch::manual_seed(rank_seed(opt.seed, dist.rank, st.global_step));
+  GradientAverager averager(net->parameters(), group);
+
+  std::ofstream metrics;
+  if (main_rank) {
+    metrics.open(run_dir / "metrics.jsonl", std::ios::app);
+    if (!metrics) fail(run_dir / "metrics.jsonl", "cannot open for writing");
+  }
   const int64_t total_steps = opt.epochs * it.steps_per_epoch();
   std::vector<torch::Tensor> params = net->parameters();
   TrainReport report;
   const auto t0 = Clock::now();
   auto window_t0 = Clock::now();
   double window_frames = 0.0, total_frames = 0.0;
-  const bool tty = req.progress && ::isatty(STDERR_FILENO);
+  const bool tty = main_rank && req.progress && ::isatty(STDERR_FILENO);
   int64_t steps_this_run = 0;
   net->train();
 
+  // Every rank calls it (the memory is gathered); rank 0 writes.
   auto save = [&](bool with_memory) {
     TrainingState s = st;
     s.epoch = it.epoch();
     s.step = it.step();
-    if (with_memory) s.extra = memory_tensors(mem);
+    if (with_memory) s.extra = memory_tensors(gather_memory(mem, group));
     const fs::path dir = ckpt_dir / step_name(st.global_step);
-    save_checkpoint(dir, *net, &optimizer, s);
-    set_checkpoint_pointer(run_dir, "last", dir);
+    if (main_rank) {
+      save_checkpoint(dir, *net, &optimizer, s);
+      set_checkpoint_pointer(run_dir, "last", dir);
+    }
     return dir;
   };
 
   while (it.epoch() < opt.epochs) {
     if (it.at_epoch_start()) mem = model::Memory{};
     Batch b = it.next();
+    to_device(b, device, dtype);
     const double lr = opt.lr_at(st.global_step, total_steps);
     for (auto& group : optimizer.param_groups())
       static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
@@ -345,6 +475,20 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
                             inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
     mem = out.memory;
     const auto terms = loss(out.pose, b.target, b.valid);
+    // The loss of the whole global batch: the mean over ranks of their means (every rank's
+    // streams have the same number of valid frames). Every rank sees the same values, so a NaN
+    // stops all of them alike.
+    double total_value = terms.total.item<double>();
+    std::map<std::string, double> part_values;
+    for (const auto& [k, v] : terms.parts) part_values[k] = v.item<double>();
+    if (dist.enabled()) {
+      std::vector<double> v{total_value};
+      for (const auto& kv : part_values) v.push_back(kv.second);
+      v = group.all_reduce_sum(v, "all-reduce of the loss");
+      total_value = v[0] / dist.world_size;
+      size_t k = 1;
+      for (auto& kv : part_values) kv.second = v[k++] / dist.world_size;
+    }
     auto where = [&] {
       return "step " + std::to_string(st.global_step + 1) + " (epoch " + std::to_string(b.epoch + 1) + ")";
     };
@@ -352,33 +496,34 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
       return fs::exists(ckpt_dir / "last") ? "; the last good checkpoint is " + resolve_checkpoint(run_dir, "last").string()
                                            : std::string("; no checkpoint was written yet");
     };
-    for (const auto& [name, v] : terms.parts)
-      if (!std::isfinite(v.item<double>()))
-        throw Error(run_dir.string() + ": " + where() + ": loss term '" + name + "' is " +
-                    (std::isnan(v.item<double>()) ? "NaN" : "Inf") + last_good());
+    for (const auto& [name, v] : part_values)
+      if (!std::isfinite(v))
+        throw Error(run_dir.string() + ": " + where() + ": loss term '" + name + "' is " + (std::isnan(v) ? "NaN" : "Inf") +
+                    last_good());
     optimizer.zero_grad();
     terms.total.backward();
+    averager.average();
     const double max_norm = opt.grad_clip > 0 ? opt.grad_clip : std::numeric_limits<double>::infinity();
     const double grad_norm = torch::nn::utils::clip_grad_norm_(params, max_norm);
     if (!std::isfinite(grad_norm))
       throw Error(run_dir.string() + ": " + where() + ": the gradient norm is " + (std::isnan(grad_norm) ? "NaN" : "Inf") +
-                  " (loss " + std::to_string(terms.total.item<double>()) + ")" + last_good());
+                  " (loss " + std::to_string(total_value) + ")" + last_good());
     optimizer.step();
     ++st.global_step;
     ++steps_this_run;
-    const double frames = b.valid.sum().item<double>();
+    const double frames = b.valid.sum().item<double>() * static_cast<double>(dist.world_size);
     window_frames += frames;
     total_frames += frames;
-    report.last_loss = terms.total.item<double>();
+    report.last_loss = total_value;
     const bool epoch_done = it.at_epoch_start();
 
-    if (st.global_step % opt.log_every == 0 || epoch_done) {
+    if (main_rank && (st.global_step % opt.log_every == 0 || epoch_done)) {
       const double fps = window_frames / std::max(1e-9, seconds_since(window_t0));
       nlohmann::json j;
       j["step"] = st.global_step;
       j["epoch"] = b.epoch + 1;
       j["loss"] = report.last_loss;
-      for (const auto& [k, v] : terms.parts) j[k] = v.item<double>();
+      for (const auto& [k, v] : part_values) j[k] = v;
       j["lr"] = lr;
       j["grad_norm"] = grad_norm;
       j["frames_per_s"] = fps;
@@ -398,14 +543,14 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
       const int64_t done = it.epoch();  // epochs completed
       std::optional<double> val_loss;
       if (val_it && (done % opt.val_every == 0 || done == opt.epochs)) {
-        const ValResult v = validate(net, loss, *val_it);
+        const ValResult v = validate(net, loss, *val_it, group);
         val_loss = v.loss;
         nlohmann::json j;
         j["step"] = st.global_step;
         j["epoch"] = done;
         j["val_loss"] = v.loss;
         for (const auto& [k, x] : v.parts) j["val_" + k] = x;
-        metrics << j.dump() << "\n" << std::flush;
+        if (main_rank) metrics << j.dump() << "\n" << std::flush;
         if (tty) std::fprintf(stderr, "\n");
         spdlog::info("epoch {}: validation loss {:.5f}", done, v.loss);
       }
@@ -414,8 +559,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
       st.val = val_loss;
       if (improved || done % std::max<int64_t>(1, opt.checkpoint_every) == 0 || done == opt.epochs) {
         const fs::path dir = save(false);
-        if (improved) set_checkpoint_pointer(run_dir, "best", dir);
-        prune_checkpoints(run_dir, opt.keep_checkpoints);
+        if (main_rank) {
+          if (improved) set_checkpoint_pointer(run_dir, "best", dir);
+          prune_checkpoints(run_dir, opt.keep_checkpoints);
+        }
       }
     }
     if (req.stop_after_steps && steps_this_run >= *req.stop_after_steps && it.epoch() < opt.epochs) {
@@ -428,8 +575,9 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   }
   if (tty) std::fprintf(stderr, "\n");
   // Without validation data the last checkpoint is also the best one.
-  if (!fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && it.epoch() >= opt.epochs)
+  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && it.epoch() >= opt.epochs)
     set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
+  report.main_rank = main_rank;
   report.global_step = st.global_step;
   report.epoch = it.epoch();
   report.finished = it.epoch() >= opt.epochs;

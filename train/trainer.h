@@ -60,6 +60,7 @@ struct TrainReport {
   std::optional<double> best_val;
   double seconds = 0.0, frames_per_s = 0.0;
   bool finished = false;         // all epochs done
+  bool main_rank = true;         // rank 0 of a data-parallel run (or the only process)
 };
 
 // New run: `cfg` is resolved and saved as run_dir/config.yaml (run_dir must not hold a run yet).

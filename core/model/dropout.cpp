@@ -224,18 +224,21 @@ bool dropout_keeps(uint64_t seed, uint64_t index, double p) { return keep(make_k
 
 torch::Tensor dropout(const torch::Tensor& x, double p, bool training) {
   if (!active(p, training)) return x;
+  if (!x.device().is_cpu()) return torch::dropout(x, p, /*train=*/true);   // GPU: LibTorch's own kernel
   check_dtype(x, "dropout");
   return DropoutFn::apply(x, p, static_cast<int64_t>(draw_seed()));
 }
 
 torch::Tensor relu_dropout(const torch::Tensor& x, double p, bool training) {
   if (!active(p, training)) return torch::relu(x);
+  if (!x.device().is_cpu()) return torch::dropout(torch::relu(x), p, /*train=*/true);
   check_dtype(x, "relu_dropout");
   return ReluDropoutFn::apply(x, p, static_cast<int64_t>(draw_seed()));
 }
 
 torch::Tensor dropout_add(const torch::Tensor& residual, const torch::Tensor& x, double p, bool training) {
   if (!active(p, training)) return residual + x;
+  if (!x.device().is_cpu()) return residual + torch::dropout(x, p, /*train=*/true);
   check_dtype(x, "dropout_add");
   if (residual.sizes() != x.sizes() || residual.scalar_type() != x.scalar_type())
     throw Error("dropout_add: residual " + c10::str(residual.sizes()) + " and branch " + c10::str(x.sizes()) +

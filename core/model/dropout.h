@@ -5,7 +5,7 @@
 // derive each element's keep/drop decision from a counter-based hash of (seed, element index):
 // vectorisable, parallel, independent of the thread count, and the mask never needs storing
 // (backward recomputes it). Outside training, or with p = 0, every function is the identity
-// (or the plain relu / sum).
+// (or the plain relu / sum). On a GPU (runtime.device cuda) they fall back to LibTorch's dropout.
 #pragma once
 
 #include <torch/torch.h>

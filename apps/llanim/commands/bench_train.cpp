@@ -4,6 +4,12 @@
 // trainer runs it. Prints training frames/s and the achieved GFLOP/s from the model's FLOP count,
 // against the Python reference (120 frames/s at batch 4, SPEC 7) and the matrix-product roofline
 // (the float32 GEMM rate measured here, in the same process, just before).
+// `--processes 1,2` also times the same global batch data-parallel (train/distributed.h): P local
+// processes with threads/P LibTorch threads each, Gloo on loopback, gradients averaged every step.
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,6 +20,7 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 #include <torch/csrc/autograd/profiler_legacy.h>
@@ -27,6 +34,7 @@
 #include "core/util/error.h"
 #include "core/util/system_info.h"
 #include "data/synth/genea_skeleton.h"
+#include "train/distributed.h"
 #include "train/fused_adamw.h"
 #include "train/loss.h"
 
@@ -83,6 +91,168 @@ double median(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// The benchmark's workload: random features of the config's dimensions, smooth random motion on
+// the skeleton as targets, the model, the loss and the optimiser. With `shards` > 1 this process
+// holds streams [shard * B / shards, (shard + 1) * B / shards) of the global batch of B.
+struct Workload {
+  model::ModelConfig mc;
+  motion::Skeleton skeleton;
+  fs::path header_path;
+  int64_t layout_dim = 0;
+  model::SpeakerInputs main, inter;
+  torch::Tensor target, clips, valid;
+  model::GestureModel net{nullptr};
+  std::unique_ptr<train::GestureLoss> loss;
+  std::unique_ptr<torch::optim::Optimizer> opt;
+  double clip_norm = 0;
+  int64_t n_params = 0;
+
+  Workload(const config::Config& cfg, const std::string& header, int64_t B, bool torch_adamw, int64_t shard = 0,
+           int64_t shards = 1) {
+    header_path = header.empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(header);
+    skeleton = header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
+    const auto layout = motion::PoseLayout::from(skeleton);
+    layout_dim = layout.dim();
+    mc = model::ModelConfig::from_config(cfg);
+    mc.pose_dim = layout.dim();
+    const int64_t W = mc.seg_len;
+    torch::manual_seed(cfg.get_int("runtime.seed"));
+    const auto pose = motion::bvh_to_pose(random_motion(skeleton, B * W, 1));
+    const auto norm = motion::Normalizer::fit(motion::Normalizer::Kind::Standard, pose.to(torch::kFloat64));
+    const int64_t b = B / shards, lo = shard * b;
+    target = norm.normalize(pose).view({B, W, layout.dim()}).slice(0, lo, lo + b).contiguous();
+    for (auto* in : {&main, &inter}) {
+      if (mc.uses_text()) in->text = torch::randn({B, W, mc.text_dim}).slice(0, lo, lo + b).contiguous();
+      if (mc.uses_audio()) in->audio = torch::randn({B, W, mc.audio_dim}).slice(0, lo, lo + b).contiguous();
+      in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64).slice(0, lo, lo + b).contiguous();
+    }
+    clips = torch::arange(lo, lo + b, torch::kInt64).unsqueeze(1).expand({b, W}).contiguous();
+    valid = torch::ones({b, W});
+    net = model::GestureModel(mc);
+    net->train();
+    for (const auto& p : net->parameters()) n_params += p.numel();
+    loss = std::make_unique<train::GestureLoss>(skeleton, layout, norm, train::LossWeights::from_config(cfg));
+    const auto betas = cfg.get_doubles("train.betas");
+    if (betas.size() != 2) throw Error("config key 'train.betas': expected two numbers");
+    const auto adamw = torch::optim::AdamWOptions(cfg.get_double("train.lr"))
+                           .weight_decay(cfg.get_double("train.weight_decay"))
+                           .betas({betas[0], betas[1]});
+    if (torch_adamw) opt = std::make_unique<torch::optim::AdamW>(net->parameters(), adamw);
+    else opt = std::make_unique<train::FusedAdamW>(net->parameters(), adamw);
+    clip_norm = cfg.get_double("train.grad_clip");
+  }
+};
+
+struct StepTimes {
+  std::vector<double> fwd, loss, bwd, comm, opt, step, cpu;
+  double last_loss = 0;
+  int64_t memory = 0;
+};
+
+// `warmup` untimed and `steps` timed training steps, as the trainer runs them; with `averager` the
+// gradients are averaged over the ranks between backward and the optimiser step.
+StepTimes run_steps(Workload& w, int warmup, int steps, train::GradientAverager* averager,
+                    const std::string& profile_trace = "") {
+  using clock = std::chrono::steady_clock;
+  const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  StepTimes t;
+  model::Memory memory;
+  std::ostringstream trace;
+  for (int s = 0; s < warmup + steps; ++s) {
+    std::unique_ptr<torch::autograd::profiler::RecordProfile> recorder;
+    if (!profile_trace.empty() && s == warmup + steps - 1)
+      recorder = std::make_unique<torch::autograd::profiler::RecordProfile>(trace);
+    const std::clock_t cpu0 = std::clock();
+    const auto a = clock::now();
+    auto out = w.net->forward(w.main, w.inter, w.clips, memory);
+    const auto b = clock::now();
+    const auto terms = (*w.loss)(out.pose, w.target, w.valid);
+    const auto c = clock::now();
+    for (auto& p : w.net->parameters()) p.mutable_grad() = torch::Tensor();   // set to none: no zeroing pass
+    terms.total.backward();
+    const auto d = clock::now();
+    if (averager) averager->average();
+    const auto d2 = clock::now();
+    if (w.clip_norm > 0) torch::nn::utils::clip_grad_norm_(w.net->parameters(), w.clip_norm);
+    w.opt->step();
+    const auto e = clock::now();
+    memory = std::move(out.memory);
+    t.last_loss = terms.total.item<double>();
+    recorder.reset();
+    if (s < warmup) continue;
+    t.fwd.push_back(secs(a, b));
+    t.loss.push_back(secs(b, c));
+    t.bwd.push_back(secs(c, d));
+    t.comm.push_back(secs(d, d2));
+    t.opt.push_back(secs(d2, e));
+    t.step.push_back(secs(a, e));
+    t.cpu.push_back(static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC);
+  }
+  t.memory = memory.length();
+  if (!profile_trace.empty()) {
+    std::ofstream(profile_trace) << trace.str();
+    print_profile(trace.str(), 25);
+  }
+  return t;
+}
+
+std::string shell_quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// Median step time of P worker processes of this executable (`bench train` with
+// LLANIM_BENCH_WORKER set), each with `threads` threads, on the global batch: the slowest rank's.
+std::pair<double, double> time_processes(int64_t P, int64_t threads, const std::string& worker_args) {
+  char exe[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n <= 0) throw Error("bench train: cannot find this executable (/proc/self/exe) to start workers");
+  exe[n] = '\0';
+  // A port that is free now: let the kernel pick one, then give it to the workers.
+  int port = 0;
+  {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t len = sizeof a;
+    if (fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0)
+      port = ntohs(a.sin_port);
+    if (fd >= 0) ::close(fd);
+  }
+  if (port == 0) throw Error("bench train: no free loopback port for the workers");
+  std::vector<FILE*> pipes;
+  for (int64_t r = 0; r < P; ++r) {
+    const std::string cmd = "LLANIM_BENCH_WORKER=1 RANK=" + std::to_string(r) + " WORLD_SIZE=" + std::to_string(P) +
+                            " MASTER_ADDR=127.0.0.1 MASTER_PORT=" + std::to_string(port) + " " + shell_quoted(exe) +
+                            " --threads " + std::to_string(threads) + " bench train " + worker_args + " 2>&1";
+    FILE* f = ::popen(cmd.c_str(), "r");
+    if (!f) throw Error("bench train: cannot start worker " + std::to_string(r));
+    pipes.push_back(f);
+  }
+  double step = 0, comm = 0;
+  std::string failures;
+  for (int64_t r = 0; r < P; ++r) {
+    std::string out;
+    char buf[4096];
+    size_t k;
+    while ((k = std::fread(buf, 1, sizeof buf, pipes[static_cast<size_t>(r)])) > 0) out.append(buf, k);
+    const int st = ::pclose(pipes[static_cast<size_t>(r)]);
+    const auto at = out.rfind("worker-result ");
+    if (st != 0 || at == std::string::npos) {
+      failures += "\n  rank " + std::to_string(r) + ": " + out;
+      continue;
+    }
+    const auto j = nlohmann::json::parse(out.substr(at + 14));
+    step = std::max(step, j.at("step_s").get<double>());
+    comm = std::max(comm, j.at("comm_s").get<double>());
+  }
+  if (!failures.empty()) throw Error("bench train: a data-parallel worker failed:" + failures);
+  return {step, comm};
+}
+
 BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model (AdamW steps on random data)", [](CLI::App& sub) {
   auto opts = std::make_shared<ConfigOptions>();
   auto batch = std::make_shared<int64_t>(8);
@@ -92,6 +262,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   auto torch_adamw = std::make_shared<bool>(false);
   auto plain_runtime = std::make_shared<bool>(false);
   auto profile = std::make_shared<std::string>();
+  auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1});
   add_config_options(sub, *opts);
   sub.add_option("--batch", *batch, "streams per step (B)")->check(CLI::PositiveNumber);
   sub.add_option("--steps", *steps, "timed steps (the median is reported)")->check(CLI::PositiveNumber);
@@ -101,90 +272,44 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   sub.add_flag("--torch-adamw", *torch_adamw, "use LibTorch's AdamW instead of the one-pass FusedAdamW");
   sub.add_flag("--plain-runtime", *plain_runtime, "keep LibTorch's allocator (no caching allocator, cpu_runtime.h)");
   sub.add_option("--profile", *profile, "write a chrome trace of the last step to FILE and print the top operators");
-  sub.callback([opts, batch, steps, warmup, header, torch_adamw, plain_runtime, profile] {
+  sub.add_option("--processes", *processes,
+                 "also time the global batch data-parallel over P local processes (list, e.g. 1,2), each with "
+                 "threads/P threads")
+      ->delimiter(',')
+      ->check(CLI::PositiveNumber);
+  sub.callback([opts, batch, steps, warmup, header, torch_adamw, plain_runtime, profile, processes] {
     const auto cfg = opts->resolve();
     model::CpuRuntimeOptions rt;
     rt.caching_allocator = !*plain_runtime;
     model::tune_cpu_runtime(rt);
-    const fs::path header_path = header->empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(*header);
-    const motion::Skeleton skeleton =
-        header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
-    const auto layout = motion::PoseLayout::from(skeleton);
-    model::ModelConfig mc = model::ModelConfig::from_config(cfg);
-    mc.pose_dim = layout.dim();
-    const int64_t B = *batch, W = mc.seg_len;
+    const int64_t B = *batch;
 
-    // Targets: smooth random motion, normalised with its own statistics; features: Gaussian noise.
-    torch::manual_seed(cfg.get_int("runtime.seed"));
-    const auto pose = motion::bvh_to_pose(random_motion(skeleton, B * W, 1));
-    const auto norm = motion::Normalizer::fit(motion::Normalizer::Kind::Standard, pose.to(torch::kFloat64));
-    const auto target = norm.normalize(pose).view({B, W, layout.dim()}).contiguous();
-    model::SpeakerInputs main, inter;
-    for (auto* in : {&main, &inter}) {
-      if (mc.uses_text()) in->text = torch::randn({B, W, mc.text_dim});
-      if (mc.uses_audio()) in->audio = torch::randn({B, W, mc.audio_dim});
-      in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64);
+    // A data-parallel worker started by time_processes: time its shard, print one line.
+    if (std::getenv("LLANIM_BENCH_WORKER")) {
+      const auto dist = train::DistributedConfig::from_config(cfg);
+      train::ProcessGroup group(dist);
+      if (B % dist.world_size != 0)
+        throw Error("bench train: --batch " + std::to_string(B) + " cannot be split over " +
+                    std::to_string(dist.world_size) + " processes");
+      Workload w(cfg, *header, B, *torch_adamw, dist.rank, dist.world_size);
+      std::vector<torch::Tensor> params = w.net->parameters();
+      group.broadcast(params, 0, "broadcast of the parameters");
+      train::GradientAverager averager(params, group);
+      const StepTimes t = run_steps(w, *warmup, *steps, &averager);
+      std::printf("worker-result {\"step_s\": %.6f, \"comm_s\": %.6f}\n", median(t.step), median(t.comm));
+      return;
     }
-    const auto clips = torch::arange(B, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
-    const auto valid = torch::ones({B, W});
 
-    model::GestureModel net(mc);
-    net->train();
-    int64_t n_params = 0;
-    for (const auto& p : net->parameters()) n_params += p.numel();
-    const train::GestureLoss loss(skeleton, layout, norm, train::LossWeights::from_config(cfg));
-    const auto betas = cfg.get_doubles("train.betas");
-    if (betas.size() != 2) throw Error("config key 'train.betas': expected two numbers");
-    const auto adamw = torch::optim::AdamWOptions(cfg.get_double("train.lr"))
-                           .weight_decay(cfg.get_double("train.weight_decay"))
-                           .betas({betas[0], betas[1]});
-    std::unique_ptr<torch::optim::Optimizer> opt_ptr;
-    if (*torch_adamw)
-      opt_ptr = std::make_unique<torch::optim::AdamW>(net->parameters(), adamw);
-    else
-      opt_ptr = std::make_unique<train::FusedAdamW>(net->parameters(), adamw);
-    auto& opt = *opt_ptr;
-    const double clip_norm = cfg.get_double("train.grad_clip");
-
+    Workload w(cfg, *header, B, *torch_adamw);
+    const auto& mc = w.mc;
+    const int64_t W = mc.seg_len;
     // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
     // the roofline the achieved rate is compared with.
     const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
-    using clock = std::chrono::steady_clock;
-    const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
-    std::vector<double> t_fwd, t_loss, t_bwd, t_opt, t_step, t_cpu;
-    model::Memory memory;
-    double last_loss = 0;
-    std::ostringstream trace;
-    for (int s = 0; s < *warmup + *steps; ++s) {
-      std::unique_ptr<torch::autograd::profiler::RecordProfile> recorder;
-      if (!profile->empty() && s == *warmup + *steps - 1)
-        recorder = std::make_unique<torch::autograd::profiler::RecordProfile>(trace);
-      const std::clock_t cpu0 = std::clock();
-      const auto a = clock::now();
-      auto out = net->forward(main, inter, clips, memory);
-      const auto b = clock::now();
-      const auto terms = loss(out.pose, target, valid);
-      const auto c = clock::now();
-      for (auto& p : net->parameters()) p.mutable_grad() = torch::Tensor();   // set to none: no zeroing pass
-      terms.total.backward();
-      const auto d = clock::now();
-      if (clip_norm > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), clip_norm);
-      opt.step();
-      const auto e = clock::now();
-      memory = std::move(out.memory);
-      last_loss = terms.total.item<double>();
-      recorder.reset();
-      if (s < *warmup) continue;
-      t_fwd.push_back(secs(a, b));
-      t_loss.push_back(secs(b, c));
-      t_bwd.push_back(secs(c, d));
-      t_opt.push_back(secs(d, e));
-      t_step.push_back(secs(a, e));
-      t_cpu.push_back(static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC);
-    }
+    const StepTimes t = run_steps(w, *warmup, *steps, nullptr, *profile);
     const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
-    const double step = median(t_step), fps = static_cast<double>(B * W) / step;
-    const double flops = net->flops_per_frame(true, B);
+    const double step = median(t.step), fps = static_cast<double>(B * W) / step;
+    const double flops = w.net->flops_per_frame(true, B);
     const double gflops = fps * flops / 1e9;
     const double roofline = gemm * 1e9 / flops;
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
@@ -192,22 +317,22 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                 mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(mc.n_head), static_cast<long long>(mc.d_head),
                 static_cast<long long>(mc.d_inner), static_cast<long long>(W), static_cast<long long>(mc.mem_len),
-                static_cast<double>(n_params) / 1e6);
+                static_cast<double>(w.n_params) / 1e6);
     std::printf("data         batch %lld x %lld frames, text %lld / audio %lld features, pose %lld (%s), memory %lld frames\n",
                 static_cast<long long>(B), static_cast<long long>(W), static_cast<long long>(mc.uses_text() ? mc.text_dim : 0),
-                static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(layout.dim()),
-                header_path.empty() ? "built-in GENEA skeleton" : header_path.string().c_str(),
-                static_cast<long long>(memory.length()));
+                static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
+                w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
+                static_cast<long long>(t.memory));
     std::printf("runtime      %d threads; BLAS attention kernel %s; %s allocator; %s; median of %d steps after %d "
                 "warm-up; loss %.4f\n",
                 torch::get_num_threads(), model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
                 *plain_runtime ? "LibTorch's" : "caching", *torch_adamw ? "LibTorch AdamW" : "FusedAdamW", *steps,
-                *warmup, last_loss);
+                *warmup, t.last_loss);
     std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, AdamW %.1f)\n", 1e3 * step,
-                1e3 * median(t_fwd), 1e3 * median(t_loss), 1e3 * median(t_bwd), 1e3 * median(t_opt));
+                1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
     // On a shared machine the wall time includes time the threads spent descheduled; the process
     // CPU time per step (all threads) shows how much of the machine the run actually had.
-    const double cpu = median(t_cpu), threads = static_cast<double>(torch::get_num_threads());
+    const double cpu = median(t.cpu), threads = static_cast<double>(torch::get_num_threads());
     std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
                 1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
     std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
@@ -217,9 +342,37 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                 "%.0f%% of the measured roofline, %.0f%% of SPEC's %.0f frames/s (target 75%%)\n",
                 fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
                 100.0 * fps / kSpecRooflineFps, kSpecRooflineFps);
-    if (!profile->empty()) {
-      std::ofstream(*profile) << trace.str();
-      print_profile(trace.str(), 25);
+
+    // Data-parallel scaling at the same global batch: P processes x threads/P threads.
+    const int64_t threads_total = torch::get_num_threads();
+    std::vector<int64_t> multi;
+    for (int64_t P : *processes)
+      if (P > 1) multi.push_back(P);
+    if (!multi.empty()) {
+      std::string args = "--batch " + std::to_string(B) + " --steps " + std::to_string(*steps) + " --warmup " +
+                         std::to_string(*warmup);
+      if (!opts->file.empty()) args += " --config " + shell_quoted(opts->file);
+      for (const auto& o : opts->overrides) args += " --set " + shell_quoted(o);
+      if (!header->empty()) args += " --header " + shell_quoted(*header);
+      if (*torch_adamw) args += " --torch-adamw";
+      if (*plain_runtime) args += " --plain-runtime";
+      std::printf("processes    global batch %lld; gradients averaged over Gloo on loopback (%.1f M parameters, "
+                  "%.0f MB per all-reduce)\n",
+                  static_cast<long long>(B), static_cast<double>(w.n_params) / 1e6, 4.0 * static_cast<double>(w.n_params) / 1e6);
+      std::printf("  1 process  x %lld thread(s): %8.1f frames/s (the run above)\n", static_cast<long long>(threads_total), fps);
+      for (int64_t P : multi) {
+        if (B % P != 0) {
+          std::printf("  %lld processes: skipped, batch %lld does not split evenly\n", static_cast<long long>(P),
+                      static_cast<long long>(B));
+          continue;
+        }
+        const int64_t th = std::max<int64_t>(1, threads_total / P);
+        const auto [pstep, pcomm] = time_processes(P, th, args);
+        const double pfps = static_cast<double>(B * W) / pstep;
+        std::printf("  %lld processes x %lld thread(s): %8.1f frames/s = %.2fx; step %.1f ms of which gradient "
+                    "all-reduce %.1f ms\n",
+                    static_cast<long long>(P), static_cast<long long>(th), pfps, pfps / fps, 1e3 * pstep, 1e3 * pcomm);
+      }
     }
   });
 });

@@ -51,6 +51,7 @@ Registrar reg("train", "Train a gesture model (config -> run directory), or resu
     }
     if (!args->cache.empty()) cfg.set("train.cache=" + yaml_quoted(args->cache));
     const auto r = train::train(cfg, req);
+    if (!r.main_rank) return;  // rank 0 reports for a data-parallel run
     std::printf("train: %s after %lld steps (epoch %lld), last loss %.5f%s, %.0f frames/s -> %s\n",
                 r.finished ? "finished" : "stopped", (long long)r.global_step, (long long)r.epoch, r.last_loss,
                 r.best_val ? (", best validation loss " + std::to_string(*r.best_val)).c_str() : "",
