@@ -150,13 +150,21 @@ ProcessGroup::~ProcessGroup() = default;
 
 namespace {
 
-void wait(const c10::intrusive_ptr<c10d::Work>& work, const DistributedConfig& c, const std::string& what) {
+std::string failure(const DistributedConfig& c, const std::string& what, const std::exception& e) {
+  return "distributed: " + what + " failed on rank " + std::to_string(c.rank) + " of " + std::to_string(c.world_size) +
+         ": another process has stopped or is not responding (" + short_message(e) + ")";
+}
+
+// Starts collectives with `launch` (which returns their Work handles) and waits for all of them;
+// any failure, at the start or while waiting, becomes a DistributedError.
+template <class Launch>
+void run_collectives(const DistributedConfig& c, const std::string& what, const Launch& launch) {
+  std::vector<c10::intrusive_ptr<c10d::Work>> works;
   try {
-    work->wait();
+    works = launch();
+    for (auto& w : works) w->wait();
   } catch (const std::exception& e) {
-    throw DistributedError("distributed: " + what + " failed on rank " + std::to_string(c.rank) + " of " +
-                           std::to_string(c.world_size) + ": another process has stopped or is not responding (" +
-                           short_message(e) + ")");
+    throw DistributedError(failure(c, what, e));
   }
 }
 
@@ -166,30 +174,26 @@ void ProcessGroup::broadcast(std::vector<torch::Tensor> tensors, int64_t root, c
   if (!impl_->pg) return;
   c10d::BroadcastOptions o;
   o.rootRank = root;
-  for (auto& t : tensors) {
-    std::vector<at::Tensor> one{t};
-    try {
-      wait(impl_->pg->broadcast(one, o), config_, what);
-    } catch (const DistributedError&) {
-      throw;
-    } catch (const std::exception& e) {
-      throw DistributedError("distributed: " + what + " failed on rank " + std::to_string(rank()) + " (" + short_message(e) + ")");
+  run_collectives(config_, what, [&] {
+    std::vector<c10::intrusive_ptr<c10d::Work>> works;
+    for (auto& t : tensors) {
+      std::vector<at::Tensor> one{t};
+      works.push_back(impl_->pg->broadcast(one, o));
     }
-  }
+    return works;
+  });
 }
 
 void ProcessGroup::all_reduce_sum(std::vector<torch::Tensor> tensors, const std::string& what) {
   if (!impl_->pg) return;
-  std::vector<c10::intrusive_ptr<c10d::Work>> works;
-  try {
+  run_collectives(config_, what, [&] {
+    std::vector<c10::intrusive_ptr<c10d::Work>> works;
     for (auto& t : tensors) {
       std::vector<at::Tensor> one{t};
       works.push_back(impl_->pg->allreduce(one));
     }
-  } catch (const std::exception& e) {
-    throw DistributedError("distributed: " + what + " failed on rank " + std::to_string(rank()) + " (" + short_message(e) + ")");
-  }
-  for (auto& w : works) wait(w, config_, what);
+    return works;
+  });
 }
 
 std::vector<double> ProcessGroup::all_reduce_sum(const std::vector<double>& values, const std::string& what) {
@@ -205,25 +209,13 @@ torch::Tensor ProcessGroup::all_gather_cat(const torch::Tensor& x, const std::st
   std::vector<std::vector<at::Tensor>> out(1);
   for (int64_t r = 0; r < world_size(); ++r) out[0].push_back(torch::empty_like(x));
   std::vector<at::Tensor> in{x.contiguous()};
-  try {
-    wait(impl_->pg->allgather(out, in), config_, what);
-  } catch (const DistributedError&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw DistributedError("distributed: " + what + " failed on rank " + std::to_string(rank()) + " (" + short_message(e) + ")");
-  }
+  run_collectives(config_, what, [&] { return std::vector<c10::intrusive_ptr<c10d::Work>>{impl_->pg->allgather(out, in)}; });
   return torch::cat(out[0], 0);
 }
 
 void ProcessGroup::barrier(const std::string& what) {
   if (!impl_->pg) return;
-  try {
-    wait(impl_->pg->barrier(), config_, what);
-  } catch (const DistributedError&) {
-    throw;
-  } catch (const std::exception& e) {
-    throw DistributedError("distributed: " + what + " failed on rank " + std::to_string(rank()) + " (" + short_message(e) + ")");
-  }
+  run_collectives(config_, what, [&] { return std::vector<c10::intrusive_ptr<c10d::Work>>{impl_->pg->barrier()}; });
 }
 
 GradientAverager::GradientAverager(std::vector<torch::Tensor> params, ProcessGroup& group)
