@@ -68,6 +68,18 @@ foreach(mod data train eval)
   endif()
 endforeach()
 
+# The report and study pages (web/): bundled with esbuild from npm on every build and compiled
+# into llanim_eval (eval/report/web_assets.h).
+set(LLANIM_WEB_CPP ${CMAKE_BINARY_DIR}/generated/web_assets.cpp)
+add_custom_target(llanim_web ALL
+  COMMAND ${CMAKE_COMMAND} -DWEB=${CMAKE_SOURCE_DIR}/web -DBUNDLE=${CMAKE_BINARY_DIR}/web/llanim-web.js
+          -DOUT=${LLANIM_WEB_CPP} -P ${CMAKE_SOURCE_DIR}/cmake/bundle_web.cmake
+  BYPRODUCTS ${LLANIM_WEB_CPP}
+  COMMENT "Bundling web/ (three.js player, report and study pages)")
+target_sources(llanim_eval PRIVATE ${LLANIM_WEB_CPP})
+add_dependencies(llanim_eval llanim_web)
+set_source_files_properties(${LLANIM_WEB_CPP} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
+
 # A build against a CUDA LibTorch (-DTorch_DIR=<libtorch>/share/cmake/Torch -DLLANIM_CUDA=ON): the
 # NCCL process group for data-parallel training with runtime.device cuda (train/distributed.cpp).
 option(LLANIM_CUDA "Build against a CUDA LibTorch: NCCL process group (README \"Scaling out\")" OFF)
@@ -118,3 +130,15 @@ if(NOT LLANIM_TEST_FILTER)
 endif()
 include(GoogleTest)
 gtest_discover_tests(llanim_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+
+# The browser tests of the report and study pages (web/tests/browser.test.mjs): Debian's chromium,
+# headless, driven by playwright-core from npm. They skip (exit 77) when chromium or the npm
+# packages are missing; scripts/setup.sh installs both.
+find_program(LLANIM_NODE node)
+if(LLANIM_NODE)
+  add_test(NAME browser.ReportAndStudyPages
+           COMMAND ${LLANIM_NODE} ${CMAKE_SOURCE_DIR}/web/tests/browser.test.mjs $<TARGET_FILE:llanim>)
+  set_tests_properties(browser.ReportAndStudyPages PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
+else()
+  message(STATUS "node not found: the browser tests of the report and study pages are not registered")
+endif()

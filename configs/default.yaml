@@ -235,6 +235,22 @@ distributed:              # data-parallel training over processes and machines (
   timeout_s: 300.0        # rendezvous and every collective: a rank that has not answered by then fails the run
   bucket_mb: 25.0         # gradients are all-reduced in buckets of about this many MiB
 
+report:                   # `llanim report` (README "Watch the results")
+  title: llanim report    # page title
+  max_clips: 6            # clips in the player (the first ones by name that every run generated)
+  max_curve_points: 2000  # points per training curve (longer runs are thinned evenly)
+
+study_page:               # `llanim study-page`: the pairwise study (README "Watch the results")
+  title: Gesture study
+  instructions: "You will see pairs of animated characters moving to the same speech. Play each pair, then say which character's gestures match the speech better. Some pairs ask you to give a particular answer: please do as they say."
+  question: "Which character's gestures match the speech better?"
+  answers: ["Left, clearly", "Left, slightly", "No preference", "Right, slightly", "Right, clearly"]
+                          # in this order: clear_left, slight_left, none, slight_right, clear_right
+  attention_checks: 2     # extra pairs that ask for a given answer, at random places
+  attention_at: 0.4       # the request appears at this fraction of the clip
+  require_full_playback: true  # the answers unlock once the pair has played to the end
+  include_natural: true   # the ground truth takes part as the system `ground-truth`
+
 sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 (README "Training and sweeps")
   variants: [audio, text, concat, cross]  # model.variant of each run
   seeds: [1]              # runtime.seed of each run; several seeds give one row per seed

@@ -18,6 +18,7 @@ PACKAGES=(
   libcli11-dev            # command-line parsing
   nlohmann-json3-dev      # JSON (indexes, metrics, manifests)
   espeak-ng               # optional: speech-like audio for the synthetic corpus
+  chromium                # headless browser for the tests of the report and study pages
 )
 
 missing=()
@@ -49,5 +50,20 @@ if command -v update-alternatives >/dev/null 2>&1; then
   if [ -n "$wantl" ] && [ "$curl_" != "$wantl" ]; then
     ${SUDO:-} update-alternatives --set "liblapack.so.3-${arch}" "$wantl" >/dev/null
   fi
+fi
+# Node packages of the web pages (web/package.json: three.js, esbuild, playwright-core), with the
+# machine's npm; reinstalled only when web/package-lock.json changes.
+here=$(cd "$(dirname "$0")/.." && pwd)
+if ! command -v npm >/dev/null 2>&1; then
+  echo "setup: installing nodejs and npm (for the report and study pages)"
+  SUDO=""
+  if [ "$(id -u)" != 0 ]; then SUDO="sudo"; fi
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends nodejs npm
+fi
+stamp="$here/web/node_modules/.llanim-package-lock.json"
+if [ ! -f "$stamp" ] || ! cmp -s "$here/web/package-lock.json" "$stamp"; then
+  echo "setup: installing the web pages' npm packages (web/package-lock.json)"
+  (cd "$here/web" && npm ci --no-audit --no-fund --loglevel=error)
+  cp "$here/web/package-lock.json" "$stamp"
 fi
 echo "setup: all system packages present"

@@ -1,0 +1,149 @@
+// Tests of `llanim report` and `llanim study-page` without a browser (the browser tests are
+// web/tests/browser.test.mjs): the site's files and data on hand-made runs, and bad inputs as
+// one-line errors that leave nothing behind.
+#include <gtest/gtest.h>
+
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/util/fs.h"
+#include "eval/report/web_assets.h"
+#include "test_util.h"
+
+namespace llanim {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::run_llanim;
+
+// A sweep directory with two runs that "generated" clips a and b (run2 also c), metrics.jsonl, an
+// evaluation of run1, and a data root with ground truth, audio and words for a and b.
+fs::path make_sweep(const fs::path& root) {
+  const std::string bvh = "HIERARCHY\nROOT hips\n{\n  OFFSET 0 0 0\n  CHANNELS 6 Xposition Yposition Zposition "
+                          "Zrotation Xrotation Yrotation\n  End Site\n  {\n    OFFSET 0 10 0\n  }\n}\nMOTION\nFrames: 2\n"
+                          "Frame Time: 0.0333333\n0 0 0 0 0 0\n1 0 0 0 0 0\n";
+  for (const char* run : {"run1", "run2"}) {
+    const fs::path d = root / "sweep" / run;
+    fs::create_directories(d / "generated" / "val");
+    fs_util::write_file_atomic(d / "config.yaml", "data:\n  root: " + (root / "data").string() + "\n");
+    fs_util::write_file_atomic(d / "metrics.jsonl",
+                               "{\"step\":1,\"epoch\":1,\"loss\":2.0,\"rot\":1.5,\"lr\":0.001,\"frames_per_s\":10}\n"
+                               "{\"step\":2,\"epoch\":1,\"loss\":1.0,\"rot\":0.5,\"lr\":0.001,\"frames_per_s\":10}\n"
+                               "{\"step\":2,\"epoch\":1,\"val_loss\":1.2}\n");
+    for (const char* clip : {"val_2023_v0_000", "val_2023_v0_001"})
+      fs_util::write_file_atomic(d / "generated" / "val" / (std::string(clip) + "_main-agent.bvh"), bvh);
+  }
+  fs_util::write_file_atomic(root / "sweep" / "run2" / "generated" / "val" / "val_2023_v0_002_main-agent.bvh", bvh);
+  fs::create_directories(root / "sweep" / "run1" / "eval");
+  fs_util::write_file_atomic(root / "sweep" / "run1" / "eval" / "metrics.json",
+                             R"({"fgd": 12.5, "fd_k": 3.25, "ba": 0.91, "ci95": {"fd_k": 0.5}, "n": {"fd_k": 2}})");
+  fs_util::write_file_atomic(root / "sweep" / "run1" / "eval" / "beats.svg", "<svg xmlns='http://www.w3.org/2000/svg'/>");
+  fs_util::write_file_atomic(root / "sweep" / "table.csv", "variant,seed,fgd\naudio,1,12.5\n");
+  const fs::path base = root / "data" / "val" / "main-agent";
+  for (const char* sub : {"bvh", "wav", "tsv"}) fs::create_directories(base / sub);
+  for (const char* clip : {"val_2023_v0_000", "val_2023_v0_001"}) {
+    fs_util::write_file_atomic(base / "bvh" / (std::string(clip) + "_main-agent.bvh"), bvh);
+    fs_util::write_file_atomic(base / "wav" / (std::string(clip) + "_main-agent.wav"), "RIFF....WAVE");
+    fs_util::write_file_atomic(base / "tsv" / (std::string(clip) + "_main-agent.tsv"), "0.0\t0.5\thello world\n");
+  }
+  return root / "sweep";
+}
+
+nlohmann::json page_data(const fs::path& file, const std::string& var) {
+  std::string text = fs_util::read_file(file);
+  const std::string prefix = "window." + var + " = ";
+  EXPECT_EQ(text.rfind(prefix, 0), 0u);
+  text = text.substr(prefix.size());
+  while (!text.empty() && (text.back() == '\n' || text.back() == ';')) text.pop_back();
+  return nlohmann::json::parse(text);
+}
+
+class ReportCommand : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (!web::available()) GTEST_SKIP() << "built without web/node_modules: run scripts/setup.sh and rebuild";
+  }
+};
+
+TEST_F(ReportCommand, WritesTheSiteWithClipsCurvesAndTables) {
+  testing::ScratchDir tmp;
+  const fs::path sweep = make_sweep(tmp.path());
+  const auto r = run_llanim("report --runs " + sweep.string() + " --out " + (tmp / "site").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  for (const char* f : {"index.html", "llanim-web.js", "style.css", "report-data.js", "clips/val_2023_v0_000.js",
+                        "audio/val_2023_v0_000.wav", "figures/run1-beats.svg"})
+    EXPECT_TRUE(fs::exists(tmp / "site" / f)) << f;
+  EXPECT_FALSE(fs::exists(tmp / "site" / "clips" / "val_2023_v0_002.js")) << "run1 did not generate clip 002";
+  const auto d = page_data(tmp / "site" / "report-data.js", "LLANIM_REPORT");
+  EXPECT_EQ(d["systems"], nlohmann::json({"ground-truth", "run1", "run2"}));
+  EXPECT_EQ(d["clips"].size(), 2u);
+  EXPECT_EQ(d["runs"][0]["curves"]["loss"], nlohmann::json({{1, 2.0}, {2, 1.0}}));
+  EXPECT_EQ(d["runs"][0]["curves"]["val_loss"], nlohmann::json({{2, 1.2}}));
+  EXPECT_FALSE(d["runs"][0]["curves"].contains("frames_per_s"));
+  ASSERT_EQ(d["tables"].size(), 2u);
+  EXPECT_EQ(d["tables"][1]["rows"][0][0], "run1");
+  EXPECT_EQ(d["tables"][1]["rows"][0][2], "3.25 ± 0.50");
+  const std::string clip = fs_util::read_file(tmp / "site" / "clips" / "val_2023_v0_000.js");
+  EXPECT_NE(clip.find("LlanimWeb.registerClip(\"val_2023_v0_000\""), std::string::npos);
+  EXPECT_NE(clip.find("[0.25,0.5,\"world\"]"), std::string::npos) << "a TSV entry's words split its time";
+  // The site refers to nothing outside itself.
+  const std::string html = fs_util::read_file(tmp / "site" / "index.html");
+  EXPECT_EQ(html.find("http"), std::string::npos) << html;
+  // A second report replaces the first.
+  ASSERT_EQ(run_llanim("report --runs " + sweep.string() + " --out " + (tmp / "site").string()).status, 0);
+}
+
+TEST_F(ReportCommand, BadInputsAreOneLineErrorsAndWriteNothing) {
+  testing::ScratchDir tmp;
+  const fs::path sweep = make_sweep(tmp.path());
+  fs::create_directories(tmp / "empty");
+  auto r = run_llanim("report --runs " + (tmp / "empty").string() + " --out " + (tmp / "site").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("holds no run"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(tmp / "site"));
+  // An --out that holds something else is never replaced.
+  fs::create_directories(tmp / "precious");
+  fs_util::write_file_atomic(tmp / "precious" / "thesis.tex", "x");
+  r = run_llanim("report --runs " + sweep.string() + " --out " + (tmp / "precious").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("is not a site written by llanim"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(tmp / "precious" / "thesis.tex"));
+  // A malformed metrics.jsonl names the file and line.
+  fs_util::write_file_atomic(sweep / "run2" / "metrics.jsonl", "{\"step\":1}\nnot json\n");
+  r = run_llanim("report --runs " + sweep.string() + " --out " + (tmp / "site").string());
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("metrics.jsonl: line 2 is not JSON"), std::string::npos) << r.output;
+  for (const auto& e : fs::directory_iterator(tmp.path()))
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
+}
+
+TEST_F(ReportCommand, StudyPageHasEveryPairAndChecksItsInputs) {
+  testing::ScratchDir tmp;
+  const fs::path sweep = make_sweep(tmp.path());
+  const std::string base = "study-page --runs " + sweep.string() + " --out " + (tmp / "study").string();
+  auto r = run_llanim(base + " --clips val_2023_v0_000,val_2023_v0_001");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("3 systems, 2 clip(s): 6 pairs + 2 attention checks"), std::string::npos) << r.output;
+  const auto d = page_data(tmp / "study" / "study-data.js", "LLANIM_STUDY");
+  EXPECT_EQ(d["codes"], nlohmann::json({"clear_left", "slight_left", "none", "slight_right", "clear_right"}));
+  EXPECT_EQ(d["answers"].size(), 5u);
+  EXPECT_EQ(d["systems"], nlohmann::json({"ground-truth", "run1", "run2"}));
+  EXPECT_TRUE(fs::exists(tmp / "study" / "audio" / "val_2023_v0_001.wav"));
+
+  r = run_llanim(base + " --clips val_2023_v0_002");   // only run2 generated it
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("clip 'val_2023_v0_002' was not generated by every run"), std::string::npos) << r.output;
+  r = run_llanim(base + " --clips val_2023_v0_000 --set 'study_page.answers=[a, b, c]'");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("study_page.answers must list five answers"), std::string::npos) << r.output;
+  fs::remove(tmp / "data" / "val" / "main-agent" / "wav" / "val_2023_v0_000_main-agent.wav");
+  r = run_llanim(base + " --clips val_2023_v0_000");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("has no audio"), std::string::npos) << r.output;
+  // The earlier study site is untouched by the failed runs.
+  EXPECT_EQ(page_data(tmp / "study" / "study-data.js", "LLANIM_STUDY")["clips"].size(), 2u);
+}
+
+}  // namespace
+}  // namespace llanim

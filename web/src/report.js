@@ -1,0 +1,99 @@
+// The report page: a clip's ground truth and every run's generated motion side by side with the
+// clip's audio and words, the training curves of every loss term, and the metric tables.
+// window.llanimReport exposes the state for the browser test.
+import { Stage } from './player.js';
+import { loadClip } from './clips.js';
+import { lineChart, colorOf } from './charts.js';
+
+function h(tag, props = {}, ...children) {
+  const el = document.createElement(tag);
+  Object.assign(el, props);
+  el.append(...children);
+  return el;
+}
+
+function table(t) {
+  const head = h('tr', {}, ...t.columns.map((c) => h('th', { textContent: c })));
+  const rows = t.rows.map((r) => h('tr', {}, ...r.map((v) => h('td', { textContent: v === null ? '–' : String(v) }))));
+  return h('table', {}, h('thead', {}, head), h('tbody', {}, ...rows));
+}
+
+export function initReport(data) {
+  const app = document.getElementById('app');
+  const state = { ready: false, clip: null, stage: null, error: null };
+  window.llanimReport = {
+    get ready() {
+      return state.ready;
+    },
+    get error() {
+      return state.error;
+    },
+    state: () => (state.stage ? { clip: state.clip, ...state.stage.state() } : { clip: state.clip }),
+    play: () => state.stage && state.stage.play(),
+  };
+  app.append(h('h1', { textContent: data.title }),
+             h('p', { className: 'meta', textContent: `${data.runs.length} run(s), split ${data.split}, written ${data.generated_at}` }));
+
+  // Motion.
+  const motion = h('section', { id: 'motion' }, h('h2', { textContent: 'Motion' }));
+  app.append(motion);
+  if (!data.clips.length) {
+    motion.append(h('p', { textContent: 'No clip has generated motion for every run.' }));
+  } else {
+    const select = h('select', { id: 'clip' }, ...data.clips.map((c) => h('option', { value: c.name, textContent: c.name })));
+    const holder = h('div');
+    const message = h('p', { className: 'error' });
+    motion.append(h('label', {}, 'Clip ', select), message, holder);
+    const show = async (name) => {
+      state.ready = false;
+      const clip = data.clips.find((c) => c.name === name);
+      try {
+        const payload = await loadClip(clip.name, clip.script);
+        if (state.stage) state.stage.dispose();
+        const systems = data.systems.filter((s) => payload.bvh[s]).map((s) => ({ label: s, bvh: payload.bvh[s] }));
+        state.stage = new Stage(holder, { systems, audioSrc: clip.audio, words: payload.words });
+        state.clip = name;
+        message.textContent = clip.audio ? '' : 'No audio file for this clip: playing silently.';
+        state.ready = true;
+      } catch (e) {
+        state.error = e.message;
+        message.textContent = e.message;
+      }
+    };
+    select.onchange = () => show(select.value);
+    show(data.clips[0].name);
+  }
+
+  // Training curves: one chart per term, train lines solid, validation as separate charts.
+  const curves = h('section', { id: 'curves' }, h('h2', { textContent: 'Training curves' }));
+  app.append(curves);
+  // The loss and its terms in the loss's order, then validation, then the optimiser's numbers.
+  const order = ['loss', 'rot', 'pos', 'root_pos', 'vel', 'root_vel', 'acc', 'kinetic'];
+  const rank = (k) => {
+    const base = k.startsWith('val_') ? k.slice(4) : k;
+    const i = order.indexOf(base);
+    return (k.startsWith('val_') ? 100 : 0) + (i >= 0 ? i : 50);
+  };
+  const terms = [];
+  for (const r of data.runs) for (const k of Object.keys(r.curves)) if (!terms.includes(k)) terms.push(k);
+  terms.sort((a, b) => rank(a) - rank(b) || a.localeCompare(b));
+  const legend = h('p', { className: 'legend' },
+                   ...data.runs.map((r, i) => h('span', { textContent: '■ ' + r.name + '  ', style: `color:${colorOf(i)}` })));
+  curves.append(legend);
+  const grid = h('div', { className: 'charts' });
+  curves.append(grid);
+  for (const term of terms) {
+    const canvas = h('canvas', { width: 360, height: 220, className: 'chart' });
+    canvas.dataset.term = term;
+    grid.append(canvas);
+    lineChart(canvas, term, data.runs.map((r) => ({ name: r.name, points: r.curves[term] || [] })));
+  }
+  if (!terms.length) curves.append(h('p', { textContent: 'No metrics.jsonl in the runs.' }));
+
+  // Metric tables and figures.
+  const metrics = h('section', { id: 'metrics' }, h('h2', { textContent: 'Metrics' }));
+  app.append(metrics);
+  for (const t of data.tables) metrics.append(h('h3', { textContent: t.title }), table(t));
+  if (!data.tables.length) metrics.append(h('p', { textContent: 'No evaluation results (run `llanim evaluate` or a sweep with evaluate: true).' }));
+  for (const f of data.figures) metrics.append(h('figure', {}, h('img', { src: f.src, alt: f.title }), h('figcaption', { textContent: f.title })));
+}

@@ -1,0 +1,182 @@
+// Browser tests of the report and study pages in Debian's chromium, headless, driven by
+// playwright-core. Builds a tiny sweep with the llanim binary (synthetic corpus, two audio runs),
+// writes the report and the study page, then: the report plays (every skeleton has the BVH's
+// joint count, frames advance, the screenshot is not blank, scrubbing moves the clock, curves and
+// tables are there); the study page is clicked through as a participant (attention checks
+// answered as asked) and the downloaded CSV is analysed by `llanim study`.
+//
+//   node web/tests/browser.test.mjs build/llanim
+// Environment: LLANIM_CHROMIUM (default /usr/bin/chromium), LLANIM_BROWSER_OUT (keeps the
+// fixtures and screenshots there instead of a temporary directory).
+import { execFileSync } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import assert from 'node:assert/strict';
+
+const llanim = path.resolve(process.argv[2] || 'build/llanim');
+const browserPath = process.env.LLANIM_CHROMIUM || '/usr/bin/chromium';
+// Exit status 77 is CTest's "skipped" (SKIP_RETURN_CODE).
+if (!fs.existsSync(browserPath)) {
+  console.log(`browser tests: SKIPPED (${browserPath} not found; scripts/setup.sh installs Debian's chromium)`);
+  process.exit(77);
+}
+let chromium;
+try {
+  ({ chromium } = await import('playwright-core'));
+} catch (e) {
+  console.log(`browser tests: SKIPPED (playwright-core not installed: run scripts/setup.sh, which runs npm ci in web/)`);
+  process.exit(77);
+}
+const work = process.env.LLANIM_BROWSER_OUT ? path.resolve(process.env.LLANIM_BROWSER_OUT)
+                                            : fs.mkdtempSync(path.join(os.tmpdir(), 'llanim-browser-'));
+fs.rmSync(work, { recursive: true, force: true });
+fs.mkdirSync(work, { recursive: true });
+let checks = 0;
+const check = (cond, what) => {
+  assert.ok(cond, what);
+  checks++;
+};
+const run = (...args) => execFileSync(llanim, ['--threads', '1', ...args], { cwd: work, encoding: 'utf8', stdio: ['ignore', 'pipe', 'pipe'] });
+
+// Fixtures: corpus, caches, a two-run sweep (tiny model), the report and the study page.
+const tiny = ['model.d_model=32', 'model.n_head=2', 'model.d_head=16', 'model.d_inner=64', 'model.n_self_layers=1',
+              'model.n_cross_layers=1', 'model.seg_len=15', 'model.mem_len=30', 'model.n_speakers=4', 'model.audio_dim=0',
+              'model.text_dim=0', 'train.batch=4', 'train.epochs=1', 'train.lr=1e-3', 'sweep.variants=[audio]',
+              'sweep.seeds=[1,2]', 'train.cache=cache', 'data.root=corpus'].flatMap((s) => ['--set', s]);
+run('synth', '--out', 'corpus', '--set', 'synth.clips=4', '--set', 'synth.seconds=6', '--set', 'synth.speakers=2');
+run('prepare', '--data', 'corpus', '--out', 'cache');
+run('embed-audio', '--data', 'corpus', '--out', 'cache');
+run('sweep', '--out', 'sweep', ...tiny);
+run('report', '--runs', 'sweep', '--out', 'report');
+run('study-page', '--runs', 'sweep', '--clips', 'val_2023_v0_000,val_2023_v0_001', '--out', 'study',
+    '--set', 'study_page.require_full_playback=false', '--set', 'study_page.attention_at=0.2');
+
+const gtBvh = fs.readFileSync(path.join(work, 'corpus/val/main-agent/bvh/val_2023_v0_000_main-agent.bvh'), 'utf8');
+const expectedJoints = (gtBvh.match(/^\s*(ROOT|JOINT|End Site)\b/gm) || []).length;
+
+const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'llanim-chromium-profile-'));
+const context = await chromium.launchPersistentContext(profile, {
+  executablePath: browserPath,
+  headless: true,
+  acceptDownloads: true,
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-dev-shm-usage',
+         '--autoplay-policy=no-user-gesture-required'],
+  viewport: { width: 1280, height: 1000 },
+});
+const errors = [];
+try {
+  // ---- the report ----
+  const page = await context.newPage();
+  page.on('pageerror', (e) => errors.push(`report: ${e.message}`));
+  page.on('console', (m) => m.type() === 'error' && errors.push(`report console: ${m.text()}`));
+  // The site must not reach the network: every request is a file.
+  page.on('request', (r) => check(r.url().startsWith('file://') || r.url().startsWith('blob:') || r.url().startsWith('data:'),
+                                  `network request from the report: ${r.url()}`));
+  await page.goto('file://' + path.join(work, 'report/index.html'));
+  await page.waitForFunction(() => window.llanimReport && (window.llanimReport.ready || window.llanimReport.error), null, { timeout: 30000 });
+  check(!(await page.evaluate(() => window.llanimReport.error)), 'the report loaded its first clip');
+  let s = await page.evaluate(() => window.llanimReport.state());
+  check(s.views.length === 3, `three skeletons (ground truth + 2 runs), got ${s.views.length}`);
+  for (const v of s.views) check(v.joints === expectedJoints, `${v.label}: ${v.joints} joints, the BVH has ${expectedJoints}`);
+  check(s.views[0].label === 'ground-truth', 'ground truth first');
+  await page.click('button.play');
+  await page.waitForTimeout(1200);
+  const s1 = await page.evaluate(() => window.llanimReport.state());
+  await page.waitForTimeout(600);
+  const s2 = await page.evaluate(() => window.llanimReport.state());
+  check(s1.playing && s2.playing, 'playing after Play');
+  for (let k = 0; k < s2.views.length; k++) {
+    check(s1.views[k].frame > 0, `${s1.views[k].label}: frame ${s1.views[k].frame} after 1.2 s of playback`);
+    check(s2.views[k].frame > s1.views[k].frame, `${s2.views[k].label}: frames advance (${s1.views[k].frame} -> ${s2.views[k].frame})`);
+  }
+  const shot = await page.screenshot({ path: path.join(work, 'report.png'), fullPage: false });
+  // Not blank: many distinct colours where the skeletons are drawn.
+  const stats = await page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = 'data:image/png;base64,' + b64;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    const colours = new Set();
+    let dark = 0;
+    for (let i = 0; i < d.length; i += 4) {
+      colours.add((d[i] << 16) | (d[i + 1] << 8) | d[i + 2]);
+      if (d[i] + d[i + 1] + d[i + 2] < 384) dark++;
+    }
+    return { colours: colours.size, dark };
+  }, shot.toString('base64'));
+  check(stats.colours > 50 && stats.dark > 1000, `the screenshot is not blank (${stats.colours} colours, ${stats.dark} dark pixels)`);
+  // Scrubbing moves every view to that instant; the speed control is there.
+  await page.click('button.play');   // pause
+  await page.evaluate(() => {
+    const r = document.querySelector('input.scrub');
+    r.value = 3.0;
+    r.dispatchEvent(new Event('input'));
+  });
+  s = await page.evaluate(() => window.llanimReport.state());
+  check(Math.abs(s.time - 3.0) < 0.05 && !s.playing, `scrubbed to 3.0 s, at ${s.time}`);
+  for (const v of s.views) check(Math.abs(v.frame - 90) <= 1, `${v.label}: frame ${v.frame} at 3.0 s`);
+  check(await page.locator('select.speed option').count() === 5, 'five playback speeds');
+  const terms = await page.evaluate(() => [...document.querySelectorAll('canvas.chart')].map((c) => c.dataset.term));
+  for (const t of ['loss', 'rot', 'pos', 'vel', 'acc', 'kinetic', 'val_loss'])
+    check(terms.includes(t), `a training curve of ${t} (charts: ${terms.join(', ')})`);
+  check(await page.locator('#metrics table').count() === 2, 'the sweep table and the evaluation table');
+  const caption = await page.evaluate(() => document.querySelector('.caption').textContent);
+  check(typeof caption === 'string', 'a caption track');
+  await page.selectOption('#clip', 'val_2023_v0_001');
+  await page.waitForFunction(() => window.llanimReport.ready && window.llanimReport.state().clip === 'val_2023_v0_001');
+  check(true, 'switched clips');
+
+  // ---- the study page ----
+  const study = await context.newPage();
+  study.on('pageerror', (e) => errors.push(`study: ${e.message}`));
+  await study.goto('file://' + path.join(work, 'study/index.html'));
+  await study.fill('#participant', 'browser-test');
+  await study.click('#start');
+  let attention = 0, answered = 0;
+  for (let guard = 0; guard < 50; guard++) {
+    await study.waitForFunction(() => window.llanimStudy.state().screen === 'done' ||
+                                      (window.llanimStudy.state().stage !== null), null, { timeout: 20000 });
+    const st = await study.evaluate(() => window.llanimStudy.state());
+    if (st.screen === 'done') break;
+    check(st.stage.views.length === 2 && st.stage.views.every((v) => v.joints === expectedJoints), 'two skeletons per pair');
+    await study.click('button.play');
+    let choice = answered % 5;
+    if (st.attention_trial) {
+      await study.waitForSelector('.attention:not([hidden])', { timeout: 20000 });
+      const text = await study.textContent('.attention');
+      const labels = await study.evaluate(() => window.LLANIM_STUDY.answers);
+      choice = labels.findIndex((l) => text.includes('“' + l + '”'));
+      check(choice >= 0, `the attention check names an answer: ${text}`);
+      attention++;
+    }
+    await study.locator('input[name=answer]').nth(choice).check();
+    await study.click('#next');
+    answered++;
+  }
+  check(attention === 2, `two attention checks, saw ${attention}`);
+  check(answered === 8, `six pairs and two checks, answered ${answered}`);
+  const [download] = await Promise.all([study.waitForEvent('download'), study.click('#download')]);
+  check(download.suggestedFilename() === 'responses_browser-test.csv', `download name ${download.suggestedFilename()}`);
+  const csvPath = path.join(work, download.suggestedFilename());
+  await download.saveAs(csvPath);
+  const lines = fs.readFileSync(csvPath, 'utf8').trim().split('\n');
+  check(lines[0] === 'participant,clip,left,right,response', `CSV header ${lines[0]}`);
+  check(lines.length === 7, `six answers, got ${lines.length - 1}`);
+  const sides = new Set(lines.slice(1).map((l) => l.split(',')[2]));
+  check(sides.size >= 2, 'systems appear on the left in a randomised way');
+  const out = run('study', '--responses', csvPath, '--out', 'study-analysis');
+  const analysis = JSON.parse(fs.readFileSync(path.join(work, 'study-analysis/study.json'), 'utf8'));
+  check(Object.keys(analysis.merit).length === 3, `llanim study read the three systems: ${out}`);
+} finally {
+  await context.close();
+  fs.rmSync(profile, { recursive: true, force: true });
+}
+check(errors.length === 0, `page errors:\n${errors.join('\n')}`);
+console.log(`browser tests: ${checks} checks passed (chromium ${browserPath}; outputs in ${work})`);
+if (!process.env.LLANIM_BROWSER_OUT) fs.rmSync(work, { recursive: true, force: true });
