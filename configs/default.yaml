@@ -237,7 +237,7 @@ distributed:              # data-parallel training over processes and machines (
 
 report:                   # `llanim report` (README "Watch the results")
   title: llanim report    # page title
-  max_clips: 6            # clips in the player (the first ones by name that every run generated)
+  max_clips: 4            # clips in the player (the first ones by name that every run generated)
   max_curve_points: 2000  # points per training curve (longer runs are thinned evenly)
 
 study_page:               # `llanim study-page`: the pairwise study (README "Watch the results")

@@ -4,7 +4,8 @@
 # cache, makes a tiny Llama-architecture model with a BPE tokenizer trained on the corpus,
 # extracts text features with it and the built-in audio features, then `llanim sweep` trains the
 # four LLAnimation variants at demo size, generates the val split with each, evaluates them and
-# prints the comparison table in the form of the paper's Table 1.
+# prints the comparison table in the form of the paper's Table 1, then writes the HTML report
+# (3D player, training curves, tables) and the pairwise study page.
 # Outputs go to ${LLANIM_DEMO_DIR:-demo-out}/; a rerun reuses what is already there.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,4 +39,9 @@ echo "== 6. ablation: train, generate and evaluate the four variants -> $OUT/swe
 "$LLANIM" sweep --config configs/demo_ablation.yaml --out "$OUT/sweep" \
   --set "train.cache=$OUT/cache" --set "data.root=$OUT/corpus"
 echo
-echo "demo done in ${SECONDS} s: table in $OUT/sweep/table.md (also .csv, .tex); runs in $OUT/sweep/<variant>-seed1/"
+echo "== 7. the report and the pairwise study page -> $OUT/report, $OUT/study (open index.html in a browser)"
+"$LLANIM" report --runs "$OUT/sweep" --out "$OUT/report"
+"$LLANIM" study-page --runs "$OUT/sweep" --clips val_2023_v0_000,val_2023_v0_001,val_2023_v0_002 --out "$OUT/study"
+echo
+echo "demo done in ${SECONDS} s: table in $OUT/sweep/table.md (also .csv, .tex); runs in $OUT/sweep/<variant>-seed1/;"
+echo "report in $OUT/report/index.html, study page in $OUT/study/index.html"
