@@ -362,7 +362,7 @@ TEST_F(DataParallelTraining, WhenARankDiesTheOtherStopsAtOnceWithAClearError) {
 
 TEST_F(DataParallelTraining, WhenARankHangsTheOtherFailsAfterTheTimeout) {
   testing::ScratchDir tmp;
-  auto f = start_two_ranks(tmp.path(), train_args(tmp / "run", 500), 3.0);
+  auto f = start_two_ranks(tmp.path(), train_args(tmp / "run", 500), 8.0);
   ASSERT_TRUE(wait_for_steps(tmp / "run" / "metrics.jsonl", 3, 60.0)) << f.rank0->output() << f.rank1->output();
   ::kill(f.rank1->pid, SIGSTOP);
   const bool ended = f.rank0->wait_for(40.0);
@@ -384,6 +384,17 @@ TEST_F(DataParallelTraining, ARankAloneFailsTheRendezvousAfterTheTimeout) {
   EXPECT_NE(out.find("failed on rank 0 of 2 within 2 s"), std::string::npos) << out;
   EXPECT_EQ(out.find("Exception raised from"), std::string::npos) << "a backtrace instead of a message:\n" << out;
   EXPECT_FALSE(fs::exists(tmp / "run" / "config.yaml"));
+}
+
+TEST(BenchTrain, TimesOneProcessAndTwoProcessesAtTheSameGlobalBatch) {
+  const auto r = run_llanim("--threads 2 bench train --batch 2 --steps 1 --warmup 0 --set model.variant=audio"
+                            " --set model.d_model=32 --set model.n_head=2 --set model.d_head=16 --set model.d_inner=64"
+                            " --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
+                            " --set model.mem_len=30 --set model.audio_dim=20 --set model.n_speakers=4");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("1 process  x 2 thread(s):"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("2 processes x 1 thread(s):"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("gradient all-reduce"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -262,7 +262,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   auto torch_adamw = std::make_shared<bool>(false);
   auto plain_runtime = std::make_shared<bool>(false);
   auto profile = std::make_shared<std::string>();
-  auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1});
+  auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1, 2});
   add_config_options(sub, *opts);
   sub.add_option("--batch", *batch, "streams per step (B)")->check(CLI::PositiveNumber);
   sub.add_option("--steps", *steps, "timed steps (the median is reported)")->check(CLI::PositiveNumber);
@@ -273,8 +273,8 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   sub.add_flag("--plain-runtime", *plain_runtime, "keep LibTorch's allocator (no caching allocator, cpu_runtime.h)");
   sub.add_option("--profile", *profile, "write a chrome trace of the last step to FILE and print the top operators");
   sub.add_option("--processes", *processes,
-                 "also time the global batch data-parallel over P local processes (list, e.g. 1,2), each with "
-                 "threads/P threads")
+                 "process counts to time the global batch with, each process with threads/P threads (default 1,2; "
+                 "1 alone skips the data-parallel runs)")
       ->delimiter(',')
       ->check(CLI::PositiveNumber);
   sub.callback([opts, batch, steps, warmup, header, torch_adamw, plain_runtime, profile, processes] {
