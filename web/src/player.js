@@ -62,16 +62,24 @@ export class SkeletonView {
       const helper = new THREE.SkeletonHelper(this.root);
       helper.material = new THREE.LineBasicMaterial({ color, linewidth: 2 });
       this.scene.add(helper);
-      const grid = new THREE.GridHelper(400, 8, 0xbbbbbb, 0xdddddd);
-      grid.position.y = this.box.min.y;
-      this.scene.add(grid);
+      this.grid = new THREE.GridHelper(400, 8, 0xbbbbbb, 0xdddddd);
+      this.scene.add(this.grid);
       this.camera = new THREE.PerspectiveCamera(35, this.canvas.width / this.canvas.height, 1, 5000);
-      const c = this.box.getCenter(new THREE.Vector3()), size = this.box.getSize(new THREE.Vector3());
+    } else {
+      this.ctx = this.canvas.getContext('2d');
+    }
+    this.frameCamera(this.box);
+  }
+
+  // Points the camera at `box` (views compared side by side share one, so that sizes compare).
+  frameCamera(box) {
+    this.view = box.clone();
+    if (this.renderer) {
+      const c = box.getCenter(new THREE.Vector3()), size = box.getSize(new THREE.Vector3());
       const dist = 1.25 * Math.max(size.y, size.x) / (2 * Math.tan((35 * Math.PI) / 360));
       this.camera.position.set(c.x + 0.35 * dist, c.y + 0.1 * size.y, c.z + dist);
       this.camera.lookAt(c);
-    } else {
-      this.ctx = this.canvas.getContext('2d');
+      this.grid.position.set(c.x, box.min.y, c.z);
     }
     this.setTime(0);
   }
@@ -105,7 +113,7 @@ export class SkeletonView {
     const ctx = this.ctx, w = this.canvas.width, h = this.canvas.height;
     ctx.fillStyle = '#f4f4f0';
     ctx.fillRect(0, 0, w, h);
-    const size = this.box.getSize(new THREE.Vector3()), c = this.box.getCenter(new THREE.Vector3());
+    const size = this.view.getSize(new THREE.Vector3()), c = this.view.getCenter(new THREE.Vector3());
     const s = 0.85 * Math.min(w / Math.max(size.x, 1), h / Math.max(size.y, 1));
     const p = new THREE.Vector3(), q = new THREE.Vector3();
     ctx.strokeStyle = '#' + this.color.toString(16).padStart(6, '0');
@@ -208,15 +216,20 @@ export function renderCaption(el, words, t) {
 
 // A group of views sharing one clock, with play/pause, scrub bar, speed and captions.
 export class Stage {
-  constructor(parent, { systems, audioSrc, words, showControls = true, onEnded = null }) {
+  // systems: [{label, bvh}]; colors: one per view (default: a palette); the views share one
+  // camera framing.
+  constructor(parent, { systems, audioSrc, words, showControls = true, onEnded = null, colors = null }) {
     this.el = document.createElement('div');
     this.el.className = 'stage';
     const views = document.createElement('div');
     views.className = 'views';
     this.el.append(views);
     parent.append(this.el);
-    const colors = [0x606060, 0x2060c0, 0xc04020, 0x209040, 0x8040b0, 0xb08020];
-    this.views = systems.map((s, i) => new SkeletonView(views, s.label, s.bvh, colors[i % colors.length]));
+    const palette = colors || [0x606060, 0x2060c0, 0xc04020, 0x209040, 0x8040b0, 0xb08020];
+    this.views = systems.map((s, i) => new SkeletonView(views, s.label, s.bvh, palette[i % palette.length]));
+    const all = new THREE.Box3();
+    for (const v of this.views) all.union(v.box);
+    for (const v of this.views) v.frameCamera(all);
     this.duration = Math.max(...this.views.map((v) => v.duration));
     this.audio = null;
     if (audioSrc) {

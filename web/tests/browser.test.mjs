@@ -177,6 +177,37 @@ try {
   await context.close();
   fs.rmSync(profile, { recursive: true, force: true });
 }
+
+// Without WebGL the player draws the skeletons in 2D and still plays.
+const profile2 = fs.mkdtempSync(path.join(os.tmpdir(), 'llanim-chromium-profile-'));
+const plain = await chromium.launchPersistentContext(profile2, {
+  executablePath: browserPath,
+  headless: true,
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-webgl',
+         '--disable-3d-apis', '--autoplay-policy=no-user-gesture-required'],
+});
+try {
+  const page = await plain.newPage();
+  page.on('pageerror', (e) => errors.push(`report without WebGL: ${e.message}`));
+  await page.goto('file://' + path.join(work, 'report/index.html'));
+  await page.waitForFunction(() => window.llanimReport && window.llanimReport.ready, null, { timeout: 30000 });
+  await page.click('button.play');
+  await page.waitForTimeout(1000);
+  const s = await page.evaluate(() => window.llanimReport.state());
+  check(s.views.every((v) => !v.webgl && v.joints === expectedJoints && v.frame > 0),
+        `2D fallback plays every skeleton: ${JSON.stringify(s.views)}`);
+  const ink = await page.evaluate(() => {
+    const c = document.querySelector('.view canvas');
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] < 500) n++;
+    return n;
+  });
+  check(ink > 200, `the 2D skeleton is drawn (${ink} dark pixels)`);
+} finally {
+  await plain.close();
+  fs.rmSync(profile2, { recursive: true, force: true });
+}
 check(errors.length === 0, `page errors:\n${errors.join('\n')}`);
 console.log(`browser tests: ${checks} checks passed (chromium ${browserPath}; outputs in ${work})`);
 if (!process.env.LLANIM_BROWSER_OUT) fs.rmSync(work, { recursive: true, force: true });
