@@ -37,7 +37,7 @@ fs::path make_sweep(const fs::path& root) {
   fs_util::write_file_atomic(root / "sweep" / "run2" / "generated" / "val" / "val_2023_v0_002_main-agent.bvh", bvh);
   fs::create_directories(root / "sweep" / "run1" / "eval");
   fs_util::write_file_atomic(root / "sweep" / "run1" / "eval" / "metrics.json",
-                             R"({"fgd": 12.5, "fd_k": 3.25, "ba": 0.91, "ci95": {"fd_k": 0.5}, "n": {"fd_k": 2}})");
+                             R"({"fgd": 12.5, "fd_k": 3.25, "ba": 0.91, "ci95": {"fd_k": 0.5, "fgd": [10, 15.25]}, "n": {"fd_k": 2}})");
   fs_util::write_file_atomic(root / "sweep" / "run1" / "eval" / "beats.svg", "<svg xmlns='http://www.w3.org/2000/svg'/>");
   fs_util::write_file_atomic(root / "sweep" / "table.csv", "variant,seed,fgd\naudio,1,12.5\n");
   const fs::path base = root / "data" / "val" / "main-agent";
@@ -83,6 +83,7 @@ TEST_F(ReportCommand, WritesTheSiteWithClipsCurvesAndTables) {
   EXPECT_FALSE(d["runs"][0]["curves"].contains("frames_per_s"));
   ASSERT_EQ(d["tables"].size(), 2u);
   EXPECT_EQ(d["tables"][1]["rows"][0][0], "run1");
+  EXPECT_EQ(d["tables"][1]["rows"][0][1], "12.50 [10.00, 15.25]");
   EXPECT_EQ(d["tables"][1]["rows"][0][2], "3.25 ± 0.50");
   const std::string clip = fs_util::read_file(tmp / "site" / "clips" / "val_2023_v0_000.js");
   EXPECT_NE(clip.find("LlanimWeb.registerClip(\"val_2023_v0_000\""), std::string::npos);

@@ -102,8 +102,14 @@ nlohmann::json evaluation_row(const std::string& name, const fs::path& file) {
     char buf[64];
     std::snprintf(buf, sizeof buf, "%.*f", digits, m[key].get<double>());
     std::string s = buf;
-    if (m.contains("ci95") && m["ci95"].is_object() && m["ci95"].contains(key) && m["ci95"][key].is_number()) {
-      std::snprintf(buf, sizeof buf, " ± %.*f", digits, m["ci95"][key].get<double>());
+    // The 95% interval: [lo, hi] (bootstrap over clips), or a half-width.
+    const nlohmann::json ci = m.contains("ci95") && m["ci95"].is_object() && m["ci95"].contains(key) ? m["ci95"][key]
+                                                                                                   : nlohmann::json();
+    if (ci.is_number()) {
+      std::snprintf(buf, sizeof buf, " ± %.*f", digits, ci.get<double>());
+      s += buf;
+    } else if (ci.is_array() && ci.size() == 2 && ci[0].is_number() && ci[1].is_number()) {
+      std::snprintf(buf, sizeof buf, " [%.*f, %.*f]", digits, ci[0].get<double>(), digits, ci[1].get<double>());
       s += buf;
     }
     return s;
