@@ -9,6 +9,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "data/tsv.h"
+#include "eval/report/web_assets.h"
 
 namespace llanim::report {
 
@@ -19,6 +20,12 @@ bool is_run(const fs::path& d) {
 }
 
 }  // namespace
+
+void require_web_pages() {
+  if (!web::available())
+    throw Error("this llanim was built without its web pages (web/node_modules missing): run scripts/setup.sh, which "
+                "installs them with npm, then rebuild");
+}
 
 std::vector<Run> find_runs(const fs::path& dir) {
   if (!fs::is_directory(dir)) fail(dir, "is not a directory (give a run directory or a sweep directory)");

@@ -18,6 +18,9 @@ namespace fs = std::filesystem;
 
 inline const std::string kGroundTruth = "ground-truth";   // the system name of the real motion
 
+// Error saying how to get the web pages when this build has none (no npm packages at build time).
+void require_web_pages();
+
 struct Run {
   std::string name;   // the directory name, e.g. "cross-seed1"
   fs::path dir;

@@ -3,14 +3,9 @@
 // window.llanimReport exposes the state for the browser test.
 import { Stage } from './player.js';
 import { loadClip } from './clips.js';
+import { h } from './dom.js';
 import { lineChart, colorOf } from './charts.js';
 
-function h(tag, props = {}, ...children) {
-  const el = document.createElement(tag);
-  Object.assign(el, props);
-  el.append(...children);
-  return el;
-}
 
 function table(t) {
   const head = h('tr', {}, ...t.columns.map((c) => h('th', { textContent: c })));

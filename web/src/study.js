@@ -4,13 +4,8 @@
 // answers in the format `llanim study --responses` reads (participant,clip,left,right,response).
 import { Stage } from './player.js';
 import { loadClip } from './clips.js';
+import { h } from './dom.js';
 
-function h(tag, props = {}, ...children) {
-  const el = document.createElement(tag);
-  Object.assign(el, props);
-  el.append(...children);
-  return el;
-}
 
 // A small seeded generator (mulberry32) from the participant id: the same id gets the same order.
 function rngFrom(text) {

@@ -130,9 +130,7 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
   sub.add_option("--split", args->split, "split whose generated clips to play (default: the sweep's, else val)");
   sub.callback([args] {
     const auto cfg = args->config.resolve();
-    if (!web::available())
-      throw Error("this llanim was built without its web pages (web/node_modules missing): run scripts/setup.sh, which "
-                  "installs them with npm, then rebuild");
+    report::require_web_pages();
     const fs::path runs_dir = args->runs;
     const auto runs = report::find_runs(runs_dir);
     const auto data = report::resolve_data(runs_dir, runs, args->data, args->split);

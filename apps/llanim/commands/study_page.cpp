@@ -56,9 +56,7 @@ Registrar reg("study-page", "Write the pairwise user-study site whose CSV `llani
   sub.add_option("--split", args->split, "split of the clips (default: the sweep's, else val)");
   sub.callback([args] {
     const auto cfg = args->config.resolve();
-    if (!web::available())
-      throw Error("this llanim was built without its web pages (web/node_modules missing): run scripts/setup.sh, which "
-                  "installs them with npm, then rebuild");
+    report::require_web_pages();
     const auto answers = cfg.get_strings("study_page.answers");
     if (answers.size() != 5)
       throw Error("config: study_page.answers must list five answers (clear left, slight left, none, slight right, "
