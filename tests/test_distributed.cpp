@@ -5,12 +5,9 @@
 // fail with a clear error within a bounded time.
 #include <gtest/gtest.h>
 
-#include <arpa/inet.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <signal.h>
 #include <spawn.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -39,20 +36,7 @@ using testing::run_command;
 using testing::run_llanim;
 using Clock = std::chrono::steady_clock;
 
-// A TCP port nobody listens on right now (the kernel's pick for port 0).
-int free_port() {
-  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  socklen_t len = sizeof a;
-  if (fd < 0 || ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
-      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0)
-    throw std::runtime_error("free_port: cannot bind a loopback socket");
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
+int free_port() { return train::free_loopback_port(); }
 
 // Sets an environment variable for the lifetime of the object.
 class ScopedEnv {

@@ -9,6 +9,11 @@
 
 #include "train/distributed.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
 #include <cctype>
 #include <cstdlib>
 #include <sstream>
@@ -56,6 +61,19 @@ bool is_loopback(const std::string& host) {
 }
 
 }  // namespace
+
+int free_loopback_port() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t len = sizeof a;
+  const bool ok = fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
+                  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0;
+  if (fd >= 0) ::close(fd);
+  if (!ok) throw DistributedError("distributed: cannot bind a loopback socket to find a free port");
+  return ntohs(a.sin_port);
+}
 
 DistributedConfig DistributedConfig::from_config(const config::Config& cfg) {
   DistributedConfig c;

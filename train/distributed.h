@@ -47,6 +47,10 @@ struct DistributedConfig {
   static DistributedConfig from_config(const config::Config& cfg);
 };
 
+// A loopback TCP port nobody listens on right now (the kernel's pick), for local launches and
+// tests; Error when no socket can be bound.
+int free_loopback_port();
+
 // One process's membership of the process group. world_size 1 needs no group: every collective
 // is then the identity, so the trainer runs one code path.
 class ProcessGroup {

@@ -182,7 +182,8 @@ struct ValResult {
 
 // Mean validation loss over one pass of the val streams (eval mode, memory carried); with
 // data-parallel ranks each takes its shard of the streams and the sums are all-reduced.
-ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it, ProcessGroup& group) {
+ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it, ProcessGroup& group,
+                   const torch::Device& device, torch::ScalarType dtype) {
   torch::NoGradGuard no_grad;
   net->eval();
   it.seek(0, 0);
@@ -191,8 +192,7 @@ ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIter
   double weight = 0.0;
   for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
     Batch b = it.next();
-    const torch::Tensor p0 = net->parameters().front();
-    to_device(b, p0.device(), p0.scalar_type());
+    to_device(b, device, dtype);
     auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
                             inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
     mem = out.memory;
@@ -543,7 +543,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
       const int64_t done = it.epoch();  // epochs completed
       std::optional<double> val_loss;
       if (val_it && (done % opt.val_every == 0 || done == opt.epochs)) {
-        const ValResult v = validate(net, loss, *val_it, group);
+        const ValResult v = validate(net, loss, *val_it, group, device, dtype);
         val_loss = v.loss;
         nlohmann::json j;
         j["step"] = st.global_step;

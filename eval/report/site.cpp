@@ -47,15 +47,12 @@ DataSource resolve_data(const fs::path& runs_dir, const std::vector<Run>& runs, 
   d.root = data_root;
   d.split = split;
   // The sweep's resolved config, else the first run's.
-  std::vector<fs::path> configs{runs_dir / "config.yaml"};
-  for (const auto& r : runs) configs.push_back(r.dir / "config.yaml");
-  for (const auto& file : configs) {
-    if (!fs::exists(file)) continue;
+  // (For one run its own config is both; its sweep.split is the default, val.)
+  const fs::path file = fs::exists(runs_dir / "config.yaml") ? runs_dir / "config.yaml" : runs.front().dir / "config.yaml";
+  if (fs::exists(file)) {
     const auto cfg = config::Config::load(file);
     if (d.root.empty() && !cfg.is_null("data.root")) d.root = cfg.get_string("data.root");
-    if (d.split.empty() && fs::exists(runs_dir / "config.yaml") && file == runs_dir / "config.yaml")
-      d.split = cfg.get_string("sweep.split");
-    break;
+    if (d.split.empty() && file == runs_dir / "config.yaml") d.split = cfg.get_string("sweep.split");
   }
   if (d.split.empty()) d.split = "val";
   if (!d.root.empty() && !fs::is_directory(d.root / d.split))
@@ -146,6 +143,15 @@ void SiteDir::write(const std::string& relative, const std::string& bytes) {
   const fs::path p = tmp_ / relative;
   fs::create_directories(p.parent_path());
   fs_util::write_file_atomic(p, bytes);
+}
+
+void SiteDir::write_page_and_commit(const std::string& index_html, const std::string& data_file,
+                                    const std::string& var, const nlohmann::json& data) {
+  write("llanim-web.js", web::bundle_js());
+  write("style.css", web::style_css());
+  write("index.html", index_html);
+  write(data_file, js_assignment(var, data));
+  commit();
 }
 
 void SiteDir::commit() {

@@ -66,6 +66,10 @@ class SiteDir {
   ~SiteDir();
   const fs::path& path() const { return tmp_; }
   void write(const std::string& relative, const std::string& bytes);
+  // The page itself: index.html, the bundle, the style sheet and <data_file> assigning `data` to
+  // window.<var>; then commit().
+  void write_page_and_commit(const std::string& index_html, const std::string& data_file, const std::string& var,
+                             const nlohmann::json& data);
   void commit();
 
  private:

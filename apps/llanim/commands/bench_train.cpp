@@ -6,10 +6,6 @@
 // (the float32 GEMM rate measured here, in the same process, just before).
 // `--processes 1,2` also times the same global batch data-parallel (train/distributed.h): P local
 // processes with threads/P LibTorch threads each, Gloo on loopback, gradients averaged every step.
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -209,20 +205,7 @@ std::pair<double, double> time_processes(int64_t P, int64_t threads, const std::
   const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
   if (n <= 0) throw Error("bench train: cannot find this executable (/proc/self/exe) to start workers");
   exe[n] = '\0';
-  // A port that is free now: let the kernel pick one, then give it to the workers.
-  int port = 0;
-  {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    socklen_t len = sizeof a;
-    if (fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) == 0 &&
-        ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0)
-      port = ntohs(a.sin_port);
-    if (fd >= 0) ::close(fd);
-  }
-  if (port == 0) throw Error("bench train: no free loopback port for the workers");
+  const int port = train::free_loopback_port();
   std::vector<FILE*> pipes;
   for (int64_t r = 0; r < P; ++r) {
     const std::string cmd = "LLANIM_BENCH_WORKER=1 RANK=" + std::to_string(r) + " WORLD_SIZE=" + std::to_string(P) +

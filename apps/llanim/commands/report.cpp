@@ -197,11 +197,7 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
     const nlohmann::json page{{"title", cfg.get_string("report.title")}, {"generated_at", when}, {"split", data.split},
                               {"systems", systems}, {"clips", clip_entries}, {"runs", run_entries},
                               {"tables", tables}, {"figures", figures}};
-    site.write("llanim-web.js", web::bundle_js());
-    site.write("style.css", web::style_css());
-    site.write("index.html", web::report_html());
-    site.write("report-data.js", report::js_assignment("LLANIM_REPORT", page));
-    site.commit();
+    site.write_page_and_commit(web::report_html(), "report-data.js", "LLANIM_REPORT", page);
     std::printf("report: %zu run(s), %zu clip(s) of %s, %zu table(s) -> %s/index.html\n", runs.size(), clips.size(),
                 data.split.c_str(), tables.size(), args->out.c_str());
   });

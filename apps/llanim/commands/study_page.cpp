@@ -109,11 +109,7 @@ Registrar reg("study-page", "Write the pairwise user-study site whose CSV `llani
         {"attention_checks", checks},
         {"attention_at", attention_at},
         {"require_full_playback", cfg.get_bool("study_page.require_full_playback")}};
-    site.write("llanim-web.js", web::bundle_js());
-    site.write("style.css", web::style_css());
-    site.write("index.html", web::study_html());
-    site.write("study-data.js", report::js_assignment("LLANIM_STUDY", page));
-    site.commit();
+    site.write_page_and_commit(web::study_html(), "study-data.js", "LLANIM_STUDY", page);
     const size_t pairs = chosen.size() * systems.size() * (systems.size() - 1) / 2;
     std::printf("study-page: %zu systems, %zu clip(s): %zu pairs + %lld attention checks per participant -> %s/index.html\n",
                 systems.size(), chosen.size(), pairs, static_cast<long long>(checks), args->out.c_str());
