@@ -13,7 +13,12 @@ runtime:
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)
   fps: 30                 # motion frame rate; BVH Frame Time must agree
-  swap_roles: true        # also train with main agent and interlocutor swapped
+  swap_roles: false       # also train with main agent and interlocutor swapped. Off: GENEA 2023's trn split
+                          # already holds every interaction with each speaker as main agent, and a swapped
+                          # copy puts the root target in front of the other speaker, facing the other way
+                          # (bimodal root position and yaw targets; docs/data.md "Roles")
+  speaker_id_offset: 1    # embedding index = metadata.csv speaker id - this (GENEA 2023 ids 1..17 -> 0..16,
+                          # as the UEA code maps them); every index must lie in [0, model.n_speakers)
   exclude: [trn_2023_v0_139, trn_2023_v0_181]   # clips left out of training (empty transcripts)
 
 motion:
@@ -29,7 +34,9 @@ synth:
   seed: 7                 # corpus seed: the same seed writes the same corpus byte for byte
   sample_rate: 16000      # WAV sample rate
   turn_seconds: [2.0, 6.0]  # [min, max] length of one speaking turn (the speakers alternate)
-  trigger_rate: 0.12      # chance that a word comes from the gesture lexicon (yes no big eat me you)
+  trigger_rate: 0.3       # chance that a word comes from the gesture lexicon (yes no big eat me you); 0.3 gives
+                          # each gesture about 80 examples in the default trn split, enough for the demo's
+                          # models to learn them in its time budget (docs/training.md; 0.12 was too few)
   stress_rate: 0.35       # chance that a filler word is stressed: sharp audio onset + beat gesture
   laugh_rate: 0.03        # chance that a word slot is laughter (`###`: torso back, shoulder bounce)
   pair_rate: 0.08         # chance that a TSV line holds two words (readers split its time evenly)
@@ -82,6 +89,13 @@ llm:
 
 text:
   out: ~                  # text feature cache directory (`llanim embed-text --out`), usually the prepare cache
+
+features:                 # standardisation of the model's inputs (docs/method.md "Input standardisation"):
+                          # per-dimension mean and std fitted on the trn split of a feature cache (stored in
+                          # it as audio_stats.* / text_stats.*), copied into each run and applied alike in
+                          # train, generate and animate
+  audio_standardize: auto # auto (on for the built-in encoder, whose log features have mean -8, std 3) | true | false
+  text_standardize: false # word vectors only: silence stays the zero vector
 
 animate:                  # `llanim animate`: a run applied to your own WAV + word-timed transcript (README "Animate")
   max_overlap: 0.05       # seconds a word may start before the previous word ends (recogniser jitter); more is an error
@@ -153,6 +167,8 @@ evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evalu
       elbows: [b_l_forearm, b_r_forearm]
       wrists: [b_l_wrist, b_r_wrist]
       hands: [b_l_middle1, b_r_middle1]
+  movement:
+    min_std: 0.5          # degrees: rotation channels whose real temporal std exceeds this count in `movement`
   figure:
     start: 0.0            # beat-timing figure (`--figure CLIP`): first second shown
     seconds: 5.0          # length shown
@@ -187,21 +203,36 @@ model:                    # the cross-attentive Transformer-XL (SPEC 1, 2); defa
   dropout: 0.2            # dropout on inputs, positions, attention and feed-forward outputs
   dropatt: 0.0            # dropout on attention probabilities
   seg_len: 90             # W: frames per segment (one model call; 3 s at 30 fps)
-  mem_len: 180            # frames of cached memory; a frame attends to at most mem_len frames back
+  mem_len: 180            # frames of cached memory
+  attention_span: xl      # xl: Transformer-XL's span, every memory frame is visible to every frame of the
+                          # segment | window: a frame sees at most mem_len frames back (sliding window)
   cross_memory: main      # first cross layer's memory: main (UEA release: the encoder output) | interlocutor (the interlocutor's input)
   fusion_causal: true     # cross variant: an audio frame attends only to text frames up to itself
+  lookahead: 0            # frames: frame t is given both speakers' features of frame t + lookahead, so a causal
+                          # model can start a gesture before its word (0 = the paper's causal model)
   init_std: 0.02          # r_w_bias and r_r_bias are drawn from N(0, init_std)
 
 loss:                     # L1 geometric and kinetic loss (SPEC 1, 2); positions in cm, differences per frame
-  rot: 1.0                # weight of L1 on the normalised pose vector (6D rotations and root xyz)
-  pos: 0.01               # weight of L1 on joint positions (cm) relative to the root, from forward kinematics
-  root_pos: 0.01          # weight of L1 on root positions (cm)
-  vel: 0.5                # weight of L1 on joint velocities (cm per frame)
-  root_vel: 0.5           # weight of L1 on root velocity (cm per frame)
-  acc: 0.5                # weight of L1 on joint accelerations (cm per frame^2)
-  kinetic: 0.2            # weight of L1 on squared joint velocities (cm^2 per frame^2)
+                          # Every term trains. With scale: static each term is 1 for a still mean pose, so the
+                          # weights are relative importances; the measurements behind these defaults (and why
+                          # the paper's L1 with the UEA weights left the demo's models still) are in
+                          # docs/training.md. The paper's own setting: configs/llanimation_paper_loss.yaml.
+  rot: 1.0                # weight of the distance on the normalised pose vector (6D rotations and root xyz)
+  pos: 1.0                # ... on joint positions (cm) relative to the root, from forward kinematics
+  root_pos: 0.1           # ... on root positions (cm)
+  vel: 0.05               # ... on joint velocities (cm per frame)
+  root_vel: 0.01          # ... on root velocity (cm per frame); a still pose's is tiny (the root barely moves),
+                          # so 0.05 made root jitter the largest term of a fitted model (docs/training.md)
+  acc: 0.02               # ... on joint accelerations (cm per frame^2)
+  kinetic: 0.01           # ... on squared joint velocities (cm^2 per frame^2)
   detach_positions: false # true = the UEA release: positions from detached predictions (only `rot` trains)
+  norm: l2                # distance of every term: l1 (the paper's) | l2 (squared error, the conditional mean)
+  scale: static           # static: each term divided by a still mean pose's value of it on the training clips
+                          # (written to loss_scales.json) | none: raw units (cm, per frame; the UEA weights
+                          # 1, 0.01, 0.01, 0.5, 0.5, 0.5, 0.2 were chosen for them)
   end_sites: true         # include the 27 end sites (finger tips, head top, toes) in the position terms
+  seams: true             # differences across segment seams count: the previous segment's last 2 frames
+                          # (target and detached prediction) are prepended, as the UEA train.py does
 
 train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight decay 0.01, batch 32, 1300 epochs)
   batch: 32               # streams per step (B)
@@ -216,7 +247,12 @@ train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight de
   checkpoint_every: 50    # periodic checkpoint every N epochs (the best one is kept as well)
   keep_checkpoints: 3     # periodic checkpoints kept (the best and the last are always kept)
   log_every: 10           # a metrics.jsonl line (and progress update) every N steps
+  select: last            # the checkpoint `best` points at, which generate, animate and sweep use: last (the
+                          # final one) | val_loss | val_<term> (lowest on the val split; every L1 term is lower
+                          # for still motion than for motion with misplaced gestures, so these reward stillness)
   eps: 1.0e-8             # AdamW epsilon
+  overfit_clips: 0        # fit check (`llanim train --overfit-clips N`): train on the first N trn clips only and
+                          # validate on the same clips; metrics.jsonl's static_* terms are a still mean pose's
   out: ~                  # run directory (`llanim train --out` overrides)
   cache: ~                # motion cache of `llanim prepare` (`--cache` overrides)
   audio_cache: ~          # audio feature cache (`llanim embed-audio`); null = train.cache
@@ -256,6 +292,8 @@ sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 
   seeds: [1]              # runtime.seed of each run; several seeds give one row per seed
   out: ~                  # sweep directory: <variant>-seed<seed>/ runs and table.{md,csv,tex} (`--out`)
   split: val              # split generated and evaluated (it needs real main-agent motion)
+  jobs: 1                 # runs trained side by side, each in a child process with threads / jobs threads
+                          # (a small model trains faster as two 1-thread processes than as one 2-thread one)
   evaluate: true          # evaluate each run against data.root's real motion and audio of `split`
   train_fgd: false        # with evaluate.fgd_checkpoint null: first train an own FGD autoencoder on
                           # train.cache (evaluate.train_fgd settings) into <out>/fgd_autoencoder.bin

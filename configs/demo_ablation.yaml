@@ -9,10 +9,11 @@ model:
 
 evaluate:
   train_fgd:
-    epochs: 30           # the own FGD autoencoder's loss has levelled off by then on the demo corpus
+    epochs: 20           # the own FGD autoencoder's loss has nearly levelled off by then on the demo corpus
 
 sweep:
   variants: [audio, text, concat, cross]
   seeds: [1]
   split: val
   train_fgd: true         # FGD with an own autoencoder trained on the demo's motion cache
+  jobs: 2                 # two runs at a time, one thread each (1.3x the throughput of one 2-thread run here)

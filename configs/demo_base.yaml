@@ -3,8 +3,14 @@
 # 2 self-attention + 1 cross layer, segments of 30 frames (1 s) with 60 frames of memory.
 # The variant files (demo_{audio,text,concat,cross}.yaml) inherit this. Feature sizes
 # (model.text_dim, model.audio_dim) must match the demo's feature extractors.
+# The loss is configs/default.yaml's: every term training, L2, each term scaled by a still pose's
+# value (docs/training.md has the measurements behind every choice below).
 runtime:
   seed: 1
+
+data:
+  swap_roles: true         # the synthetic corpus holds each interaction once, both speakers at the origin
+                           # facing +Z: swapping doubles the training data (GENEA 2023 needs no swap)
 
 model:
   d_model: 128
@@ -13,23 +19,17 @@ model:
   d_inner: 512
   n_self_layers: 2
   n_cross_layers: 1
-  dropout: 0.1
+  dropout: 0.0             # with the velocity terms training, dropout's per-frame noise made the
+                           # models still (docs/training.md "What made the models move")
   dropatt: 0.0
   seg_len: 30
   mem_len: 60
+  lookahead: 15            # 0.5 s: the corpus's gestures start up to 0.5 s before their word
 
 train:
   batch: 16
-  epochs: 12               # the validation loss levels off by about epoch 12 (48 epochs: no better)
-  lr: 5.0e-4
+  epochs: 11
+  lr: 1.0e-3
   weight_decay: 0.01
   schedule: cosine
   warmup: 50
-
-loss:
-  # The UEA release's training: only the rotation term has a gradient; the position, velocity,
-  # acceleration and kinetic terms are computed and logged. With gradients through every term
-  # (configs/default.yaml) the L1 velocity terms favour motion that barely moves: on the demo
-  # corpus, after 3 epochs, validation position error 73 cm and velocity error 0.14 (a static
-  # pose's) against 2.6 cm and 0.32 with this setting (README "Model and training").
-  detach_positions: true

@@ -2,7 +2,9 @@
 # Transformer-XL with 6 self-attention + 2 cross layers, d_model 1024, 32 heads of 32, d_inner 4096,
 # segments of 90 frames with 180 frames of memory, dropout 0.2; AdamW lr 1e-5, weight decay 0.01,
 # batch 32, 1300 epochs, seed 1. The variant files (llanimation_{audio,text,concat,cross}.yaml)
-# inherit this and choose the input variant.
+# inherit this and choose the input variant. The loss is configs/default.yaml's (every term
+# training, L2, scaled by a still pose's terms: docs/training.md); the paper's own L1 with the UEA
+# weights in raw units is configs/llanimation_paper_loss.yaml.
 runtime:
   seed: 1
 
@@ -22,15 +24,6 @@ model:
   seg_len: 90
   mem_len: 180
 
-loss:
-  rot: 1.0
-  pos: 0.01
-  root_pos: 0.01
-  vel: 0.5
-  root_vel: 0.5
-  acc: 0.5
-  kinetic: 0.2
-
 train:
   batch: 32
   epochs: 1300
@@ -39,10 +32,7 @@ train:
   betas: [0.9, 0.999]
   schedule: constant
 
-loss:
-  # The UEA release's training: only the rotation term has a gradient; the position, velocity,
-  # acceleration and kinetic terms are computed and logged. With gradients through every term
-  # (configs/default.yaml) the L1 velocity terms favour motion that barely moves: on the demo
-  # corpus, after 3 epochs, validation position error 73 cm and velocity error 0.14 (a static
-  # pose's) against 2.6 cm and 0.32 with this setting (README "Model and training").
-  detach_positions: true
+
+data:
+  swap_roles: false        # GENEA 2023 trn already holds each interaction with both speakers as main agent
+  speaker_id_offset: 1     # metadata ids 1..17 -> embeddings 0..16, as the UEA code maps them

@@ -2,6 +2,7 @@
 // hashes (see audio_cache.h). Check everything, then encode what is stale on worker threads,
 // writing each track's .npy atomically and the index as tracks finish.
 #include "data/audio_cache.h"
+#include "data/feature_stats.h"
 
 #include <atomic>
 #include <chrono>
@@ -488,6 +489,9 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
     std::error_code ec;
     fs::remove(cache / (key.substr(0, a) + "/" + key.substr(a + 1, b - a - 1) + "_" + role + ".audio.npy"), ec);
   }
+
+  // ---- 5. Standardisation statistics of the trn split (data/feature_stats.h). ----
+  write_audio_stats(AudioFeatureCache::open(cache));
 
   report.processed = finished;
   report.audio_seconds = audio_seconds;

@@ -66,7 +66,7 @@ struct TrainingPair {
 };
 
 struct PairOptions {
-  bool swap_roles = true;             // data.swap_roles
+  bool swap_roles = false;            // data.swap_roles
   std::vector<std::string> exclude;   // data.exclude: prefixes left out
   static PairOptions from_config(const config::Config& cfg);
 };

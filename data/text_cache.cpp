@@ -1,5 +1,6 @@
 // Text feature cache (see text_cache.h): embed-text's writer and the training-side reader.
 #include "data/text_cache.h"
+#include "data/feature_stats.h"
 
 #include <chrono>
 #include <cmath>
@@ -308,6 +309,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   }
   index["complete"] = true;
   write_index();
+  write_text_stats(TextFeatureCache::open(cache));   // standardisation statistics (data/feature_stats.h)
   report.tokens = embedder.tokens_processed();
   for (const auto& t : tracks) {
     report.word_bytes += static_cast<int64_t>(t.words.size()) * D * 2;

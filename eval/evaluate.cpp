@@ -13,6 +13,7 @@
 #include <functional>
 #include <map>
 #include <random>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -54,11 +55,32 @@ struct ClipWork {
   std::vector<double> audio_times;
   ClipSemantic sem_gen, sem_real;
   std::vector<double> fig_speed_gen, fig_speed_real;
+  std::vector<double> rot_std_gen, rot_std_real;   // temporal std per rotation channel (degrees)
   double t_parse = 0, t_fk = 0, t_fgd = 0, t_fd = 0, t_audio = 0, t_sem = 0;
   // Per-clip metrics.
   double ba = NAN, ba_real = NAN;
   std::vector<double> fig_beats_gen, fig_beats_real;
 };
+
+// Temporal standard deviation of every rotation channel of a clip, in channel order (degrees).
+std::vector<double> rotation_channel_std(const motion::BvhMotion& m) {
+  std::vector<double> out;
+  const int64_t C = m.skeleton.num_channels, F = m.num_frames;
+  for (const auto& j : m.skeleton.joints)
+    for (size_t k = 0; k < j.channels.size(); ++k) {
+      if (!motion::is_rotation(j.channels[k])) continue;
+      const int64_t c = j.first_channel + static_cast<int64_t>(k);
+      double s = 0, ss = 0;
+      for (int64_t f = 0; f < F; ++f) s += m.values[static_cast<size_t>(f * C + c)];
+      const double mean = s / std::max<int64_t>(1, F);
+      for (int64_t f = 0; f < F; ++f) {
+        const double d = m.values[static_cast<size_t>(f * C + c)] - mean;
+        ss += d * d;
+      }
+      out.push_back(std::sqrt(ss / std::max<int64_t>(1, F)));
+    }
+  return out;
+}
 
 std::string skeleton_difference(const motion::Skeleton& a, const motion::Skeleton& b) {
   if (a.num_joints() != b.num_joints())
@@ -257,6 +279,7 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
         const double clip_fps = 1.0 / m.frame_time;
         (generated ? w.frames : w.real_frames) = m.num_frames;
         (generated ? w.frame_time : w.real_frame_time) = m.frame_time;
+        (generated ? w.rot_std_gen : w.rot_std_real) = rotation_channel_std(m);
         m.values = {};
         if (fgd_model) {
           t = clock_type::now();
@@ -412,6 +435,21 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     if (k == 0) return std::nullopt;
     return s / double(k);
   };
+  const double movement_min_std = cfg.get_double("evaluate.movement.min_std");
+  const auto set_movement = [&](const std::vector<int64_t>& idx) -> std::optional<double> {
+    const size_t C = clips.front().rot_std_real.size();
+    std::vector<double> g(C, 0.0), r(C, 0.0);
+    for (const int64_t i : idx)
+      for (size_t c = 0; c < C; ++c) {
+        g[c] += clips[static_cast<size_t>(i)].rot_std_gen[c] / double(idx.size());
+        r[c] += clips[static_cast<size_t>(i)].rot_std_real[c] / double(idx.size());
+      }
+    double sg = 0, sr = 0;
+    for (size_t c = 0; c < C; ++c)
+      if (r[c] > movement_min_std) sg += g[c], sr += r[c];
+    if (sr <= 0) return std::nullopt;
+    return sg / sr;
+  };
   const auto set_recall = [&](const std::vector<int64_t>& idx, bool real) -> std::optional<double> {
     int64_t t = 0, d = 0;
     for (const int64_t i : idx) {
@@ -443,6 +481,10 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
   }
   rep.fd_k.value = set_fd(all, true);
   rep.fd_k.n = n;
+  rep.movement.value = set_movement(all);
+  rep.movement.n = n;
+  if (!rep.movement.value)
+    rep.movement.reason = "no rotation channel of the real motion moves more than evaluate.movement.min_std";
   rep.fd_g.value = set_fd(all, false);
   rep.fd_g.n = n;
   if (opt.audio_dir.empty()) {
@@ -662,7 +704,8 @@ json EvaluationReport::to_json() const {
   j["name"] = name;
   const std::vector<std::pair<const char*, const Metric*>> metrics = {
       {"fgd", &fgd}, {"fd_k", &fd_k}, {"fd_g", &fd_g}, {"ba", &ba}, {"ba_real", &ba_real},
-      {"semantic_recall", &semantic_recall}, {"semantic_recall_real", &semantic_recall_real}};
+      {"semantic_recall", &semantic_recall}, {"semantic_recall_real", &semantic_recall_real},
+      {"movement", &movement}};
   json ci = json::object(), reasons = json::object(), counts = json::object();
   for (const auto& [k, m] : metrics) {
     j[k] = m->to_json();
@@ -721,6 +764,7 @@ std::string EvaluationReport::to_markdown() const {
   row("BA (real)", ba_real, 3, "clips");
   row("semantic recall (generated)", semantic_recall, 3, "triggers");
   row("semantic recall (real)", semantic_recall_real, 3, "triggers");
+  row("movement (generated / real)", movement, 3, "clips");
   bool any_null = false;
   for (const Metric* m : {&fgd, &fd_k, &fd_g, &ba, &semantic_recall}) any_null |= !m->value;
   if (any_null) {
@@ -752,7 +796,7 @@ std::string EvaluationReport::to_latex() const { return metrics_table_latex({thi
 
 std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& reports) {
   std::ostringstream o;
-  o << "| system | FGD | FD_k | FD_g | BA | semantic recall |\n|---|---:|---:|---:|---:|---:|\n";
+  o << "| system | FGD | FD_k | FD_g | BA | semantic recall | movement |\n|---|---:|---:|---:|---:|---:|---:|\n";
   for (const auto* r : reports) {
     const auto cell = [&](const Metric& m, int d) {
       std::string s = fmt(m.value, d);
@@ -760,8 +804,44 @@ std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& r
       return s;
     };
     o << "| " << r->name << " | " << cell(r->fgd, 2) << " | " << cell(r->fd_k, 2) << " | " << cell(r->fd_g, 2)
-      << " | " << cell(r->ba, 3) << " | " << cell(r->semantic_recall, 3) << " |\n";
+      << " | " << cell(r->ba, 3) << " | " << cell(r->semantic_recall, 3) << " | " << cell(r->movement, 2) << " |\n";
   }
+  return o.str();
+}
+
+std::string recall_table_markdown(const std::vector<const EvaluationReport*>& reports) {
+  std::set<std::string> gestures;
+  for (const auto* r : reports)
+    for (const auto& [g, m] : r->recall_by_gesture) gestures.insert(g);
+  if (gestures.empty()) return "";
+  std::ostringstream o;
+  o << "| system |";
+  for (const auto& g : gestures) o << " " << g << " |";
+  o << "\n|---|";
+  for (size_t i = 0; i < gestures.size(); ++i) o << "---:|";
+  o << "\n";
+  const auto row = [&](const std::string& name, const std::function<std::string(const std::string&)>& value) {
+    o << "| " << name << " |";
+    for (const auto& g : gestures) o << " " << value(g) << " |";
+    o << "\n";
+  };
+  for (const auto* r : reports)
+    row(r->name, [&](const std::string& g) {
+      const auto it = r->recall_by_gesture.find(g);
+      return it == r->recall_by_gesture.end() ? std::string("n/a") : fmt(it->second.value, 2);
+    });
+  const auto& real = reports.front()->info;
+  if (real.contains("semantic_real") && real["semantic_real"].contains("recall_real"))
+    row("real motion", [&](const std::string& g) {
+      const auto& rr = real["semantic_real"]["recall_real"];
+      return rr.contains(g) ? fmt(std::optional<double>(rr[g].get<double>()), 2) : std::string("n/a");
+    });
+  o << "| triggers |";
+  for (const auto& g : gestures) {
+    const auto it = reports.front()->recall_by_gesture.find(g);
+    o << " " << (it == reports.front()->recall_by_gesture.end() ? 0 : it->second.n) << " |";
+  }
+  o << "\n";
   return o.str();
 }
 

@@ -9,6 +9,7 @@
 //   FD_k, FD_g   eval/fd_stats.h, pooled over all frames; per clip, the clip's frames.
 //   BA     eval/beat_alignment.h on the clip's audio (AUDIO_DIR/<stem>.wav), for the generated
 //          and the real motion; the set BA is the mean over clips with audio beats.
+//   movement  temporal std of the rotation channels that move in the real motion, generated / real.
 //   semantic recall  eval/semantic.h from the synthetic corpus's manifest: detected / triggers,
 //          for the generated and the real motion, per gesture, with false-alarm rates.
 // A metric that cannot be computed (no checkpoint, no audio, no manifest) is null with a reason.
@@ -59,6 +60,10 @@ struct ClipReport {
 struct EvaluationReport {
   std::string name;
   Metric fgd, fd_k, fd_g, ba, ba_real, semantic_recall, semantic_recall_real;
+  // Movement: the mean temporal standard deviation (per clip, averaged over clips) of the BVH
+  // rotation channels that move in the real motion (mean std > evaluate.movement.min_std
+  // degrees), generated over real. 1 = as much motion as the real data; a still pose gives 0.
+  Metric movement;
   std::map<std::string, Metric> recall_by_gesture, false_alarm_by_gesture;
   std::vector<ClipReport> clips;
   nlohmann::json info;                       // inputs, checkpoint, joint sets, beat settings, timings
@@ -83,5 +88,8 @@ void write_reports(const EvaluationReport& report, const std::filesystem::path& 
 // semantic recall, with 95% intervals where computed).
 std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& reports);
 std::string metrics_table_latex(const std::vector<const EvaluationReport*>& reports);
+// Semantic-gesture recall per gesture, one row per system and one for the real motion; "" when
+// no report has a manifest.
+std::string recall_table_markdown(const std::vector<const EvaluationReport*>& reports);
 
 }  // namespace llanim::eval

@@ -157,10 +157,12 @@ TEST_F(AnimateCommand, WritesTheTrainingSkeletonFromTsvAndWhisperJson) {
   const std::string with_inter = fs_util::read_file(dir_ / "inter.bvh");
   EXPECT_EQ(header_of(with_inter), header_of(out));
   EXPECT_NE(with_inter, out);
-  // Another speaker id changes the motion too.
-  const auto s = run_llanim(animate(wav, tsv, dir_ / "spk.bvh", " --speaker 1"));
-  ASSERT_EQ(s.status, 0) << s.output;
-  EXPECT_NE(fs_util::read_file(dir_ / "spk.bvh"), out);
+  // Another speaker id changes the motion too (the synthetic corpus's ids are 1 and 2, as GENEA's start at 1).
+  const auto s1 = run_llanim(animate(wav, tsv, dir_ / "spk1.bvh", " --speaker 1"));
+  ASSERT_EQ(s1.status, 0) << s1.output;
+  const auto s2 = run_llanim(animate(wav, tsv, dir_ / "spk2.bvh", " --speaker 2"));
+  ASSERT_EQ(s2.status, 0) << s2.output;
+  EXPECT_NE(fs_util::read_file(dir_ / "spk1.bvh"), fs_util::read_file(dir_ / "spk2.bvh"));
 }
 
 TEST_F(AnimateCommand, BadInputsAreClearErrorsAndWriteNothing) {

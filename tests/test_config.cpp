@@ -24,7 +24,10 @@ TEST(Config, DefaultsParseAndHaveDocumentedValues) {
   EXPECT_EQ(c.get_int("motion.smoothing.window"), 9);
   EXPECT_EQ(c.get_int("motion.smoothing.order"), 2);
   EXPECT_EQ(c.get_string("motion.normalizer"), "standard");
-  EXPECT_TRUE(c.get_bool("data.swap_roles"));
+  EXPECT_FALSE(c.get_bool("data.swap_roles"));   // GENEA 2023 trn holds both roles already
+  EXPECT_EQ(c.get_int("data.speaker_id_offset"), 1);
+  EXPECT_EQ(c.get_string("model.attention_span"), "xl");
+  EXPECT_EQ(c.get_string("train.select"), "last");
   EXPECT_TRUE(c.is_null("data.root"));
   EXPECT_EQ(c.get_strings("data.exclude"), (std::vector<std::string>{"trn_2023_v0_139", "trn_2023_v0_181"}));
 }

@@ -207,7 +207,8 @@ const std::string kTiny =
     " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
     " --set model.mem_len=30 --set model.dropout=0.0 --set model.dropatt=0.0 --set model.n_speakers=4"
     " --set model.audio_dim=0 --set model.text_dim=0 --set train.batch=4 --set train.lr=1e-3 --set train.log_every=1"
-    " --set train.val_every=1 --set train.checkpoint_every=1 --set train.grad_clip=1.0 --quiet";
+    " --set train.val_every=1 --set train.checkpoint_every=1 --set train.grad_clip=1.0"
+    " --set data.swap_roles=true --quiet";   // both roles of the 4 clips: 32 steps per epoch
 
 class DataParallelTraining : public ::testing::Test {
  protected:

@@ -81,6 +81,7 @@ class TinyFgd : public ::testing::Test {
     so.clips = 4;
     so.seconds = 8.0;
     so.speakers = 2;
+    so.trigger_rate = 0.12;   // the corpus this test's thresholds were set on (the default is now 0.3)
     so.threads = 2;
     data::synth::write_corpus(*dir_ / "corpus", so);
     data::PrepareOptions po;

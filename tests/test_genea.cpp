@@ -267,11 +267,11 @@ TEST(Genea, TrainingPairsSwapRolesAndExclude) {
 
 TEST(Genea, PairOptionsFromConfig) {
   const auto defaults = PairOptions::from_config(config::Config::defaults());
-  EXPECT_TRUE(defaults.swap_roles);
+  EXPECT_FALSE(defaults.swap_roles);
   EXPECT_EQ(defaults.exclude, (std::vector<std::string>{"trn_2023_v0_139", "trn_2023_v0_181"}));
-  const auto cfg = config::Config::load(std::nullopt, {"data.swap_roles=false", "data.exclude=[trn_2023_v0_000]"});
+  const auto cfg = config::Config::load(std::nullopt, {"data.swap_roles=true", "data.exclude=[trn_2023_v0_000]"});
   const auto o = PairOptions::from_config(cfg);
-  EXPECT_FALSE(o.swap_roles);
+  EXPECT_TRUE(o.swap_roles);
   EXPECT_EQ(o.exclude, (std::vector<std::string>{"trn_2023_v0_000"}));
 }
 

@@ -140,6 +140,49 @@ TEST(GestureLoss, ValidMaskAndContextFrames) {
   EXPECT_THROW(loss(c.pred, c.target, torch::ones({1, 3}), 3), Error);
 }
 
+TEST(GestureLoss, NoDifferencesAcrossAClipBoundary) {
+  const auto sk = chain_skeleton();
+  const GestureLoss loss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), LossWeights{});
+  const auto c = hand_case();
+  // Frames 0, 1 of one clip and frame 2 of the next: as if frame 2 were not there for the
+  // differences, while every per-frame term keeps all three frames.
+  const auto all = loss(c.pred, c.target, torch::ones({1, 3}));
+  const auto cut = loss(c.pred, c.target, torch::ones({1, 3}), 0, torch::tensor({{4, 4, 5}}, torch::kInt64));
+  const auto two = loss(c.pred, c.target, torch::tensor({{1, 1, 0}}, torch::kBool));
+  EXPECT_NEAR(cut.parts.at("rot").item<double>(), all.parts.at("rot").item<double>(), 1e-12);
+  EXPECT_NEAR(cut.parts.at("root_vel").item<double>(), two.parts.at("root_vel").item<double>(), 1e-12);
+  EXPECT_NEAR(cut.parts.at("vel").item<double>(), two.parts.at("vel").item<double>(), 1e-12);
+  EXPECT_NEAR(cut.parts.at("acc").item<double>(), 0.0, 1e-12);
+  // With the two seam frames as context (the trainer's layout), the first difference and second
+  // difference that end in the segment's first frame count when all frames share the clip.
+  const auto seam = loss(c.pred, c.target, torch::ones({1, 3}), 2, torch::tensor({{4, 4, 4}}, torch::kInt64));
+  EXPECT_NEAR(seam.parts.at("acc").item<double>(), 10.0 / 6, 1e-12);
+  const auto no_seam = loss(c.pred, c.target, torch::ones({1, 3}), 2, torch::tensor({{3, 4, 4}}, torch::kInt64));
+  EXPECT_NEAR(no_seam.parts.at("acc").item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(no_seam.parts.at("vel").item<double>(), seam.parts.at("vel").item<double>(), 1e-12);
+  EXPECT_THROW(loss(c.pred, c.target, torch::ones({1, 3}), 0, torch::zeros({1, 2}, torch::kInt64)), Error);
+}
+
+TEST(GestureLoss, SquaredErrorAndStaticScaling) {
+  const auto sk = chain_skeleton();
+  const auto c = hand_case();
+  LossWeights l2 = only("rot");
+  l2.norm = LossWeights::Norm::L2;
+  const GestureLoss squared(sk, motion::PoseLayout::from(sk), identity_normalizer(15), l2);
+  const auto t = squared(c.pred, c.target, torch::ones({1, 3}));
+  EXPECT_NEAR(t.parts.at("rot").item<double>(), (c.pred - c.target).square().mean().item<double>(), 1e-12);
+  // loss.scale static: a term divided by its divisor; the parts stay raw.
+  LossWeights scaled = only("rot");
+  scaled.scale_by_static = true;
+  scaled.static_scale = {{"rot", 4.0}};
+  const GestureLoss by_static(sk, motion::PoseLayout::from(sk), identity_normalizer(15), scaled);
+  const auto u = by_static(c.pred, c.target, torch::ones({1, 3}));
+  const GestureLoss plain(sk, motion::PoseLayout::from(sk), identity_normalizer(15), only("rot"));
+  const auto p = plain(c.pred, c.target, torch::ones({1, 3}));
+  EXPECT_NEAR(u.total.item<double>(), p.total.item<double>() / 4.0, 1e-12);
+  EXPECT_NEAR(u.parts.at("rot").item<double>(), p.parts.at("rot").item<double>(), 1e-12);
+}
+
 // Smooth random motion on a skeleton: every channel a sinusoid around a random offset.
 motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint32_t seed) {
   std::mt19937 rng(seed);
@@ -214,15 +257,28 @@ TEST(GestureLoss, GradientsReachThePositionTerms) {
 }
 
 TEST(GestureLoss, WeightsFromConfig) {
+  // The defaults (docs/training.md "Loss units and weights"): every term, L2, scaled by a still pose's terms.
   const auto d = LossWeights::from_config(config::Config::defaults());
   EXPECT_DOUBLE_EQ(d.rot, 1.0);
-  EXPECT_DOUBLE_EQ(d.pos, 0.01);
-  EXPECT_DOUBLE_EQ(d.root_pos, 0.01);
-  EXPECT_DOUBLE_EQ(d.vel, 0.5);
-  EXPECT_DOUBLE_EQ(d.root_vel, 0.5);
-  EXPECT_DOUBLE_EQ(d.acc, 0.5);
-  EXPECT_DOUBLE_EQ(d.kinetic, 0.2);
+  EXPECT_DOUBLE_EQ(d.pos, 1.0);
+  EXPECT_DOUBLE_EQ(d.root_pos, 0.1);
+  EXPECT_DOUBLE_EQ(d.vel, 0.05);
+  EXPECT_DOUBLE_EQ(d.root_vel, 0.05);
+  EXPECT_DOUBLE_EQ(d.acc, 0.02);
+  EXPECT_DOUBLE_EQ(d.kinetic, 0.01);
+  EXPECT_EQ(d.norm, LossWeights::Norm::L2);
+  EXPECT_TRUE(d.scale_by_static);
+  EXPECT_TRUE(d.seams);
   EXPECT_FALSE(d.detach_positions);
+  // The paper's own setting.
+  const auto paper = LossWeights::from_config(
+      config::Config::load(std::filesystem::path(LLANIM_SOURCE_DIR) / "configs" / "llanimation_paper_loss.yaml"));
+  EXPECT_DOUBLE_EQ(paper.pos, 0.01);
+  EXPECT_DOUBLE_EQ(paper.vel, 0.5);
+  EXPECT_DOUBLE_EQ(paper.kinetic, 0.2);
+  EXPECT_EQ(paper.norm, LossWeights::Norm::L1);
+  EXPECT_FALSE(paper.scale_by_static);
+  EXPECT_THROW(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.norm=l3"})), Error);
   EXPECT_TRUE(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.detach_positions=true"})).detach_positions);
   EXPECT_THROW(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.vel=-1"})), Error);
 }

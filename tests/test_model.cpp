@@ -60,6 +60,22 @@ TEST(AttentionMask, CausalWindowAndClips) {
     }
 }
 
+TEST(AttentionMask, TransformerXLSpanSeesTheWholeMemory) {
+  // Transformer-XL's span (window -1): with M = 4 memory frames and Q = 3 queries, every query
+  // sees every memory frame of its clip and the segment up to itself: triu(ones(Q, K), 1 + M)
+  // masked. The sliding window of mem_len = 4 hides the oldest memory frames from later queries.
+  const int64_t M = 4, Q = 3, K = M + Q;
+  const auto clips = torch::zeros({1, K}, torch::kInt64);
+  const auto xl = attention_mask(clips.narrow(1, M, Q), clips, -1)[0];
+  const auto expected = torch::ones({Q, K}, torch::kBool).triu(1 + M).logical_not();
+  EXPECT_TRUE(xl.equal(expected));
+  const auto window = attention_mask(clips.narrow(1, M, Q), clips, M)[0];
+  EXPECT_TRUE(window[0][0].item<bool>());
+  EXPECT_FALSE(window[1][0].item<bool>());    // distance 5 > mem_len 4
+  EXPECT_FALSE(window[2][1].item<bool>());
+  EXPECT_TRUE(xl[2][0].item<bool>());
+}
+
 struct AttnInputs {
   torch::Tensor q, k, v, r, rw, rr, mask;
 };
@@ -271,15 +287,17 @@ TEST(GestureModel, NoAttentionAcrossClipBoundaries) {
   }
 }
 
-TEST(GestureModel, MemoryBeyondMemLenIsInvisible) {
+// A one-layer text model (no path through later frames of the segment) with the given span, run
+// on a segment of 6 frames after a full memory of mem_len = 8 frames, once as it is and once with
+// memory frame 0 changed: (pose, pose with the oldest memory frame changed).
+std::pair<torch::Tensor, torch::Tensor> oldest_memory_frame_changed(ModelConfig::AttentionSpan span) {
   auto c = tiny_config("text");
-  c.n_self_layers = 1;   // one layer: no path through later frames of the segment
+  c.n_self_layers = 1;
   c.n_cross_layers = 0;
+  c.attention_span = span;
   torch::manual_seed(12);
   GestureModel model(c);
   model->eval();
-  // mem_len 8, memory of 8 frames: query 0 (key position 8) reaches memory frame 0 (distance 8),
-  // query 1 does not (distance 9).
   auto seg = random_segment(c, 2, 6);
   Memory mem;
   mem.hidden = {torch::randn({2, 8, c.d_model})};
@@ -288,7 +306,19 @@ TEST(GestureModel, MemoryBeyondMemLenIsInvisible) {
   Memory noisy = mem;
   noisy.hidden[0] = mem.hidden[0].clone();
   noisy.hidden[0].narrow(1, 0, 1).add_(5.0);
-  const auto out = model->forward(seg.main, seg.inter, seg.clip_ids, noisy).pose;
+  return {base, model->forward(seg.main, seg.inter, seg.clip_ids, noisy).pose};
+}
+
+TEST(GestureModel, TransformerXLSpanSeesTheOldestMemoryFrame) {
+  EXPECT_EQ(ModelConfig{}.attention_span, ModelConfig::AttentionSpan::TransformerXL);   // the default
+  // Every query of the segment sees memory frame 0, also the last one (distance 13 > mem_len).
+  const auto [base, out] = oldest_memory_frame_changed(ModelConfig::AttentionSpan::TransformerXL);
+  for (int64_t q = 0; q < 6; ++q) EXPECT_GT(max_abs_diff(out.narrow(1, q, 1), base.narrow(1, q, 1)), 1e-4) << q;
+}
+
+TEST(GestureModel, MemoryBeyondMemLenIsInvisibleInTheSlidingWindow) {
+  // Query 0 (key position 8) reaches memory frame 0 (distance 8 = mem_len), query 1 does not.
+  const auto [base, out] = oldest_memory_frame_changed(ModelConfig::AttentionSpan::SlidingWindow);
   EXPECT_GT(max_abs_diff(out.narrow(1, 0, 1), base.narrow(1, 0, 1)), 1e-4);
   EXPECT_TENSOR_NEAR(out.narrow(1, 1, 5), base.narrow(1, 1, 5), 1e-6);
 }

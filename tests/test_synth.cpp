@@ -213,9 +213,9 @@ TEST_F(SynthCorpus, LayoutAndMetadata) {
       char prefix[32];
       std::snprintf(prefix, sizeof prefix, "%s_2023_v0_%03d", split.c_str(), rows);
       EXPECT_EQ(f[0], prefix);
-      for (int k : {1, 3}) {
-        EXPECT_GE(std::stoi(f[k]), 0);
-        EXPECT_LT(std::stoi(f[k]), 3);
+      for (int k : {1, 3}) {   // 1-based speaker ids, as GENEA 2023's (docs/data.md "Speaker ids")
+        EXPECT_GE(std::stoi(f[k]), 1);
+        EXPECT_LE(std::stoi(f[k]), 3);
       }
       EXPECT_NE(f[1], f[3]) << "main agent and interlocutor are different speakers";
       for (int k : {2, 4})

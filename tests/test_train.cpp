@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/motion/bvh.h"
+#include "core/util/fs.h"
 #include "core/util/npy.h"
 #include "data/motion_cache.h"
 #include "test_util.h"
@@ -78,7 +79,7 @@ TEST_F(TrainCommand, ResumedRunEndsWithBitIdenticalWeights) {
   const auto b1 = run_llanim(train_args(tmp / "resumed", 2) + " --stop-after-steps 7");
   ASSERT_EQ(b1.status, 0) << b1.output;
   EXPECT_NE(b1.output.find("stopped"), std::string::npos) << b1.output;
-  const auto b2 = run_llanim("--threads 1 train --resume " + (tmp / "resumed").string() + " --stop-after-steps 30 --quiet");
+  const auto b2 = run_llanim("--threads 1 train --resume " + (tmp / "resumed").string() + " --stop-after-steps 10 --quiet");   // to step 17: across the epoch boundary at 16, stopping mid-epoch again
   ASSERT_EQ(b2.status, 0) << b2.output;
   const auto b3 = run_llanim("--threads 1 train --resume " + (tmp / "resumed").string() + " --quiet");
   ASSERT_EQ(b3.status, 0) << b3.output;
@@ -192,6 +193,37 @@ TEST_F(TrainCommand, BadRunDirectoriesAreClearErrors) {
   EXPECT_NE(bad.status, 0);
   EXPECT_NE(bad.output.find("model.pt"), std::string::npos) << bad.output;
   EXPECT_FALSE(fs::exists(tmp / "g" / "val_2023_v0_000_main-agent.bvh"));
+}
+
+TEST_F(TrainCommand, SpeakerIdsAndSelectionAreChecked) {
+  testing::ScratchDir tmp;
+  // The corpus's ids are 1 and 2: with offset 2 the first is negative, with 1 speaker embedding
+  // the second is out of range; both fail before anything is written, naming the key.
+  auto negative = run_llanim(train_args(tmp / "a", 1) + " --set data.speaker_id_offset=2");
+  EXPECT_NE(negative.status, 0);
+  EXPECT_NE(negative.output.find("data.speaker_id_offset"), std::string::npos) << negative.output;
+  EXPECT_FALSE(fs::exists(tmp / "a"));
+  auto too_few = run_llanim(train_args(tmp / "b", 1) + " --set model.n_speakers=1");
+  EXPECT_NE(too_few.status, 0);
+  EXPECT_NE(too_few.output.find("model.n_speakers"), std::string::npos) << too_few.output;
+  auto select = run_llanim(train_args(tmp / "c", 1) + " --set train.select=val_fgd");
+  EXPECT_NE(select.status, 0);
+  EXPECT_NE(select.output.find("train.select"), std::string::npos) << select.output;
+  // train.select: val_rot makes `best` the checkpoint with the lowest validation rot term; the
+  // default `last` the final one.
+  ASSERT_EQ(run_llanim(train_args(tmp / "d", 3) + " --set train.select=val_rot").status, 0);
+  double best = 1e9;
+  int64_t best_epoch = -1;
+  for (const auto& j : read_jsonl(tmp / "d" / "metrics.jsonl"))
+    if (j.contains("val_rot") && j["val_rot"].get<double>() < best) best = j["val_rot"], best_epoch = j["epoch"];
+  const auto state = nlohmann::json::parse(fs_util::read_file(train::resolve_checkpoint(tmp / "d", "best") / "state.json"));
+  EXPECT_EQ(state["epoch"].get<int64_t>(), best_epoch);
+  ASSERT_EQ(run_llanim(train_args(tmp / "e", 2)).status, 0);
+  EXPECT_EQ(train::resolve_checkpoint(tmp / "e", "best"), train::resolve_checkpoint(tmp / "e", "last"));
+  // Static-pose terms are logged beside the model's.
+  bool has_static = false;
+  for (const auto& j : read_jsonl(tmp / "e" / "metrics.jsonl")) has_static |= j.contains("static_rot");
+  EXPECT_TRUE(has_static);
 }
 
 }  // namespace

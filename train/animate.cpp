@@ -57,7 +57,7 @@ json read_index(const fs::path& path, const std::string& made_by) {
   }
 }
 
-// Speaker ids seen in training, with their frame counts (both roles of the trn split).
+// Speaker ids (metadata.csv's) seen in training, with their frame counts (both roles of the trn split).
 struct SpeakerTable {
   std::map<int64_t, int64_t> frames;
   std::string source;
@@ -94,7 +94,7 @@ SpeakerTable training_speakers(const DataSources& sources, int64_t n_speakers) {
                  n_speakers);
   }
   if (t.frames.empty()) {
-    for (int64_t i = 0; i < n_speakers; ++i) t.frames[i] = 0;
+    for (int64_t i = 0; i < n_speakers; ++i) t.frames[i + sources.speaker_id_offset] = 0;
     t.source = "model.n_speakers = " + std::to_string(n_speakers);
   }
   return t;
@@ -205,7 +205,8 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   for (const auto& o : req.overrides) cfg.set(o);
   const model::ModelConfig& mcfg = gen.model_config();
   const double fps = gen.fps();
-  const DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());
+  DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());
+  load_run_standardisation(sources, cfg, req.run_dir);
   data::TranscriptCheck tcheck;
   tcheck.max_overlap = cfg.get_double("animate.max_overlap");
   const double end_tolerance = cfg.get_double("animate.end_tolerance");
@@ -234,8 +235,9 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   GenerationClip clip;
   clip.prefix = req.out.stem().string();
   clip.frames = N;
-  clip.main.speaker = report.speaker;
-  clip.interlocutor.speaker = report.interlocutor_speaker;
+  // The model's embedding index of a metadata id (docs/data.md "Speaker ids").
+  clip.main.speaker = report.speaker - sources.speaker_id_offset;
+  clip.interlocutor.speaker = report.interlocutor_speaker - sources.speaker_id_offset;
 
   // 3. Audio features.
   if (mcfg.uses_audio()) {
@@ -347,6 +349,8 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   // 5. The model, as `llanim generate` runs it; the BVH with the run's skeleton header.
   const auto t0 = clock_type::now();
   gen.check(clip, req.wav.string(), req.transcript.string());
+  prepare_track(clip.main, sources);   // look-ahead and standardisation, as in training
+  prepare_track(clip.interlocutor, sources);
   const auto motions = gen.run({&clip}, &report.model_calls);
   report.seconds_model = since(t0);
   if (req.out.has_parent_path()) fs::create_directories(req.out.parent_path());

@@ -148,6 +148,7 @@ GenerateReport generate(const GenerateRequest& req) {
     sources.audio_cache = *req.cache;
     sources.text_cache = *req.cache;
   }
+  load_run_standardisation(sources, gen.config(), req.run_dir);
   std::vector<GenerationClip> clips = load_generation_clips(sources, req.split);
   for (const auto& c : clips) gen.check(c, sources.audio_cache.string(), sources.text_cache.string());
 

@@ -22,6 +22,14 @@ LossWeights LossWeights::from_config(const config::Config& cfg) {
   w.kinetic = weight("kinetic");
   w.detach_positions = cfg.get_bool("loss.detach_positions");
   w.end_sites = cfg.get_bool("loss.end_sites");
+  w.seams = cfg.get_bool("loss.seams");
+  const std::string norm = cfg.get_string("loss.norm");
+  if (norm == "l1") w.norm = Norm::L1;
+  else if (norm == "l2") w.norm = Norm::L2;
+  else throw Error("config key 'loss.norm': expected l1 or l2, got '" + norm + "'");
+  const std::string scale = cfg.get_string("loss.scale");
+  if (scale == "static") w.scale_by_static = true;
+  else if (scale != "none") throw Error("config key 'loss.scale': expected none or static, got '" + scale + "'");
   return w;
 }
 
@@ -68,9 +76,11 @@ torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
 
 namespace {
 
-// Mean of |a - b| over the frames with m = 1, all values of a frame. a, b: (B, T, ...); m: (B, T).
-torch::Tensor masked_l1(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& m) {
-  const auto diff = (a - b).abs();
+// Mean of |a - b| (L1) or (a - b)^2 (L2) over the frames with m = 1, all values of a frame.
+// a, b: (B, T, ...); m: (B, T).
+torch::Tensor masked_distance(const torch::Tensor& a, const torch::Tensor& b, const torch::Tensor& m,
+                              LossWeights::Norm norm) {
+  const auto diff = norm == LossWeights::Norm::L1 ? (a - b).abs() : (a - b).square();
   const int64_t per_frame = diff.numel() / std::max<int64_t>(1, diff.size(0) * diff.size(1));
   const auto per = diff.reshape({diff.size(0), diff.size(1), -1}).sum(-1);   // (B, T)
   return (per * m).sum() / (m.sum() * static_cast<double>(per_frame)).clamp_min(1.0);
@@ -81,7 +91,8 @@ torch::Tensor frame_diff(const torch::Tensor& x) { return x.narrow(1, 1, x.size(
 }  // namespace
 
 GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torch::Tensor& target,
-                                           const torch::Tensor& valid, int64_t context) const {
+                                           const torch::Tensor& valid, int64_t context,
+                                           const torch::Tensor& clip_ids) const {
   const int64_t D = layout_.dim();
   if (pred.dim() != 3 || pred.size(2) != D || target.sizes() != pred.sizes())
     throw Error("loss: expected prediction and target (B, W, " + std::to_string(D) + "), got " +
@@ -98,11 +109,18 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
   auto real = torch::ones({T}, v.options());
   if (context > 0) real.narrow(0, 0, context).zero_();
   const auto m0 = v * real;
-  const auto m1 = (v.narrow(1, 1, T - 1) * v.narrow(1, 0, T - 1)) * real.narrow(0, 1, T - 1);
-  const auto m2 = T > 2 ? m1.narrow(1, 1, T - 2) * v.narrow(1, 0, T - 2) : torch::zeros({B, 0}, v.options());
+  if (clip_ids.defined() && clip_ids.sizes() != torch::IntArrayRef({B, T}))
+    throw Error("loss: expected clip ids (" + std::to_string(B) + ", " + std::to_string(T) + "), got " +
+                c10::str(clip_ids.sizes()));
+  // same[t]: frames t and t + 1 belong to one clip.
+  const auto same = clip_ids.defined() ? clip_ids.narrow(1, 1, T - 1).eq(clip_ids.narrow(1, 0, T - 1)).to(v.scalar_type())
+                                       : torch::ones({B, T - 1}, v.options());
+  const auto m1 = v.narrow(1, 1, T - 1) * v.narrow(1, 0, T - 1) * real.narrow(0, 1, T - 1) * same;
+  const auto m2 = T > 2 ? m1.narrow(1, 1, T - 2) * v.narrow(1, 0, T - 2) * same.narrow(1, 0, T - 2)
+                        : torch::zeros({B, 0}, v.options());
 
   Terms out;
-  out.parts["rot"] = masked_l1(pred, target, m0);
+  out.parts["rot"] = masked_distance(pred, target, m0, weights_.norm);
 
   const auto pose_for_positions = weights_.detach_positions ? pred.detach() : pred;
   const auto pred_pose = denormalize(pose_for_positions);
@@ -115,18 +133,22 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
     tgt_pos = joint_positions(tgt_pose);
     tgt_root = tgt_pose.narrow(-1, 0, 3);
   }
-  out.parts["pos"] = masked_l1(pred_pos, tgt_pos, m0);
-  out.parts["root_pos"] = masked_l1(pred_root, tgt_root, m0);
+  out.parts["pos"] = masked_distance(pred_pos, tgt_pos, m0, weights_.norm);
+  out.parts["root_pos"] = masked_distance(pred_root, tgt_root, m0, weights_.norm);
   const auto pred_vel = frame_diff(pred_pos), tgt_vel = frame_diff(tgt_pos);
-  out.parts["vel"] = masked_l1(pred_vel, tgt_vel, m1);
-  out.parts["root_vel"] = masked_l1(frame_diff(pred_root), frame_diff(tgt_root), m1);
-  out.parts["kinetic"] = masked_l1(pred_vel.square(), tgt_vel.square(), m1);
-  out.parts["acc"] = T > 2 ? masked_l1(frame_diff(pred_vel), frame_diff(tgt_vel), m2) : torch::zeros({}, pred.options());
+  out.parts["vel"] = masked_distance(pred_vel, tgt_vel, m1, weights_.norm);
+  out.parts["root_vel"] = masked_distance(frame_diff(pred_root), frame_diff(tgt_root), m1, weights_.norm);
+  out.parts["kinetic"] = masked_distance(pred_vel.square(), tgt_vel.square(), m1, weights_.norm);
+  out.parts["acc"] = T > 2 ? masked_distance(frame_diff(pred_vel), frame_diff(tgt_vel), m2, weights_.norm) : torch::zeros({}, pred.options());
 
   const auto& w = weights_;
-  out.total = w.rot * out.parts["rot"] + w.pos * out.parts["pos"] + w.root_pos * out.parts["root_pos"] +
-              w.vel * out.parts["vel"] + w.root_vel * out.parts["root_vel"] + w.acc * out.parts["acc"] +
-              w.kinetic * out.parts["kinetic"];
+  const auto term = [&](const char* name, double weight) {
+    const auto it = w.static_scale.find(name);
+    const double scale = w.scale_by_static && it != w.static_scale.end() && it->second > 0 ? it->second : 1.0;
+    return out.parts[name] * (weight / scale);
+  };
+  out.total = term("rot", w.rot) + term("pos", w.pos) + term("root_pos", w.root_pos) + term("vel", w.vel) +
+              term("root_vel", w.root_vel) + term("acc", w.acc) + term("kinetic", w.kinetic);
   return out;
 }
 

@@ -18,6 +18,8 @@
 #include "core/motion/pose.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "data/audio_cache.h"
+#include "data/feature_stats.h"
 #include "train/checkpoint.h"
 #include "train/distributed.h"
 #include "train/loss.h"
@@ -122,6 +124,43 @@ model::Memory memory_from(const std::map<std::string, torch::Tensor>& t) {
   return m;
 }
 
+// The last frames of every stream's previous segment (prediction detached), prepended to the next
+// segment's loss so that velocity and acceleration across the seam count, as the UEA train.py does
+// (docs/method.md "Loss"). Empty at the start of an epoch.
+struct Seam {
+  static constexpr int64_t kFrames = 2;   // enough for a second difference
+  torch::Tensor pred, target, valid, clip_ids;   // (B, 2, P), (B, 2, P), (B, 2), (B, 2)
+  bool empty() const { return !pred.defined(); }
+  static Seam of(const torch::Tensor& pred, const Batch& b) {
+    const int64_t W = pred.size(1), n = std::min<int64_t>(kFrames, W);
+    return {pred.detach().narrow(1, W - n, n).contiguous(), b.target.narrow(1, W - n, n).contiguous(),
+            b.valid.narrow(1, W - n, n).contiguous(), b.clip_ids.narrow(1, W - n, n).contiguous()};
+  }
+};
+
+// The loss of one segment, with the previous segment's seam frames as context when there are any.
+GestureLoss::Terms segment_loss(const GestureLoss& loss, const torch::Tensor& pred, const Batch& b, const Seam& seam) {
+  if (seam.empty()) return loss(pred, b.target, b.valid, 0, b.clip_ids);
+  return loss(torch::cat({seam.pred, pred}, 1), torch::cat({seam.target, b.target}, 1),
+              torch::cat({seam.valid.to(b.valid.scalar_type()), b.valid}, 1), seam.pred.size(1),
+              torch::cat({seam.clip_ids, b.clip_ids}, 1));
+}
+
+std::map<std::string, torch::Tensor> seam_tensors(const Seam& s) {
+  if (s.empty()) return {};
+  return {{"seam.pred", s.pred}, {"seam.target", s.target}, {"seam.valid", s.valid}, {"seam.clip_ids", s.clip_ids}};
+}
+
+Seam seam_from(const std::map<std::string, torch::Tensor>& t) {
+  Seam s;
+  if (!t.count("seam.pred")) return s;
+  s.pred = t.at("seam.pred");
+  s.target = t.at("seam.target");
+  s.valid = t.at("seam.valid");
+  s.clip_ids = t.at("seam.clip_ids");
+  return s;
+}
+
 // Data-parallel ranks each hold the memory of their own streams; a checkpoint holds the memory
 // of all B streams in the single-process layout (ranks' blocks in rank order), so it reads the
 // same whatever the world size.
@@ -131,6 +170,23 @@ model::Memory gather_memory(const model::Memory& m, ProcessGroup& group) {
   for (const auto& h : m.hidden) all.hidden.push_back(group.all_gather_cat(h.detach(), "gathering the segment memory"));
   all.clip_ids = group.all_gather_cat(m.clip_ids, "gathering the segment memory");
   return all;
+}
+
+Seam gather_seam(const Seam& s, ProcessGroup& group) {
+  if (group.world_size() == 1 || s.empty()) return s;
+  const std::string what = "gathering the seam frames";
+  return {group.all_gather_cat(s.pred, what), group.all_gather_cat(s.target, what),
+          group.all_gather_cat(s.valid.to(torch::kFloat32), what).to(torch::kBool), group.all_gather_cat(s.clip_ids, what)};
+}
+
+Seam seam_of_shard(const Seam& s, int64_t shard, int64_t shards, const fs::path& checkpoint) {
+  if (shards == 1 || s.empty()) return s;
+  const int64_t B = s.pred.size(0);
+  if (B % shards != 0) fail(checkpoint, "its seam frames of " + std::to_string(B) + " streams cannot be split over " +
+                                            std::to_string(shards) + " processes");
+  const int64_t b = B / shards;
+  const auto part = [&](const torch::Tensor& t) { return t.slice(0, shard * b, (shard + 1) * b).contiguous(); };
+  return {part(s.pred), part(s.target), part(s.valid), part(s.clip_ids)};
 }
 
 model::Memory memory_of_shard(const model::Memory& m, int64_t shard, int64_t shards, const fs::path& checkpoint) {
@@ -178,16 +234,21 @@ void truncate_metrics(const fs::path& file, int64_t global_step) {
 struct ValResult {
   double loss = 0.0;
   std::map<std::string, double> parts;
+  // The same terms for a static mean pose (the normalised prediction 0 = the training mean): the
+  // level a model that does not move reaches, logged as static_* (docs/training.md "Fit check").
+  double static_loss = 0.0;
+  std::map<std::string, double> static_parts;
 };
 
 // Mean validation loss over one pass of the val streams (eval mode, memory carried); with
 // data-parallel ranks each takes its shard of the streams and the sums are all-reduced.
 ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIterator& it, ProcessGroup& group,
-                   const torch::Device& device, torch::ScalarType dtype) {
+                   const torch::Device& device, torch::ScalarType dtype, bool seams) {
   torch::NoGradGuard no_grad;
   net->eval();
   it.seek(0, 0);
   model::Memory mem;
+  Seam seam, static_seam;
   ValResult r;
   double weight = 0.0;
   for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
@@ -196,27 +257,72 @@ ValResult validate(model::GestureModel& net, const GestureLoss& loss, StreamIter
     auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
                             inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
     mem = out.memory;
-    const auto terms = loss(out.pose, b.target, b.valid);
+    const auto still = torch::zeros_like(out.pose);
+    const auto terms = segment_loss(loss, out.pose, b, seam);
+    const auto static_terms = segment_loss(loss, still, b, static_seam);
+    if (seams) {
+      seam = Seam::of(out.pose, b);
+      static_seam = Seam::of(still, b);
+    }
     const double w = b.valid.sum().item<double>();
     r.loss += terms.total.item<double>() * w;
     for (const auto& [k, v] : terms.parts) r.parts[k] += v.item<double>() * w;
+    r.static_loss += static_terms.total.item<double>() * w;
+    for (const auto& [k, v] : static_terms.parts) r.static_parts[k] += v.item<double>() * w;
     weight += w;
   }
   net->train();
   if (group.world_size() > 1) {
-    std::vector<double> sums{r.loss, weight};
+    std::vector<double> sums{r.loss, r.static_loss, weight};
     for (const auto& kv : r.parts) sums.push_back(kv.second);
+    for (const auto& kv : r.static_parts) sums.push_back(kv.second);
     sums = group.all_reduce_sum(sums, "all-reduce of the validation loss");
     r.loss = sums[0];
-    weight = sums[1];
-    size_t k = 2;
+    r.static_loss = sums[1];
+    weight = sums[2];
+    size_t k = 3;
     for (auto& kv : r.parts) kv.second = sums[k++];
+    for (auto& kv : r.static_parts) kv.second = sums[k++];
   }
   if (weight > 0) {
     r.loss /= weight;
+    r.static_loss /= weight;
     for (auto& kv : r.parts) kv.second /= weight;
+    for (auto& kv : r.static_parts) kv.second /= weight;
   }
   return r;
+}
+
+// The validation number train.select ranks checkpoints by (lower is better), or nullopt for
+// `last` (docs/training.md "Checkpoint selection").
+std::optional<double> selection_value(const std::string& select, const ValResult& v) {
+  if (select == "last") return std::nullopt;
+  if (select == "val_loss") return v.loss;
+  return v.parts.at(select.substr(4));
+}
+
+// A normalised pose dimension whose training values all lie within this of 0 is constant.
+constexpr double kConstantTolerance = 1e-6;
+
+// Every loss term of a static mean pose (the normalised prediction 0) on windows of the training
+// clips: one window of `seg` frames in every ten, so that it stays cheap on a GENEA-sized corpus
+// (loss.scale: static divides each term by this; docs/training.md "Loss").
+std::map<std::string, double> static_term_values(const GestureLoss& loss, const std::vector<TrainingClip>& clips,
+                                                 int64_t seg, const torch::Device& device, torch::ScalarType dtype) {
+  torch::NoGradGuard no_grad;
+  std::map<std::string, double> sum;
+  double weight = 0;
+  for (const auto& c : clips)
+    for (int64_t lo = 0; lo + 3 <= c.frames(); lo += 10 * seg) {
+      const int64_t hi = std::min(c.frames(), lo + seg);
+      const auto target = c.pose.slice(0, lo, hi).unsqueeze(0).to(device, dtype);
+      const auto valid = torch::ones({1, hi - lo}, torch::TensorOptions().dtype(torch::kBool).device(device));
+      const auto terms = loss(torch::zeros_like(target), target, valid);
+      for (const auto& [k, v] : terms.parts) sum[k] += v.item<double>() * double(hi - lo);
+      weight += double(hi - lo);
+    }
+  for (auto& [k, v] : sum) v /= std::max(1.0, weight);
+  return sum;
 }
 
 // Deletes periodic checkpoints beyond the newest `keep`, never the best or the last.
@@ -271,6 +377,14 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.checkpoint_every = cfg.get_int("train.checkpoint_every");
   o.keep_checkpoints = cfg.get_int("train.keep_checkpoints");
   o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
+  o.select = cfg.get_string("train.select");
+  o.overfit_clips = cfg.get_int("train.overfit_clips");
+  if (o.overfit_clips < 0) throw Error("config key 'train.overfit_clips': must be >= 0, got " + std::to_string(o.overfit_clips));
+  static const std::set<std::string> selectable = {"last",       "val_loss",     "val_rot", "val_pos",    "val_root_pos",
+                                                   "val_vel",    "val_root_vel", "val_acc", "val_kinetic"};
+  if (!selectable.count(o.select))
+    throw Error("config key 'train.select': expected last, val_loss or val_<term> (rot, pos, root_pos, vel, root_vel, "
+                "acc, kinetic), got '" + o.select + "'");
   o.seed = static_cast<uint64_t>(cfg.get_int("runtime.seed"));
   if (o.batch < 1 || o.epochs < 1) throw Error("config: train.batch and train.epochs must be positive");
   return o;
@@ -295,8 +409,26 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   const TrainOptions opt = TrainOptions::from_config(cfg);
   const std::string variant = cfg.get_string("model.variant");
   const bool use_audio = variant != "text", use_text = variant != "audio";
-  const DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
+  DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
   const fs::path& run_dir = req.run_dir;
+  // Input standardisation (data/feature_stats.h): a new run resolves features.*_standardize and
+  // takes the statistics from the caches (the run keeps copies); a resumed run reads its copies.
+  if (req.resume) {
+    load_run_standardisation(sources, cfg, run_dir);
+  } else {
+    const std::string encoder = use_audio ? data::AudioFeatureCache::open(sources.audio_cache).encoder() : "";
+    const auto standardise = data::Standardisation::from_config(cfg, encoder);
+    cfg.set(std::string("features.audio_standardize=") + (standardise.audio && use_audio ? "true" : "false"));
+    cfg.set(std::string("features.text_standardize=") + (standardise.text && use_text ? "true" : "false"));
+    if (standardise.audio && use_audio)
+      sources.audio_stats = data::read_feature_stats(
+          data::feature_stats_stem(sources.audio_cache, data::FeatureKind::Audio),
+          "run `llanim embed-audio` on this cache again: it writes them, or set features.audio_standardize: false");
+    if (standardise.text && use_text)
+      sources.text_stats = data::read_feature_stats(
+          data::feature_stats_stem(sources.text_cache, data::FeatureKind::Text),
+          "run `llanim embed-text` on this cache again: it writes them, or set features.text_standardize: false");
+  }
   const fs::path ckpt_dir = run_dir / "checkpoints";
 
   // Data-parallel ranks meet first; from here on every rank runs the same steps, and only rank 0
@@ -326,7 +458,13 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   // Data first: a missing feature cache fails before anything is written.
   TrainingData trn = load_training_data(sources, "trn", sources.swap_roles);
   std::optional<TrainingData> val;
-  if (opt.val_every > 0) {
+  if (opt.overfit_clips > 0) {
+    if (static_cast<int64_t>(trn.clips.size()) > opt.overfit_clips) trn.clips.resize(static_cast<size_t>(opt.overfit_clips));
+    val = trn;   // the same clips (tensors are shared, never written)
+    std::string names;
+    for (const auto& c : trn.clips) names += (names.empty() ? "" : ", ") + c.name;
+    spdlog::info("fit check: training and validating on {} clip(s): {}", trn.clips.size(), names);
+  } else if (opt.val_every > 0) {
     try {
       val = load_training_data(sources, "val", false);
     } catch (const Error& e) {
@@ -346,8 +484,9 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   take_dim("model.pose_dim", trn.pose_dim, sources.motion_cache);
   const model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
   if (trn.max_speaker >= mcfg.n_speakers)
-    throw Error("config: model.n_speakers is " + std::to_string(mcfg.n_speakers) + " but the data has speaker id " +
-                std::to_string(trn.max_speaker));
+    throw Error("config: model.n_speakers is " + std::to_string(mcfg.n_speakers) + " but the data has speaker index " +
+                std::to_string(trn.max_speaker) + " (metadata id " + std::to_string(trn.max_speaker + sources.speaker_id_offset) +
+                " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) + ")");
 
   std::optional<RunLog> log;
   if (main_rank) {
@@ -356,6 +495,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
     // with it, so generation and animation need no access to the training cache.
     trn.normalizer.save(run_dir / "normalizer");
+    if (sources.audio_stats) sources.audio_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Audio));
+    if (sources.text_stats) sources.text_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Text));
     fs_util::write_file_atomic(run_dir / "skeleton.bvh", motion::format_bvh_header(trn.skeleton));
     cfg.save(run_dir / "config.yaml");
   }
@@ -365,9 +506,33 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);
+  if (!req.resume) {
+    // Pose dimensions that never vary in the training data (legs of a seated corpus, joints the
+    // capture does not track) are not predicted: the model's output there is held at the training
+    // value, so that no noise of the network moves a joint that never moves (docs/method.md
+    // "Constant pose dimensions"). A resumed run reads the mask from its checkpoint.
+    torch::NoGradGuard no_grad;
+    auto moving = torch::zeros({mcfg.pose_dim}, torch::kBool);
+    for (const auto& c : trn.clips) moving.logical_or_(std::get<0>(c.pose.abs().max(0)).gt(kConstantTolerance));
+    net->output_mask.copy_(moving.to(torch::kFloat32));
+    spdlog::info("pose: {} of {} dimensions vary in the training data; the others are held constant",
+                 moving.sum().item<int64_t>(), mcfg.pose_dim);
+  }
   net->to(device, dtype);
   const motion::PoseLayout layout = motion::PoseLayout::from(trn.skeleton);
-  const GestureLoss loss(trn.skeleton, layout, trn.normalizer, LossWeights::from_config(cfg));
+  LossWeights weights = LossWeights::from_config(cfg);
+  if (weights.scale_by_static) {
+    weights.static_scale = static_term_values(GestureLoss(trn.skeleton, layout, trn.normalizer, weights), trn.clips,
+                                              mcfg.seg_len, device, dtype);
+    std::string line;
+    for (const auto& [k, v] : weights.static_scale) line += fmt::format("{}{} {:.4g}", line.empty() ? "" : ", ", k, v);
+    spdlog::info("loss.scale static: a still mean pose's terms on the training clips: {}", line);
+    if (main_rank && !req.resume) {
+      nlohmann::json j(weights.static_scale);
+      fs_util::write_file_atomic(run_dir / "loss_scales.json", j.dump(1) + "\n");
+    }
+  }
+  const GestureLoss loss(trn.skeleton, layout, trn.normalizer, weights);
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(opt.lr)
                                                        .betas({opt.beta1, opt.beta2})
                                                        .weight_decay(opt.weight_decay)
@@ -393,7 +558,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   }
 
   TrainingState st;
+  bool already_finished = false;   // a resume of a run that has done all its epochs
   model::Memory mem;
+  Seam seam;
+  const bool seams = loss.weights().seams;
   st.config_hash = config_hash;
   st.world_size = dist.world_size;
   if (req.resume) {
@@ -409,8 +577,12 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     mem = memory_of_shard(memory_from(st.extra), dist.rank, dist.world_size, last);
     for (auto& h : mem.hidden) h = h.to(device);
     if (mem.clip_ids.defined()) mem.clip_ids = mem.clip_ids.to(device);
+    seam = seam_of_shard(seam_from(st.extra), dist.rank, dist.world_size, last);
+    for (auto* t : {&seam.pred, &seam.target, &seam.valid, &seam.clip_ids})
+      if (t->defined()) *t = t->to(device);
     st.extra.clear();
     if (st.epoch < opt.epochs) it.seek(st.epoch, st.step);
+    else already_finished = true;   // nothing left to train: the iterator stays where it is
     if (main_rank) truncate_metrics(run_dir / "metrics.jsonl", st.global_step);
     spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(),
                  st.epoch, st.step, st.global_step);
@@ -455,7 +627,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     TrainingState s = st;
     s.epoch = it.epoch();
     s.step = it.step();
-    if (with_memory) s.extra = memory_tensors(gather_memory(mem, group));
+    if (with_memory) {
+      s.extra = memory_tensors(gather_memory(mem, group));
+      for (auto& [k, v] : seam_tensors(gather_seam(seam, group))) s.extra[k] = v;
+    }
     const fs::path dir = ckpt_dir / step_name(st.global_step);
     if (main_rank) {
       save_checkpoint(dir, *net, &optimizer, s);
@@ -464,8 +639,11 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     return dir;
   };
 
-  while (it.epoch() < opt.epochs) {
-    if (it.at_epoch_start()) mem = model::Memory{};
+  while (!already_finished && it.epoch() < opt.epochs) {
+    if (it.at_epoch_start()) {
+      mem = model::Memory{};
+      seam = Seam{};
+    }
     Batch b = it.next();
     to_device(b, device, dtype);
     const double lr = opt.lr_at(st.global_step, total_steps);
@@ -474,7 +652,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
                             inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
     mem = out.memory;
-    const auto terms = loss(out.pose, b.target, b.valid);
+    const auto terms = segment_loss(loss, out.pose, b, seam);
+    if (seams) seam = Seam::of(out.pose, b);
     // The loss of the whole global batch: the mean over ranks of their means (every rank's
     // streams have the same number of valid frames). Every rank sees the same values, so a NaN
     // stops all of them alike.
@@ -541,23 +720,32 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
 
     if (epoch_done) {
       const int64_t done = it.epoch();  // epochs completed
-      std::optional<double> val_loss;
+      std::optional<double> val_loss, selected;
       if (val_it && (done % opt.val_every == 0 || done == opt.epochs)) {
-        const ValResult v = validate(net, loss, *val_it, group, device, dtype);
+        const ValResult v = validate(net, loss, *val_it, group, device, dtype, seams);
         val_loss = v.loss;
+        report.val_loss = v.loss;
+        report.val_rot = v.parts.at("rot");
+        report.static_loss = v.static_loss;
+        report.static_rot = v.static_parts.at("rot");
+        selected = selection_value(opt.select, v);
         nlohmann::json j;
         j["step"] = st.global_step;
         j["epoch"] = done;
         j["val_loss"] = v.loss;
         for (const auto& [k, x] : v.parts) j["val_" + k] = x;
+        j["static_loss"] = v.static_loss;
+        for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
         if (main_rank) metrics << j.dump() << "\n" << std::flush;
         if (tty) std::fprintf(stderr, "\n");
-        spdlog::info("epoch {}: validation loss {:.5f}", done, v.loss);
+        spdlog::info("epoch {}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", done,
+                     v.loss, v.parts.at("rot"), v.static_loss, v.static_parts.at("rot"));
       }
-      const bool improved = val_loss && *val_loss < st.best_val;
-      if (improved) st.best_val = *val_loss;
+      // With train.select: last, every checkpoint becomes the selected one.
+      const bool improved = opt.select == "last" || (selected && *selected < st.best_val);
+      if (improved && selected) st.best_val = *selected;
       st.val = val_loss;
-      if (improved || done % std::max<int64_t>(1, opt.checkpoint_every) == 0 || done == opt.epochs) {
+      if ((improved && selected) || done % std::max<int64_t>(1, opt.checkpoint_every) == 0 || done == opt.epochs) {
         const fs::path dir = save(false);
         if (main_rank) {
           if (improved) set_checkpoint_pointer(run_dir, "best", dir);
@@ -575,12 +763,17 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   }
   if (tty) std::fprintf(stderr, "\n");
   // Without validation data the last checkpoint is also the best one.
-  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && it.epoch() >= opt.epochs)
+  const int64_t epochs_done = already_finished ? st.epoch : it.epoch();
+  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && epochs_done >= opt.epochs)
     set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
+  if (opt.overfit_clips > 0 && report.val_rot && main_rank)
+    spdlog::info("fit check: on the training clips the model's loss is {:.4f} ({:.0f}% of a static mean pose's {:.4f}), "
+                 "rot {:.4f} ({:.0f}% of {:.4f})", *report.val_loss, 100.0 * *report.val_loss / *report.static_loss,
+                 *report.static_loss, *report.val_rot, 100.0 * *report.val_rot / *report.static_rot, *report.static_rot);
   report.main_rank = main_rank;
   report.global_step = st.global_step;
-  report.epoch = it.epoch();
-  report.finished = it.epoch() >= opt.epochs;
+  report.epoch = epochs_done;
+  report.finished = epochs_done >= opt.epochs;
   if (std::isfinite(st.best_val)) report.best_val = st.best_val;
   report.seconds = seconds_since(t0);
   report.frames_per_s = total_frames / std::max(1e-9, report.seconds);

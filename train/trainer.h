@@ -39,6 +39,13 @@ struct TrainOptions {
   int64_t checkpoint_every = 10; // train.checkpoint_every: periodic checkpoint every N epochs
   int64_t keep_checkpoints = 3;  // train.keep_checkpoints: periodic checkpoints kept (best kept too)
   int64_t log_every = 10;        // train.log_every: metrics.jsonl line every N steps
+  // train.select: what checkpoints/best points at: "last" (the latest checkpoint) or the one with
+  // the lowest validation "val_loss" / "val_<term>" (docs/training.md "Checkpoint selection").
+  std::string select = "last";
+  // train.overfit_clips (fit check, docs/training.md "Fit check"): train on the first N training
+  // clips only and validate on the same clips, so that the validation terms say how well the
+  // model fits them against a static mean pose (static_* in metrics.jsonl). 0 = off.
+  int64_t overfit_clips = 0;
   uint64_t seed = 1;             // runtime.seed
   static TrainOptions from_config(const config::Config& cfg);
   // Learning rate at optimiser step `step` (0-based) of `total_steps`.
@@ -58,6 +65,8 @@ struct TrainReport {
   int64_t global_step = 0, epoch = 0;
   double last_loss = 0.0;
   std::optional<double> best_val;
+  // The last validation: total and rot of the model, and of a static mean pose on the same frames.
+  std::optional<double> val_loss, val_rot, static_loss, static_rot;
   double seconds = 0.0, frames_per_s = 0.0;
   bool finished = false;         // all epochs done
   bool main_rank = true;         // rank 0 of a data-parallel run (or the only process)

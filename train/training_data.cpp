@@ -8,6 +8,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "data/audio_cache.h"
+#include "data/feature_stats.h"
 #include "data/motion_cache.h"
 #include "data/text_cache.h"
 
@@ -25,8 +26,42 @@ DataSources DataSources::from_config(const config::Config& cfg, bool use_audio, 
   s.use_audio = use_audio;
   s.use_text = use_text;
   s.swap_roles = cfg.get_bool("data.swap_roles");
+  s.speaker_id_offset = cfg.get_int("data.speaker_id_offset");
+  s.lookahead = cfg.get_int("model.lookahead");
+  if (s.lookahead < 0) throw Error("config key 'model.lookahead': must be >= 0 frames, got " + std::to_string(s.lookahead));
   s.exclude = cfg.get_strings("data.exclude");
   return s;
+}
+
+void prepare_track(SpeakerTrack& t, const DataSources& sources) {
+  const int64_t L = sources.lookahead;
+  if (L > 0) {
+    if (t.audio.defined() && t.audio.size(0) > 0) {
+      const int64_t N = t.audio.size(0), k = std::min(L, N);
+      t.audio = torch::cat({t.audio.slice(0, k, N), t.audio.slice(0, N - 1, N).expand({k, t.audio.size(1)})}).contiguous();
+    }
+    if (t.frame_word.defined() && t.frame_word.size(0) > 0) {
+      const int64_t N = t.frame_word.size(0), k = std::min(L, N);
+      t.frame_word = torch::cat({t.frame_word.slice(0, k, N), torch::full({k}, -1, t.frame_word.options())}).contiguous();
+    }
+  }
+  if (sources.audio_stats && t.audio.defined())
+    t.audio = sources.audio_stats->normalize(t.audio.to(torch::kFloat32)).to(torch::kFloat16);
+  if (sources.text_stats && t.text_words.defined() && t.text_words.size(0) > 0)
+    t.text_words = sources.text_stats->normalize(t.text_words.to(torch::kFloat32)).to(t.text_words.scalar_type());
+}
+
+void load_run_standardisation(DataSources& sources, const config::Config& run_cfg, const fs::path& run_dir) {
+  // A run's config holds the resolved choice (true/false); "auto" only in runs made before it existed.
+  const auto on = [&](const char* key) {
+    const std::string v = run_cfg.get_string(key);
+    return v == "true";
+  };
+  const std::string how = "the run directory lacks the statistics it was trained with";
+  if (sources.use_audio && on("features.audio_standardize"))
+    sources.audio_stats = data::read_feature_stats(data::feature_stats_stem(run_dir, data::FeatureKind::Audio), how);
+  if (sources.use_text && on("features.text_standardize"))
+    sources.text_stats = data::read_feature_stats(data::feature_stats_stem(run_dir, data::FeatureKind::Text), how);
 }
 
 namespace {
@@ -42,6 +77,16 @@ Caches open_caches(const DataSources& s) {
   if (s.use_audio) c.audio.emplace(data::AudioFeatureCache::open(s.audio_cache));
   if (s.use_text) c.text.emplace(data::TextFeatureCache::open(s.text_cache));
   return c;
+}
+
+// The model's speaker index of a metadata speaker id (docs/data.md "Speaker ids").
+int64_t speaker_index(const DataSources& s, const std::string& split, const std::string& prefix, int64_t id) {
+  const int64_t index = id - s.speaker_id_offset;
+  if (index < 0)
+    throw Error(s.motion_cache.string() + ": " + split + "/" + prefix + ": speaker id " + std::to_string(id) +
+                " minus data.speaker_id_offset " + std::to_string(s.speaker_id_offset) +
+                " is negative (metadata ids start at the offset; set data.speaker_id_offset to the smallest id)");
+  return index;
 }
 
 // One speaker's features for `frames` frames.
@@ -98,9 +143,12 @@ TrainingData load_training_data(const DataSources& sources, const std::string& s
       clip.name = prefix + (swapped ? " (swapped)" : "");
       clip.pose = out.normalizer.normalize(c.motion.pose(me)).to(torch::kFloat32);
       const int64_t n = clip.pose.size(0);
-      clip.main = speaker_track(c, split, prefix, me.role, n, me.speaker_id, prefix);
-      clip.interlocutor = speaker_track(c, split, prefix, other.role, n, other.speaker_id, prefix);
-      out.max_speaker = std::max({out.max_speaker, me.speaker_id, other.speaker_id});
+      clip.main = speaker_track(c, split, prefix, me.role, n, speaker_index(sources, split, prefix, me.speaker_id), prefix);
+      clip.interlocutor =
+          speaker_track(c, split, prefix, other.role, n, speaker_index(sources, split, prefix, other.speaker_id), prefix);
+      prepare_track(clip.main, sources);
+      prepare_track(clip.interlocutor, sources);
+      out.max_speaker = std::max({out.max_speaker, clip.main.speaker, clip.interlocutor.speaker});
       out.pose_dim = clip.pose.size(1);
       out.clips.push_back(std::move(clip));
     }
@@ -149,8 +197,10 @@ std::vector<GenerationClip> load_generation_clips(const DataSources& sources, co
       }
       return fit(std::move(t));
     };
-    g.main = track(Role::MainAgent, ma.speaker_id);
-    g.interlocutor = track(Role::Interlocutor, il.speaker_id);
+    g.main = track(Role::MainAgent, speaker_index(sources, split, prefix, ma.speaker_id));
+    g.interlocutor = track(Role::Interlocutor, speaker_index(sources, split, prefix, il.speaker_id));
+    prepare_track(g.main, sources);
+    prepare_track(g.interlocutor, sources);
     out.push_back(std::move(g));
   }
   return out;

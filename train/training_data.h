@@ -28,17 +28,33 @@ struct DataSources {
   fs::path audio_cache;    // train.audio_cache (default: the motion cache)
   fs::path text_cache;     // train.text_cache (default: the motion cache)
   bool use_audio = true, use_text = true;
-  bool swap_roles = true;              // data.swap_roles
+  bool swap_roles = false;             // data.swap_roles
+  int64_t speaker_id_offset = 1;       // data.speaker_id_offset: model speaker index = metadata id - this
   std::vector<std::string> exclude;    // data.exclude
+  // Input standardisation (data/feature_stats.h), applied to every track loaded; unset = none.
+  std::optional<motion::Normalizer> audio_stats, text_stats;
+  // model.lookahead: frame t is given the features of frame t + lookahead (docs/method.md
+  // "Look-ahead"); 0 = the paper's causal model.
+  int64_t lookahead = 0;
   static DataSources from_config(const config::Config& cfg, bool use_audio, bool use_text);
 };
+
+// What every track goes through before it reaches the model, in training, generation and
+// animation alike: the look-ahead shift (the last `lookahead` frames repeat the last audio row
+// and have no word), then (x - mean) / std of the audio rows and word vectors with the statistics
+// that are set (frames without a word stay zero: they are not word vectors).
+void prepare_track(SpeakerTrack& track, const DataSources& sources);
+
+// Where a run keeps its standardisation statistics: the files of data/feature_stats.h inside it.
+// `load_run_standardisation` reads what the run's config says it was trained with.
+void load_run_standardisation(DataSources& sources, const config::Config& run_cfg, const fs::path& run_dir);
 
 struct TrainingData {
   std::vector<TrainingClip> clips;
   motion::Normalizer normalizer;       // from the motion cache (fitted on trn)
   motion::Skeleton skeleton;
   int64_t audio_dim = 0, text_dim = 0, pose_dim = 0;
-  int64_t max_speaker = -1;            // largest speaker id seen
+  int64_t max_speaker = -1;            // largest speaker index seen (metadata id - speaker_id_offset)
   double fps = 30.0;
 };
 

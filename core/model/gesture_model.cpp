@@ -12,6 +12,7 @@ GestureModelImpl::GestureModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   fusion = register_module("fusion", FeatureFusion(cfg));
   transformer = register_module("transformer", TransformerXL(cfg));
   head = register_module("head", torch::nn::Linear(cfg.d_model, cfg.pose_dim));
+  output_mask = register_buffer("output_mask", torch::ones({cfg.pose_dim}));
 }
 
 torch::Tensor GestureModelImpl::embed(const SpeakerInputs& in, const torch::Tensor& clip_ids, const char* who) {
@@ -48,7 +49,7 @@ SegmentOutput GestureModelImpl::forward(const SpeakerInputs& main, const Speaker
   const auto x_main = embed(main, clip_ids, "main agent");
   const auto x_inter = cfg_.n_cross_layers > 0 ? embed(interlocutor, clip_ids, "interlocutor") : torch::Tensor();
   auto out = transformer(x_main, x_inter, clip_ids, memory);
-  return {head(out.hidden), std::move(out.memory)};
+  return {head(out.hidden) * output_mask, std::move(out.memory)};
 }
 
 double GestureModelImpl::flops_per_frame(bool training, int64_t batch) const {

@@ -22,6 +22,10 @@
 //   transformer.cross_layers.<c>.attention.{r_net,o_net}.weight, .layer_norm.{weight,bias}
 //   transformer.cross_layers.<c>.feed_forward.*                (as in the self layers)
 //   head.{weight,bias}                                         (pose_dim, d), (pose_dim)
+//   output_mask                                                (pose_dim) buffer: 1 for the dimensions that
+//                                                              vary in the training data, 0 for constant ones
+//                                                              (their prediction is exactly the training value;
+//                                                              docs/method.md "Constant pose dimensions")
 // (UEA's names: feature_embedding = the fusion projection, encoder_layers = self_layers,
 // decoder_layers = cross_layers, dec_attn = attention, pos_ff.CoreNet.0/3 = linear1/linear2,
 // decoder = head.) Head counts and sizes are layer-independent.
@@ -67,6 +71,7 @@ class GestureModelImpl : public torch::nn::Module {
   FeatureFusion fusion{nullptr};
   TransformerXL transformer{nullptr};
   torch::nn::Linear head{nullptr};
+  torch::Tensor output_mask;   // (pose_dim), multiplies the head's output; all ones until the trainer sets it
 
  private:
   torch::Tensor embed(const SpeakerInputs& in, const torch::Tensor& clip_ids, const char* who);

@@ -24,6 +24,10 @@ ModelConfig ModelConfig::from_config(const config::Config& cfg) {
   m.seg_len = cfg.get_int("model.seg_len");
   m.mem_len = cfg.get_int("model.mem_len");
   m.cross_memory = cfg.get_string("model.cross_memory");
+  const std::string span = cfg.get_string("model.attention_span");
+  if (span == "xl") m.attention_span = AttentionSpan::TransformerXL;
+  else if (span == "window") m.attention_span = AttentionSpan::SlidingWindow;
+  else throw Error("config key 'model.attention_span': expected xl or window, got '" + span + "'");
   m.fusion_causal = cfg.get_bool("model.fusion_causal");
   m.init_std = cfg.get_double("model.init_std");
   m.validate();

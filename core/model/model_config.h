@@ -26,7 +26,12 @@ struct ModelConfig {
   double dropout = 0.2;
   double dropatt = 0.0;           // dropout on attention probabilities
   int64_t seg_len = 90;           // W: frames per segment (one model call)
-  int64_t mem_len = 180;          // cached frames of memory; also the attention span
+  int64_t mem_len = 180;          // cached frames of memory
+  // Which keys a query sees (docs/method.md "Attention span"): Transformer-XL's span ("xl":
+  // all memory frames and the segment up to itself) or a sliding window ("window": at most
+  // mem_len frames back, the behaviour of llanim before 2026-12).
+  enum class AttentionSpan { TransformerXL, SlidingWindow };
+  AttentionSpan attention_span = AttentionSpan::TransformerXL;
   // Memory of the first cross layer: "main" (the UEA release: the main agent's encoder output,
   // so memory keys come from the main agent and current keys from the interlocutor) or
   // "interlocutor" (the interlocutor's own projected input, one timeline for keys and values).
@@ -42,6 +47,8 @@ struct ModelConfig {
   bool uses_text() const { return variant != "audio"; }
   bool uses_audio() const { return variant != "text"; }
   int64_t n_layers() const { return n_self_layers + n_cross_layers; }
+  // attention_mask's window: -1 for Transformer-XL's span, mem_len for the sliding window.
+  int64_t attention_window() const { return attention_span == AttentionSpan::TransformerXL ? -1 : mem_len; }
 };
 
 }  // namespace llanim::model

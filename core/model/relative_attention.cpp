@@ -21,7 +21,7 @@ torch::Tensor rel_shift(const torch::Tensor& x) {
   return flat.view(lead);
 }
 
-torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tensor& key_clip, int64_t mem_len) {
+torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tensor& key_clip, int64_t window) {
   if (query_clip.dim() != 2 || key_clip.dim() != 2 || query_clip.size(0) != key_clip.size(0) ||
       query_clip.size(1) > key_clip.size(1))
     throw Error("attention_mask: expected query clips (B, Q) and key clips (B, K >= Q), got " +
@@ -31,9 +31,9 @@ torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tenso
   const auto pos_q = torch::arange(K - Q, K, opts).unsqueeze(1);   // (Q, 1) key position of each query
   const auto pos_k = torch::arange(0, K, opts).unsqueeze(0);       // (1, K)
   const auto dist = pos_q - pos_k;                                  // (Q, K)
-  const auto window = (dist >= 0).logical_and(dist <= mem_len);     // (Q, K)
+  const auto visible = window >= 0 ? (dist >= 0).logical_and(dist <= window) : dist >= 0;   // (Q, K)
   const auto same_clip = query_clip.unsqueeze(2).eq(key_clip.unsqueeze(1));   // (B, Q, K)
-  return same_clip.logical_and(window.unsqueeze(0));
+  return same_clip.logical_and(visible.unsqueeze(0));
 }
 
 torch::Tensor relative_attention_reference(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,

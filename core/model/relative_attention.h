@@ -18,10 +18,13 @@ namespace llanim::model {
 torch::Tensor rel_shift(const torch::Tensor& x);
 
 // query_clip: (B, Q), key_clip: (B, K) int64 clip ids, the queries being the last Q key frames.
-// -> (B, Q, K) bool: key j visible from query i iff j <= K - Q + i (no future), the distance
-// K - Q + i - j <= mem_len, and the clip ids match (memory of another clip is masked, also where
-// a stream crosses a clip boundary mid-segment).
-torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tensor& key_clip, int64_t mem_len);
+// -> (B, Q, K) bool: key j visible from query i iff j <= K - Q + i (no future), the clip ids
+// match (memory of another clip is masked, also where a stream crosses a clip boundary
+// mid-segment) and, with window >= 0, the distance K - Q + i - j <= window. window < 0 is
+// Transformer-XL's span (docs/method.md "Attention span"): every memory frame is visible to every
+// query of the segment, as `triu(ones(Q, K), 1 + M)` masks it; window = mem_len is the sliding
+// window (each query sees at most mem_len frames back).
+torch::Tensor attention_mask(const torch::Tensor& query_clip, const torch::Tensor& key_clip, int64_t window);
 
 // The relative attention in plain tensor ops (einsum-like products, rel_shift, masked softmax):
 // the reference the fused kernel is tested against. Arguments as fused_relative_attention.

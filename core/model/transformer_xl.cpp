@@ -62,7 +62,7 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
   const bool use_cache = inference && static_cast<int64_t>(memory.kv.size()) == n_self + n_cross;
 
   const auto key_clip = M > 0 ? torch::cat({memory.clip_ids, clip_ids}, 1) : clip_ids;
-  const auto mask = attention_mask(clip_ids, key_clip, cfg_.mem_len);              // (B, W, K)
+  const auto mask = attention_mask(clip_ids, key_clip, cfg_.attention_window());    // (B, W, K)
   const auto r_emb = model::dropout(position_table(K, main.options()), cfg_.dropout, train);  // (K + 1, d)
 
   const auto mem_of = [&](int64_t l) { return M > 0 ? memory.hidden[l] : torch::Tensor(); };

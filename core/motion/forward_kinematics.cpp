@@ -69,35 +69,57 @@ torch::Tensor forward_kinematics(const KinematicTree& tree, const torch::Tensor&
   const auto dtype = torch::promote_types(local_rot.scalar_type(), translation.scalar_type());
   const auto Rl = local_rot.to(dtype), t = translation.to(dtype);
 
-  // World rotations are only needed for joints with children (not for end sites).
-  std::vector<char> has_children(J, 0);
-  for (int64_t j = 0; j < J; ++j)
-    if (tree.parents[j] >= 0) has_children[tree.parents[j]] = 1;
-
-  // Joint-major copies make every per-joint slice contiguous for the small batched matmuls.
-  const auto Rj = Rl.movedim(-3, 0).contiguous();                 // (J, ..., 3, 3)
-  const auto tj = t.movedim(-2, 0).unsqueeze(-1).contiguous();    // (J, ..., 3, 1)
-  // Per-joint results are gathered in vectors and stacked once: no in-place writes into a
-  // shared tensor, so autograd sees a plain DAG.
-  std::vector<torch::Tensor> Rw(J), p(J);
+  // Joints by depth: level 0 is the root, level d the children of level d - 1. Each level is one
+  // batched product over its joints, so the autograd graph has a few nodes per level rather than
+  // per joint (the GENEA skeleton: 110 joints in 14 levels), which made the training loss's
+  // forward kinematics about 5x cheaper.
+  std::vector<int64_t> depth(J, 0), slot(J, 0);
+  std::vector<std::vector<int64_t>> members;
   for (int64_t j = 0; j < J; ++j) {
     const int par = tree.parents[j];
-    if (par < 0) {
-      p[j] = tj[j];
-      if (has_children[j]) Rw[j] = Rj[j];
-    } else {
-      p[j] = p[par] + torch::matmul(Rw[par], tj[j]);
-      if (has_children[j]) Rw[j] = torch::matmul(Rw[par], Rj[j]);
-    }
+    depth[j] = par < 0 ? 0 : depth[par] + 1;
+    if (static_cast<int64_t>(members.size()) <= depth[j]) members.resize(depth[j] + 1);
+    slot[j] = static_cast<int64_t>(members[depth[j]].size());
+    members[depth[j]].push_back(j);
   }
-  // The root's p may have fewer leading dims than the others when translation broadcasts.
-  const auto shape = at::infer_size(Rl.sizes().slice(0, Rl.dim() - 3),
-                                    t.sizes().slice(0, t.dim() - 2));
-  std::vector<int64_t> full(shape.begin(), shape.end());
-  full.push_back(3);
-  full.push_back(1);
-  for (auto& x : p) x = x.expand(full);
-  return torch::stack(p, -3).squeeze(-1);
+  // The root's translation may have fewer leading dims than the rotations: broadcast first.
+  const auto shape = at::infer_size(Rl.sizes().slice(0, Rl.dim() - 3), t.sizes().slice(0, t.dim() - 2));
+  std::vector<int64_t> rot_shape{J}, pos_shape{J};
+  rot_shape.insert(rot_shape.end(), shape.begin(), shape.end());
+  pos_shape.insert(pos_shape.end(), shape.begin(), shape.end());
+  rot_shape.insert(rot_shape.end(), {3, 3});
+  pos_shape.insert(pos_shape.end(), {3, 1});
+  // Leading dims are right-aligned (broadcasting): insert the missing ones after the joint axis.
+  const auto joint_major = [&](torch::Tensor x, int64_t tail) {
+    x = x.movedim(-1 - tail, 0);   // (J, lead..., tail dims)
+    for (int64_t k = x.dim() - 1 - tail; k < static_cast<int64_t>(shape.size()); ++k) x = x.unsqueeze(1);
+    return x;
+  };
+  const auto Rj = joint_major(Rl, 2).expand(rot_shape);                    // (J, ..., 3, 3)
+  const auto tj = joint_major(t.unsqueeze(-1), 2).expand(pos_shape);       // (J, ..., 3, 1)
+  const auto index = [](const std::vector<int64_t>& v) { return torch::tensor(v, torch::kInt64); };
+  std::vector<torch::Tensor> Rw, p;   // per level: world rotations and positions of its joints
+  std::vector<int64_t> order;         // joint of each row of cat(p)
+  for (size_t d = 0; d < members.size(); ++d) {
+    const auto idx = index(members[d]).to(Rl.device());
+    const auto R = Rj.index_select(0, idx), tr = tj.index_select(0, idx);
+    if (d == 0) {
+      p.push_back(tr);
+      Rw.push_back(R);
+    } else {
+      std::vector<int64_t> parent_slot;
+      for (const int64_t j : members[d]) parent_slot.push_back(slot[tree.parents[j]]);
+      const auto pidx = index(parent_slot).to(Rl.device());
+      const auto Rp = Rw[d - 1].index_select(0, pidx);
+      p.push_back(p[d - 1].index_select(0, pidx) + torch::matmul(Rp, tr));
+      Rw.push_back(torch::matmul(Rp, R));
+    }
+    order.insert(order.end(), members[d].begin(), members[d].end());
+  }
+  std::vector<int64_t> row_of(J);
+  for (int64_t r = 0; r < J; ++r) row_of[order[r]] = r;
+  const auto all = torch::cat(p, 0).index_select(0, index(row_of).to(Rl.device()));   // (J, ..., 3, 1)
+  return all.squeeze(-1).movedim(0, -2);
 }
 
 std::pair<torch::Tensor, torch::Tensor> bvh_local_transforms(const BvhMotion& motion) {

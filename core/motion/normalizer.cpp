@@ -105,6 +105,12 @@ Normalizer Normalizer::Accumulator::finish() const {
   return n;
 }
 
+Normalizer Normalizer::with_min_scale(double floor) const {
+  Normalizer n = *this;
+  if (n.scale_.defined()) n.scale_ = n.scale_.clamp_min(floor);
+  return n;
+}
+
 torch::Tensor Normalizer::normalize(const torch::Tensor& x) const {
   if (!center_.defined()) throw Error("Normalizer::normalize: the normalizer was not fitted");
   if (x.dim() < 1 || x.size(-1) != dim())

@@ -29,6 +29,10 @@ class Normalizer {
     int64_t count_ = 0;
   };
 
+  // A copy whose scales are at least `floor` (so a nearly constant dimension is not blown up
+  // into unit-variance noise).
+  Normalizer with_min_scale(double floor) const;
+
   // x: (..., D) -> same shape.
   torch::Tensor normalize(const torch::Tensor& x) const;
   torch::Tensor denormalize(const torch::Tensor& x) const;

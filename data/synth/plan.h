@@ -19,7 +19,7 @@ struct SynthOptions {
   uint64_t seed = 7;
   int sample_rate = 16000;
   double turn_min = 2.0, turn_max = 6.0;  // seconds per speaking turn
-  double trigger_rate = 0.12;  // chance that a word comes from the gesture lexicon
+  double trigger_rate = 0.3;   // chance that a word comes from the gesture lexicon
   double stress_rate = 0.35;   // chance that a filler word is stressed (beat + sharp onset)
   double laugh_rate = 0.03;    // chance that a word slot is laughter `###`
   double pair_rate = 0.08;     // chance that a transcript line holds two words

@@ -46,9 +46,13 @@ std::string tsv_text(const RolePlan& rp) {
   return out;
 }
 
+// The speaker id written to metadata.csv and the manifest: 1-based, as GENEA 2023's ids are
+// (docs/data.md "Speaker ids"), so `data.speaker_id_offset: 1` maps both corpora alike.
+int metadata_id(const SpeakerStyle& s) { return s.id + 1; }
+
 json role_manifest(const RolePlan& rp, bool has_bvh) {
   json r;
-  r["speaker"] = rp.style.id;
+  r["speaker"] = metadata_id(rp.style);
   r["has_fingers"] = rp.style.has_fingers;
   r["left_handed"] = rp.style.left_handed;
   r["bvh"] = has_bvh;
@@ -80,7 +84,7 @@ json role_manifest(const RolePlan& rp, bool has_bvh) {
 }
 
 json style_manifest(const SpeakerStyle& s) {
-  return json{{"id", s.id},          {"amplitude", ms3(s.amplitude)}, {"tempo", ms3(s.tempo)},
+  return json{{"id", metadata_id(s)}, {"amplitude", ms3(s.amplitude)}, {"tempo", ms3(s.tempo)},
               {"f0", ms3(s.f0)},      {"sway", ms3(s.sway)},           {"left_handed", s.left_handed},
               {"has_fingers", s.has_fingers}};
 }
@@ -201,8 +205,8 @@ CorpusSummary write_corpus(const fs::path& out_arg, const SynthOptions& opt, boo
       }
       const RolePlan& ma = cp.roles[kMainAgent];
       const RolePlan& il = cp.roles[kInterlocutor];
-      rows[k] = cp.prefix + "," + std::to_string(ma.style.id) + "," + finger_flag(ma.style.has_fingers) +
-                "," + std::to_string(il.style.id) + "," + finger_flag(il.style.has_fingers) + "\n";
+      rows[k] = cp.prefix + "," + std::to_string(metadata_id(ma.style)) + "," + finger_flag(ma.style.has_fingers) +
+                "," + std::to_string(metadata_id(il.style)) + "," + finger_flag(il.style.has_fingers) + "\n";
       entries[k] = clip_manifest(cp, opt);
     };
 

@@ -12,6 +12,10 @@
 #include <cstdio>
 #include <fstream>
 
+#include <unistd.h>
+
+#include <ATen/Parallel.h>
+
 #include <spdlog/spdlog.h>
 
 #include "apps/llanim/command.h"
@@ -50,6 +54,65 @@ bool run_finished(const fs::path& run) {
   const fs::path last = train::resolve_checkpoint(run, "last");
   const auto j = nlohmann::json::parse(fs_util::read_file(last / "state.json"));
   return j.at("epoch").get<int64_t>() >= cfg.get_int("train.epochs");
+}
+
+// "best = step-00001800 (epoch 12, train.select: last)": the checkpoint a run is generated from.
+std::string describe_checkpoint(const fs::path& run, const std::string& which) {
+  const fs::path dir = train::resolve_checkpoint(run, which);
+  const auto cfg = train::load_run_config(run);
+  const auto j = nlohmann::json::parse(fs_util::read_file(dir / "state.json"));
+  return which + " = " + dir.filename().string() + " (epoch " + std::to_string(j.at("epoch").get<int64_t>()) +
+         ", train.select: " + cfg.get_string("train.select") + ")";
+}
+
+std::string shell_quoted(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+// One run to train in a child process (sweep.jobs > 1): `llanim --threads T train ...` with its
+// output in <run>.train-output.log beside the run directory.
+struct TrainJob {
+  std::string name;
+  fs::path run, config_file, log;
+  bool resume = false;
+  FILE* pipe = nullptr;
+};
+
+// Trains the jobs `jobs` at a time, each in a child process of this executable with `threads`
+// threads (training is many small operators: two single-threaded processes get more out of two
+// cores than one process with two threads). Error naming the run and its log when one fails.
+void train_in_parallel(std::vector<TrainJob>& todo, int64_t jobs, int64_t threads, bool quiet) {
+  char exe[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", exe, sizeof exe - 1);
+  if (n <= 0) throw Error("sweep: cannot find this executable (/proc/self/exe) to start the training jobs");
+  exe[n] = '\0';
+  std::string failures;
+  for (size_t first = 0; first < todo.size(); first += static_cast<size_t>(jobs)) {
+    const size_t last = std::min(todo.size(), first + static_cast<size_t>(jobs));
+    for (size_t i = first; i < last; ++i) {
+      TrainJob& j = todo[i];
+      const std::string what = j.resume ? "--resume " + shell_quoted(j.run.string())
+                                        : "--config " + shell_quoted(j.config_file.string());
+      const std::string cmd = shell_quoted(exe) + " --threads " + std::to_string(threads) + " train " + what +
+                              " --quiet > " + shell_quoted(j.log.string()) + " 2>&1";
+      spdlog::info("sweep: {} {} in a child process ({} thread{}), output in {}", j.resume ? "resuming" : "training",
+                   j.name, threads, threads == 1 ? "" : "s", j.log.string());
+      j.pipe = ::popen(cmd.c_str(), "r");
+      if (!j.pipe) throw Error("sweep: cannot start the training of " + j.name);
+    }
+    for (size_t i = first; i < last; ++i) {
+      TrainJob& j = todo[i];
+      char buf[256];
+      while (std::fread(buf, 1, sizeof buf, j.pipe) > 0) {
+      }
+      const int st = ::pclose(j.pipe);
+      if (st != 0) failures += "\n  " + j.name + ": training failed (exit status " + std::to_string(st) + "); see " + j.log.string();
+      else if (!quiet) spdlog::info("sweep: {} trained", j.name);
+    }
+    if (!failures.empty()) throw Error("sweep: a training job failed:" + failures);
+  }
 }
 
 std::string fmt_metric(const eval::Metric& m, int digits) {
@@ -118,34 +181,65 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     }
     cfg.save(out / "config.yaml");
 
-    std::vector<eval::EvaluationReport> reports;
-    std::vector<std::string> row_variant;
-    std::vector<int64_t> row_seed;
-    for (const auto& v : variants) {
+    // Training first: with sweep.jobs > 1 the runs train side by side in child processes, then
+    // every run is generated and evaluated in this process.
+    const int64_t jobs = cfg.get_int("sweep.jobs");
+    if (jobs < 1) throw Error("config key 'sweep.jobs': must be at least 1, got " + std::to_string(jobs));
+    std::vector<TrainJob> todo;
+    for (const auto& v : variants)
       for (int64_t seed : seeds) {
         const std::string name = v + "-seed" + std::to_string(seed);
         const fs::path run = out / name;
+        if (run_finished(run)) {
+          spdlog::info("sweep: {} already trained", name);
+          continue;
+        }
         config::Config rc = cfg;
         rc.set("model.variant=" + v);
         rc.set("runtime.seed=" + std::to_string(seed));
         rc.set("train.out=" + yaml_quoted(run.string()));
-        train::TrainRequest req;
-        req.run_dir = run;
-        req.progress = !args->quiet;
-        if (run_finished(run)) {
-          spdlog::info("sweep: {} already trained", name);
-        } else {
-          req.resume = fs::exists(run / "checkpoints" / "last");
+        TrainJob j;
+        j.name = name;
+        j.run = run;
+        j.resume = fs::exists(run / "checkpoints" / "last");
+        if (jobs == 1) {
+          train::TrainRequest req;
+          req.run_dir = run;
+          req.progress = !args->quiet;
+          req.resume = j.resume;
           spdlog::info("sweep: {} {}", req.resume ? "resuming" : "training", name);
           train::train(req.resume ? train::load_run_config(run) : rc, req);
+          continue;
         }
+        j.config_file = out / (name + ".config.yaml");
+        j.log = out / (name + ".train-output.log");
+        if (!j.resume) rc.save(j.config_file);
+        todo.push_back(std::move(j));
+      }
+    if (!todo.empty()) {
+      const int64_t threads = std::max<int64_t>(1, static_cast<int64_t>(at::get_num_threads()) / jobs);
+      train_in_parallel(todo, jobs, threads, args->quiet);
+      for (const auto& j : todo) fs::remove(j.config_file);
+    }
+
+    std::vector<eval::EvaluationReport> reports;
+    std::vector<std::string> row_variant;
+    std::vector<int64_t> row_seed;
+    std::vector<std::string> row_checkpoint;      // which checkpoint each row was generated from, described
+    std::vector<std::string> row_checkpoint_dir;  // ... and its directory name (table.csv)
+    for (const auto& v : variants) {
+      for (int64_t seed : seeds) {
+        const std::string name = v + "-seed" + std::to_string(seed);
+        const fs::path run = out / name;
+        if (!run_finished(run)) throw Error("sweep: " + run.string() + " did not finish training");
         train::GenerateRequest g;
         g.run_dir = run;
         g.split = split;
         g.out_dir = run / "generated" / split;
         g.progress = !args->quiet;
         const auto gr = train::generate(g);
-        spdlog::info("sweep: {} generated: {}", name, gr.summary());
+        const std::string checkpoint = describe_checkpoint(run, g.checkpoint);
+        spdlog::info("sweep: {} generated from {}: {}", name, checkpoint, gr.summary());
         if (!do_eval) continue;
         eval::EvaluateOptions eo;
         eo.real_dir = real_dir;
@@ -159,6 +253,8 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         reports.push_back(std::move(report));
         row_variant.push_back(v);
         row_seed.push_back(seed);
+        row_checkpoint.push_back(checkpoint);
+        row_checkpoint_dir.push_back(train::resolve_checkpoint(run, g.checkpoint).filename().string());
       }
     }
     if (!do_eval) {
@@ -167,13 +263,19 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     }
     std::vector<const eval::EvaluationReport*> ptrs;
     for (const auto& r : reports) ptrs.push_back(&r);
-    const std::string md = "# Ablation (" + split + " split)\n\n" + eval::metrics_table_markdown(ptrs);
-    std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,clips\n";
+    std::string md = "# Ablation (" + split + " split)\n\n" + eval::metrics_table_markdown(ptrs);
+    const std::string recall = eval::recall_table_markdown(ptrs);
+    if (!recall.empty()) md += "\nSemantic-gesture recall per gesture:\n\n" + recall;
+    md += "\nCheckpoints evaluated: ";
+    for (size_t i = 0; i < reports.size(); ++i) md += (i ? "; " : "") + row_variant[i] + " " + row_checkpoint[i];
+    md += "\n";
+    std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,movement,checkpoint,clips\n";
     for (size_t i = 0; i < reports.size(); ++i) {
       const auto& r = reports[i];
       csv += row_variant[i] + "," + std::to_string(row_seed[i]) + "," + fmt_metric(r.fgd, 4) + "," +
              fmt_metric(r.fd_k, 4) + "," + fmt_metric(r.fd_g, 4) + "," + fmt_metric(r.ba, 4) + "," +
-             fmt_metric(r.semantic_recall, 4) + "," + std::to_string(r.clips.size()) + "\n";
+             fmt_metric(r.semantic_recall, 4) + "," + fmt_metric(r.movement, 4) + "," + row_checkpoint_dir[i] + "," +
+             std::to_string(r.clips.size()) + "\n";
     }
     fs_util::write_file_atomic(out / "table.md", md);
     fs_util::write_file_atomic(out / "table.csv", csv);

@@ -18,7 +18,7 @@ std::string yaml_quoted(const std::string& s) {
 struct TrainArgs {
   ConfigOptions config;
   std::string out, resume, cache;
-  int64_t stop_after = 0;
+  int64_t stop_after = 0, overfit = 0;
   bool quiet = false;
 };
 
@@ -30,6 +30,8 @@ Registrar reg("train", "Train a gesture model (config -> run directory), or resu
   sub.add_option("--cache", args->cache, "motion + feature cache (sets train.cache)");
   sub.add_option("--stop-after-steps", args->stop_after,
                  "checkpoint and stop after N optimiser steps (resume later with --resume)");
+  sub.add_option("--overfit-clips", args->overfit,
+                 "fit check: train and validate on the first N training clips only (sets train.overfit_clips)");
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args] {
     train::TrainRequest req;
@@ -50,12 +52,16 @@ Registrar reg("train", "Train a gesture model (config -> run directory), or resu
       req.run_dir = cfg.get_string("train.out");
     }
     if (!args->cache.empty()) cfg.set("train.cache=" + yaml_quoted(args->cache));
+    if (args->overfit > 0) cfg.set("train.overfit_clips=" + std::to_string(args->overfit));
     const auto r = train::train(cfg, req);
     if (!r.main_rank) return;  // rank 0 reports for a data-parallel run
     std::printf("train: %s after %lld steps (epoch %lld), last loss %.5f%s, %.0f frames/s -> %s\n",
                 r.finished ? "finished" : "stopped", (long long)r.global_step, (long long)r.epoch, r.last_loss,
                 r.best_val ? (", best validation loss " + std::to_string(*r.best_val)).c_str() : "",
                 r.frames_per_s, req.run_dir.string().c_str());
+    if (cfg.get_int("train.overfit_clips") > 0 && r.val_loss && r.static_loss)
+      std::printf("fit check: loss %.4f on the training clips = %.1f%% of a static mean pose's %.4f (rot %.4f vs %.4f)\n",
+                  *r.val_loss, 100.0 * *r.val_loss / *r.static_loss, *r.static_loss, *r.val_rot, *r.static_rot);
   });
 }, 40);
 

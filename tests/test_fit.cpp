@@ -1,0 +1,80 @@
+// Fit check (docs/training.md "Fit check"): on a tiny synthetic corpus, every variant trained with
+// the demo's configuration (configs/demo_base.yaml: the loss, inputs and optimiser the demo uses)
+// on two clips with `llanim train --overfit-clips 2` must bring its loss on those clips below a
+// third of a static mean pose's within a bounded number of steps. This is the test that the
+// models can learn at all: a model that stands still scores exactly the static pose's loss.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "core/util/fs.h"
+#include "test_util.h"
+
+namespace llanim {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::run_llanim;
+
+class FitCheck : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    root_ = new testing::ScratchDir();
+    auto run = [](const std::string& args) {
+      const auto r = run_llanim("--threads 2 " + args);
+      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
+    };
+    const std::string c = (*root_ / "corpus").string(), k = cache().string();
+    run("synth --out " + c + " --set synth.clips=2 --set synth.seconds=8 --set synth.speakers=1");
+    run("prepare --data " + c + " --out " + k);
+    run("embed-audio --data " + c + " --out " + k + " --quiet");
+    run("make-tiny-llm --data " + c + " --out " + (*root_ / "tiny").string());
+    run("embed-text --model " + (*root_ / "tiny").string() + " --data " + c + " --out " + k);
+  }
+  static void TearDownTestSuite() {
+    delete root_;
+    root_ = nullptr;
+  }
+  static fs::path cache() { return *root_ / "cache"; }
+  static testing::ScratchDir* root_;
+};
+testing::ScratchDir* FitCheck::root_ = nullptr;
+
+// The last validation line of a run's metrics.jsonl.
+nlohmann::json last_validation(const fs::path& run) {
+  std::istringstream in(fs_util::read_file(run / "metrics.jsonl"));
+  std::string line;
+  nlohmann::json last;
+  while (std::getline(in, line))
+    if (line.find("\"val_loss\"") != std::string::npos) last = nlohmann::json::parse(line);
+  return last;
+}
+
+TEST_F(FitCheck, EveryVariantFallsBelowAThirdOfAStaticPose) {
+  for (const std::string variant : {"audio", "text", "concat", "cross"}) {
+    SCOPED_TRACE(variant);
+    const fs::path run = *root_ / ("fit-" + variant);
+    // --overfit-clips 2 takes the first clip and its role-swapped copy: 2 x 240 frames = 4 steps
+    // of 4 x 30 frames per epoch, 80 epochs = 320 steps at a constant learning rate. (Measured:
+    // after 600 steps every variant is at 1-2% of the static pose's loss.)
+    const auto r = run_llanim("--threads 2 train --config " + std::string(LLANIM_SOURCE_DIR) +
+                              "/configs/demo_base.yaml --cache " + cache().string() + " --out " + run.string() +
+                              " --overfit-clips 2 --set model.variant=" + variant +
+                              " --set model.text_dim=0 --set model.audio_dim=0 --set train.batch=4"
+                              " --set train.epochs=80 --set train.val_every=80 --set train.warmup=20 --set train.schedule=constant --quiet");
+    ASSERT_EQ(r.status, 0) << r.output;
+    EXPECT_NE(r.output.find("fit check: loss"), std::string::npos) << r.output;
+    const auto v = last_validation(run);
+    ASSERT_TRUE(v.contains("static_loss")) << v.dump();
+    const double loss = v.at("val_loss").get<double>(), still = v.at("static_loss").get<double>();
+    EXPECT_LT(loss, still / 3.0) << variant << ": loss " << loss << " against a static pose's " << still;
+    // The motion-bearing terms fit too, not only the pose's mean.
+    EXPECT_LT(v.at("val_pos").get<double>(), v.at("static_pos").get<double>() / 3.0) << v.dump();
+  }
+}
+
+}  // namespace
+}  // namespace llanim
