@@ -58,13 +58,14 @@ TEST_F(FitCheck, EveryVariantFallsBelowAThirdOfAStaticPose) {
     SCOPED_TRACE(variant);
     const fs::path run = *root_ / ("fit-" + variant);
     // --overfit-clips 2 takes the first clip and its role-swapped copy: 2 x 240 frames = 4 steps
-    // of 4 x 30 frames per epoch, 80 epochs = 320 steps at a constant learning rate. (Measured:
-    // after 600 steps every variant is at 1-2% of the static pose's loss.)
-    const auto r = run_llanim("--threads 2 train --config " + std::string(LLANIM_SOURCE_DIR) +
+    // of 4 x 30 frames per epoch, 60 epochs = 240 steps at a constant learning rate. (Measured:
+    // after 240 steps 5-13% of the static pose's loss, after 600 steps 1-2%.) One thread: the
+    // test runs beside others.
+    const auto r = run_llanim("--threads 1 train --config " + std::string(LLANIM_SOURCE_DIR) +
                               "/configs/demo_base.yaml --cache " + cache().string() + " --out " + run.string() +
                               " --overfit-clips 2 --set model.variant=" + variant +
                               " --set model.text_dim=0 --set model.audio_dim=0 --set train.batch=4"
-                              " --set train.epochs=80 --set train.val_every=80 --set train.warmup=20 --set train.schedule=constant --quiet");
+                              " --set train.epochs=60 --set train.val_every=60 --set train.warmup=20 --set train.schedule=constant --quiet");
     ASSERT_EQ(r.status, 0) << r.output;
     EXPECT_NE(r.output.find("fit check: loss"), std::string::npos) << r.output;
     const auto v = last_validation(run);

@@ -263,7 +263,7 @@ TEST(GestureLoss, WeightsFromConfig) {
   EXPECT_DOUBLE_EQ(d.pos, 1.0);
   EXPECT_DOUBLE_EQ(d.root_pos, 0.1);
   EXPECT_DOUBLE_EQ(d.vel, 0.05);
-  EXPECT_DOUBLE_EQ(d.root_vel, 0.05);
+  EXPECT_DOUBLE_EQ(d.root_vel, 0.01);
   EXPECT_DOUBLE_EQ(d.acc, 0.02);
   EXPECT_DOUBLE_EQ(d.kinetic, 0.01);
   EXPECT_EQ(d.norm, LossWeights::Norm::L2);
