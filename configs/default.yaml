@@ -212,7 +212,7 @@ model:                    # the cross-attentive Transformer-XL (SPEC 1, 2); defa
                           # model can start a gesture before its word (0 = the paper's causal model)
   init_std: 0.02          # r_w_bias and r_r_bias are drawn from N(0, init_std)
 
-loss:                     # L1 geometric and kinetic loss (SPEC 1, 2); positions in cm, differences per frame
+loss:                     # geometric and kinetic loss (docs/method.md "Loss"); positions in cm, differences per frame
                           # Every term trains. With scale: static each term is 1 for a still mean pose, so the
                           # weights are relative importances; the measurements behind these defaults (and why
                           # the paper's L1 with the UEA weights left the demo's models still) are in
