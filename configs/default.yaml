@@ -5,7 +5,8 @@
 # start from another config (relative to the file).
 
 runtime:
-  threads: 0              # LibTorch intra-op threads; 0 = all cores. `--threads N` overrides.
+  threads: 0              # LibTorch intra-op threads; 0 = as many as cores are free (re-checked every 2 s while
+                          # training, generating, embedding; docs/performance.md). `--threads N` overrides.
   seed: 1                 # global random seed
   device: cpu             # cpu | cuda (training; cuda needs a build against a CUDA LibTorch, README "Scaling out")
   dtype: float32          # float32 | float64: training precision (float64 for reference checks; 2-3x slower)

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <random>
+#include <sstream>
 
 #include "core/config/config.h"
 #include "core/model/gesture_model.h"
@@ -342,12 +343,19 @@ TEST(FusedAdamW, MatchesLibTorchAdamW) {
   const auto opts = torch::optim::AdamWOptions(1e-2).weight_decay(0.05).betas({0.8, 0.95}).eps(1e-6);
   torch::optim::AdamW reference(a, opts);
   FusedAdamW fused(b, opts);
+  // As the trainer runs it (train/trainer.cpp): the learning rate set on the param group before
+  // every step (warm-up and cosine schedules).
+  const auto set_lr = [](torch::optim::Optimizer& o, double lr) {
+    for (auto& g : o.param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
+  };
   for (int step = 0; step < 5; ++step) {
     for (size_t i = 0; i < a.size(); ++i) {
       const auto g = torch::randn_like(a[i]) * static_cast<double>(i + 1);
       a[i].mutable_grad() = g.clone();
       b[i].mutable_grad() = g.clone();
     }
+    set_lr(reference, 1e-2 * (step + 1) / 5.0);
+    set_lr(fused, 1e-2 * (step + 1) / 5.0);
     reference.step();
     fused.step();
   }
@@ -363,6 +371,40 @@ TEST(FusedAdamW, MatchesLibTorchAdamW) {
   const auto& ref_st =
       static_cast<torch::optim::AdamWParamState&>(*reference.state().at(c10::guts::to_string(a[0].unsafeGetTensorImpl())));
   EXPECT_TENSOR_NEAR(st.exp_avg_sq(), ref_st.exp_avg_sq(), 1e-6);
+}
+
+// A checkpoint's optimizer.pt written from FusedAdamW continues in LibTorch's AdamW and back
+// (runs trained before the trainer used FusedAdamW resume with it).
+TEST(FusedAdamW, OptimizerStateIsInterchangeableWithLibTorchs) {
+  torch::manual_seed(9);
+  auto p = torch::randn({64, 3}, torch::kFloat64).requires_grad_(true);
+  auto q = p.detach().clone().requires_grad_(true);
+  const auto opts = torch::optim::AdamWOptions(3e-3).weight_decay(0.01);
+  FusedAdamW fused({p}, opts);
+  torch::optim::AdamW plain({q}, opts);
+  for (int step = 0; step < 3; ++step) {
+    const auto g = torch::randn_like(p);
+    p.mutable_grad() = g.clone();
+    q.mutable_grad() = g.clone();
+    fused.step();
+    plain.step();
+  }
+  // Swap: LibTorch's AdamW takes FusedAdamW's state and vice versa.
+  std::stringstream from_fused, from_plain;
+  torch::save(fused, from_fused);
+  torch::save(plain, from_plain);
+  torch::optim::AdamW plain_resumed({p}, opts);
+  FusedAdamW fused_resumed({q}, opts);
+  torch::load(plain_resumed, from_fused);
+  torch::load(fused_resumed, from_plain);
+  for (int step = 0; step < 2; ++step) {
+    const auto g = torch::randn_like(p);
+    p.mutable_grad() = g.clone();
+    q.mutable_grad() = g.clone();
+    plain_resumed.step();
+    fused_resumed.step();
+  }
+  EXPECT_TENSOR_NEAR(p, q, 1e-12);
 }
 
 }  // namespace

@@ -473,7 +473,7 @@ TEST(ModelConfig, DefaultsAndShippedConfigs) {
 }
 
 TEST(ModelConfig, FlopsPerFrameAtThePaperSize) {
-  // SPEC 7: about 0.8 GFLOP per training frame at the LLAnimation shape.
+  // docs/performance.md: about 0.8 GFLOP per training frame at the LLAnimation shape.
   ModelConfig c;
   c.variant = "text";
   const double train = flops_per_frame(c, true, 4), infer = flops_per_frame(c, false, 4);

@@ -20,7 +20,7 @@
 #include "core/util/fs.h"
 #include "data/genea.h"
 #include "train/checkpoint.h"
-#include "train/trainer.h"
+#include "train/training_run.h"
 #include "train/training_data.h"
 
 namespace llanim::train {

@@ -1,21 +1,25 @@
-// The training loop of `llanim train`: AdamW over the stream iterator's segments with
-// Transformer-XL memory carried between segments, learning-rate schedule, gradient clipping,
-// validation every N epochs, a run directory with the resolved config, train.log, metrics.jsonl
-// and atomic checkpoints, and exact resume (weights, optimiser, RNG, iterator position and the
-// segment memory are all restored, so a resumed run ends with the same weights bit for bit).
-//
-// Run directory:
-//   config.yaml      the resolved config, feature dims filled in from the caches (a resume reads it)
-//   normalizer.*     the pose normaliser of the training cache; skeleton.bvh: its skeleton header
-//   train.log        the log of every invocation
-//   metrics.jsonl    one JSON object per logged step: {"step","epoch","loss","rot",...,"lr",
-//                    "grad_norm","frames_per_s"}; validation lines {"step","epoch","val_loss",...}
-//   checkpoints/     see train/checkpoint.h; plus memory.pt when saved mid-epoch
+// One training step of the gesture model, as `llanim train`, `llanim bench train`, the sweep and
+// the tests all run it: forward over a segment with the Transformer-XL memory carried from the
+// previous one, the loss with the previous segment's seam frames, backward, the gradient average
+// over data-parallel ranks, gradient-norm clipping and the AdamW update (FusedAdamW, tested equal
+// to LibTorch's AdamW). Also validation over a stream iterator and checkpoints of everything the
+// step carries (weights, optimiser, memory and seam). The run around it (data, schedule, logging,
+// checkpoint policy) is train/training_run.h.
 #pragma once
 
 #include <filesystem>
+#include <map>
+#include <memory>
 #include <optional>
 #include <string>
+
+#include <torch/torch.h>
+
+#include "core/model/gesture_model.h"
+#include "core/util/error.h"
+#include "train/checkpoint.h"
+#include "train/loss.h"
+#include "train/stream_iterator.h"
 
 namespace llanim::config {
 class Config;
@@ -24,6 +28,10 @@ class Config;
 namespace llanim::train {
 
 namespace fs = std::filesystem;
+
+class FusedAdamW;
+class GradientAverager;
+class ProcessGroup;
 
 struct TrainOptions {
   int64_t batch = 32;            // train.batch: streams per step
@@ -52,32 +60,80 @@ struct TrainOptions {
   double lr_at(int64_t step, int64_t total_steps) const;
 };
 
-struct TrainRequest {
-  fs::path run_dir;
-  bool resume = false;
-  // Stop (with a checkpoint) after this many optimiser steps of this invocation: an interruption
-  // on purpose, used by the resume test and for time-boxed jobs.
-  std::optional<int64_t> stop_after_steps;
-  bool progress = true;          // progress line on stderr
+// A loss term or the gradient norm of a step is NaN or Inf; thrown before the weights change.
+struct NonFiniteStep : Error {
+  using Error::Error;
 };
 
-struct TrainReport {
-  int64_t global_step = 0, epoch = 0;
-  double last_loss = 0.0;
-  std::optional<double> best_val;
-  // The last validation: total and rot of the model, and of a static mean pose on the same frames.
-  std::optional<double> val_loss, val_rot, static_loss, static_rot;
-  double seconds = 0.0, frames_per_s = 0.0;
-  bool finished = false;         // all epochs done
-  bool main_rank = true;         // rank 0 of a data-parallel run (or the only process)
+// Wall time of the parts of the last step, seconds.
+struct StepTimes {
+  double forward = 0, loss = 0, backward = 0, all_reduce = 0, optimizer = 0, total = 0;
 };
 
-// New run: `cfg` is resolved and saved as run_dir/config.yaml (run_dir must not hold a run yet).
-// Resume: `cfg` must be the run's own config (see load_run_config) and run_dir/checkpoints/last
-// must exist.
-TrainReport train(config::Config cfg, const TrainRequest& request);
+struct StepResult {
+  double loss = 0;                        // total, mean over ranks
+  std::map<std::string, double> parts;    // every term, mean over ranks
+  double grad_norm = 0;                   // global L2 norm before clipping
+  double frames = 0;                      // valid frames of the step, all ranks
+  StepTimes times;
+};
 
-// The config saved in a run directory, with optional overrides ("a.b=v").
-config::Config load_run_config(const fs::path& run_dir, const std::vector<std::string>& overrides = {});
+struct ValResult {
+  double loss = 0.0;
+  std::map<std::string, double> parts;
+  // The same terms for a static mean pose (the normalised prediction 0 = the training mean): the
+  // level a model that does not move reaches, logged as static_* (docs/training.md "Fit check").
+  double static_loss = 0.0;
+  std::map<std::string, double> static_parts;
+};
+
+class Trainer {
+ public:
+  // `net` on `device` in `dtype`; the optimiser is built here from `options` (lr is set per step).
+  Trainer(model::GestureModel net, GestureLoss loss, const TrainOptions& options, ProcessGroup& group,
+          torch::Device device, torch::ScalarType dtype);
+  ~Trainer();
+
+  // One optimiser step on segment `b` (this rank's streams; moved to the device here) at learning
+  // rate `lr`. Throws NonFiniteStep, with nothing changed, when a term or the gradient norm is not
+  // finite. (In adaptive-thread mode the model's forward lets the thread count follow the free
+  // cores first: core/model/thread_governor.h.)
+  StepResult step(Batch& b, double lr);
+  // Forgets the memory and seam frames (the streams restart at an epoch's start).
+  void start_epoch();
+  // Mean validation terms over one pass of `it` (eval mode, its own memory and seams); ranks take
+  // their shards and the sums are all-reduced.
+  ValResult validate(StreamIterator& it);
+
+  // Writes a checkpoint of the weights, optimiser and `state` to `dir` (rank 0 writes; every
+  // rank must call it, the memory is gathered). With `with_memory` the segment memory and seam
+  // frames go with it, to resume mid-epoch.
+  void save(const fs::path& dir, TrainingState state, bool with_memory);
+  // Reads a checkpoint written by save(): weights, optimiser, and this rank's shard of the memory
+  // and seam frames. Returns its state (extra tensors consumed).
+  TrainingState restore(const fs::path& dir);
+  // Every rank takes rank 0's parameters and buffers (call once, after restore if any).
+  void broadcast_from_main();
+
+  model::GestureModel& model() { return net_; }
+  const GestureLoss& loss() const { return loss_; }
+  int64_t memory_length() const { return memory_.length(); }
+
+  // The last frames of the previous segment (trainer.cpp).
+  struct Seam;
+
+ private:
+  model::GestureModel net_;
+  GestureLoss loss_;
+  TrainOptions options_;
+  ProcessGroup& group_;
+  torch::Device device_;
+  torch::ScalarType dtype_;
+  std::vector<torch::Tensor> params_;
+  std::unique_ptr<FusedAdamW> optimizer_;
+  std::unique_ptr<GradientAverager> averager_;
+  model::Memory memory_;
+  std::unique_ptr<Seam> seam_;
+};
 
 }  // namespace llanim::train

@@ -38,7 +38,8 @@ struct ConfigOptions {
 };
 void add_config_options(CLI::App& sub, ConfigOptions& opts);
 
-// Sets the LibTorch intra-op thread count (0 = all cores) and remembers it.
+// Sets the LibTorch intra-op thread count: N fixed, or 0 = as many as cores are free, re-checked
+// by long loops (core/model/thread_governor.h).
 void apply_threads(int64_t threads);
 // The thread count given with --threads, if any.
 std::optional<int64_t> threads_from_command_line();

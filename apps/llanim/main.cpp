@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/llanim/command.h"
+#include "core/model/thread_governor.h"
 #include "core/util/error.h"
 
 namespace llanim::cli {
@@ -39,9 +40,11 @@ config::Config ConfigOptions::resolve() const {
 }
 
 void apply_threads(int64_t threads) {
-  if (threads < 0) throw Error("runtime.threads: must be >= 0 (0 = all cores), got " + std::to_string(threads));
-  const int64_t n = threads == 0 ? std::max<int64_t>(1, std::thread::hardware_concurrency()) : threads;
-  torch::set_num_threads(static_cast<int>(n));
+  if (threads < 0)
+    throw Error("config key 'runtime.threads': must be >= 0 (0 = the cores other processes leave free), got " +
+                std::to_string(threads));
+  if (threads > 0) model::use_fixed_threads(static_cast<int>(threads));
+  else if (!model::adaptive_threads()) model::use_adaptive_threads();   // measured once per process
 }
 
 std::optional<int64_t> threads_from_command_line() { return g_threads_cli; }
@@ -55,7 +58,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "llanim 0.1.0");
   int64_t threads = -1;
   std::string log_level = "info";
-  app.add_option("--threads", threads, "LibTorch threads (0 = all cores; default: config runtime.threads)");
+  app.add_option("--threads", threads, "LibTorch threads (0 = as many as cores are free, re-checked while running; default: config runtime.threads)");
   app.add_option("--log-level", log_level, "trace|debug|info|warn|error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error"}));
 
@@ -74,7 +77,7 @@ int main(int argc, char** argv) {
       cli::apply_threads(threads);
       cli::g_threads_cli = threads;
     } else {
-      cli::apply_threads(0);  // all cores until a config says otherwise
+      cli::apply_threads(0);  // the free cores until a config says otherwise
     }
   });
   try {

@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "core/config/config.h"
+#include "core/model/thread_governor.h"
 #include "core/util/error.h"
 
 namespace llanim::llm {
@@ -136,6 +137,7 @@ std::vector<torch::Tensor> LlamaModel::hidden_states(const std::vector<std::vect
   const auto causal = torch::ones({max_len, max_len}, torch::kBool).triu(1);  // true above the diagonal
 
   for (int64_t l = 0; l < layer && l < c.n_layers; ++l) {
+    model::adapt_threads();   // a long forward pass follows the free cores (thread_governor.h)
     LayerWeights scratch;
     const LayerWeights& w = layer_weights(l, scratch);
     if (!resident_ && l + 1 < layer)  // read the next layer from disk while this one computes

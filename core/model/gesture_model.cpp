@@ -2,6 +2,7 @@
 // and the FLOP count used by the benchmarks.
 #include "core/model/gesture_model.h"
 
+#include "core/model/thread_governor.h"
 #include "core/util/error.h"
 
 namespace llanim::model {
@@ -46,6 +47,9 @@ SegmentOutput GestureModelImpl::forward(const SpeakerInputs& main, const Speaker
                                         const torch::Tensor& clip_ids, const Memory& memory) {
   if (!clip_ids.defined() || clip_ids.dim() != 2 || clip_ids.scalar_type() != torch::kInt64 || clip_ids.size(1) == 0)
     throw Error("model: clip_ids must be int64 (B, W) with W > 0");
+  // Training steps and generation windows follow the cores other processes leave free
+  // (runtime.threads: 0; thread_governor.h).
+  adapt_threads();
   const auto x_main = embed(main, clip_ids, "main agent");
   const auto x_inter = cfg_.n_cross_layers > 0 ? embed(interlocutor, clip_ids, "interlocutor") : torch::Tensor();
   auto out = transformer(x_main, x_inter, clip_ids, memory);

@@ -1,8 +1,22 @@
 // The `bench` parent command: one sub-subcommand per registered benchmark (see bench.h).
 #include "apps/llanim/commands/bench.h"
 
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdlib>
+
+#include <cstdio>
+#include <thread>
+
+#include <ATen/Parallel.h>
+
+#include "core/model/thread_governor.h"
+#include "core/util/cpu_load.h"
+#include "core/util/error.h"
 
 namespace llanim::cli::bench {
 
@@ -26,6 +40,42 @@ std::filesystem::path find_asset(const std::string& relative) {
   for (const auto& r : roots)
     if (fs::is_regular_file(r / relative, ec)) return r / relative;
   return {};
+}
+
+BusyProcesses::BusyProcesses(int count) {
+  for (int i = 0; i < count; ++i) {
+    const pid_t pid = ::fork();
+    if (pid < 0) throw Error("bench: cannot start a busy process (fork failed)");
+    if (pid == 0) {
+      ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+      volatile unsigned long spin = 0;
+      for (;;) spin = spin + 1;
+    }
+    pids_.push_back(pid);
+  }
+}
+
+BusyProcesses::~BusyProcesses() {
+  for (int pid : pids_) ::kill(pid, SIGKILL);
+  for (int pid : pids_) ::waitpid(pid, nullptr, 0);
+}
+
+void report_contention(int k, const std::string& unit, double idle, const std::function<double()>& measure) {
+  if (k <= 0) return;
+  const int threads_idle = at::get_num_threads();
+  double value = 0;
+  int threads = 0;
+  {
+    BusyProcesses busy(k);
+    if (model::adaptive_threads()) model::use_adaptive_threads();
+    threads = at::get_num_threads();
+    value = measure();
+  }
+  if (model::adaptive_threads()) model::use_adaptive_threads();   // back to the idle machine
+  std::printf("contended    %d busy process(es) on %d core(s): %.1f %s with %d thread(s) = %.0f%% of the idle %.1f %s "
+              "with %d thread(s) (target 40%%)\n",
+              k, sysinfo::usable_cores(), value, unit.c_str(), threads, 100.0 * value / idle, idle, unit.c_str(),
+              threads_idle);
 }
 
 namespace {

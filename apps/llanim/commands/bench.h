@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -24,5 +25,25 @@ std::vector<BenchInfo>& bench_registry();
 // ../shared/assets from the working directory, or beside the checkout that holds this
 // executable; empty when absent (benchmarks then fall back to built-in inputs).
 std::filesystem::path find_asset(const std::string& relative);
+
+// K busy processes (each spins on one core) for the lifetime of the object: the other jobs of a
+// shared machine, for `--contend K` (docs/performance.md "Shared machines"). They die with this
+// process, even when it is killed.
+class BusyProcesses {
+ public:
+  explicit BusyProcesses(int count);
+  ~BusyProcesses();
+  BusyProcesses(const BusyProcesses&) = delete;
+  BusyProcesses& operator=(const BusyProcesses&) = delete;
+
+ private:
+  std::vector<int> pids_;
+};
+
+// `--contend K` of a benchmark: runs `measure` (one timed pass of the benchmark, returning its
+// throughput in `unit`) again next to K busy processes, the thread count chosen as a command
+// started then would choose it (runtime.threads 0: a fresh look at the free cores), and prints
+// the throughput as a fraction of `idle`, measured just before in the same run.
+void report_contention(int k, const std::string& unit, double idle, const std::function<double()>& measure);
 
 }  // namespace llanim::cli::bench

@@ -2,7 +2,7 @@
 // official FGD, FD_k / FD_g, beat alignment with onset detection) on a GENEA-sized synthetic test
 // set: by default 70 one-minute clips on the real GENEA 2023 skeleton, a real and a generated BVH
 // and a 44.1 kHz WAV per clip. Frames/s counts every BVH frame read (real + generated), against
-// the official Python FGD pipeline's ~14 frames/s on this machine (SPEC 7).
+// the official Python FGD pipeline's ~14 frames/s on this machine (docs/performance.md).
 #include <sndfile.h>
 #include <unistd.h>
 
@@ -80,6 +80,7 @@ struct Args {
   double seconds = 60.0;
   int sample_rate = 44100;
   int bootstrap = 0;
+  int contend = 0;
   std::string checkpoint, header;
 };
 
@@ -92,6 +93,8 @@ BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FG
   sub.add_option("--bootstrap", a->bootstrap, "bootstrap resamples (0: none, as the Python reference)");
   sub.add_option("--checkpoint", a->checkpoint, "FGD checkpoint (default: the official one from the assets)");
   sub.add_option("--header", a->header, "BVH skeleton (default: the GENEA header from the assets)");
+  sub.add_option("--contend", a->contend, "then evaluate again next to K busy processes (fraction of the idle figure)")
+      ->check(CLI::NonNegativeNumber);
   sub.callback([a] {
     const fs::path header = a->header.empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(a->header);
     const fs::path ckpt = a->checkpoint.empty() ? find_asset("genea2023/fgd_autoencoder_30.bin") : fs::path(a->checkpoint);
@@ -133,7 +136,6 @@ BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FG
       o.name = "bench";
       o.config.set("evaluate.bootstrap.samples=" + std::to_string(a->bootstrap));
       const auto rep = eval::evaluate(o);
-      cleanup();
 
       const auto& t = rep.info["timings"];
       const auto& cpu = t["cpu_s"];
@@ -156,6 +158,11 @@ BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FG
       std::printf("total        %.2f s  %.0f frames/s  = %.0fx the Python reference (%.0f frames/s; target 100x)%s\n",
                   rep.seconds, fps, fps / kPythonFramesPerSecond, kPythonFramesPerSecond,
                   ckpt.empty() ? "  [without FGD]" : "");
+      report_contention(a->contend, "frames/s", fps, [&] {
+        const auto r = eval::evaluate(o);
+        return double(r.frames_total) / r.seconds;
+      });
+      cleanup();
     } catch (...) {
       cleanup();
       throw;

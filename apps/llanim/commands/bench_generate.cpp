@@ -23,11 +23,14 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
   auto batch = std::make_shared<int64_t>(16);
   auto windows = std::make_shared<int>(8);
   auto warmup = std::make_shared<int>(2);
+  auto contend = std::make_shared<int>(0);
   add_config_options(sub, *opts);
+  sub.add_option("--contend", *contend, "then time it again next to K busy processes (fraction of the idle figure)")
+      ->check(CLI::NonNegativeNumber);
   sub.add_option("--batch", *batch, "clips generated together")->check(CLI::PositiveNumber);
   sub.add_option("--windows", *windows, "timed windows of W frames per clip")->check(CLI::PositiveNumber);
   sub.add_option("--warmup", *warmup, "untimed windows first (fill the memory)")->check(CLI::NonNegativeNumber);
-  sub.callback([opts, batch, windows, warmup] {
+  sub.callback([opts, batch, windows, warmup, contend] {
     const auto cfg = opts->resolve();
     model::tune_cpu_runtime();
     const model::ModelConfig mc = model::ModelConfig::from_config(cfg);
@@ -47,36 +50,46 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
 
     torch::NoGradGuard no_grad;
-    model::Memory memory;
     using clock = std::chrono::steady_clock;
     std::vector<double> times;
     double cpu = 0;
-    for (int s = 0; s < *warmup + *windows; ++s) {
-      const std::clock_t cpu0 = std::clock();
-      const auto a = clock::now();
-      auto out = net->forward(main, inter, clips, memory);
-      memory = std::move(out.memory);
-      const double t = std::chrono::duration<double>(clock::now() - a).count();
-      if (s >= *warmup) {
-        times.push_back(t);
-        cpu += static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+    // One pass: `warmup` untimed and `windows` timed windows, the memory carried from a fresh start.
+    const auto run_windows = [&] {
+      model::Memory memory;
+      times.clear();
+      cpu = 0;
+      for (int s = 0; s < *warmup + *windows; ++s) {
+        const std::clock_t cpu0 = std::clock();
+        const auto a = clock::now();
+        auto out = net->forward(main, inter, clips, memory);
+        memory = std::move(out.memory);
+        const double t = std::chrono::duration<double>(clock::now() - a).count();
+        if (s >= *warmup) {
+          times.push_back(t);
+          cpu += static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
+        }
       }
-    }
+      double total = 0;
+      for (double t : times) total += t;
+      return static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
+    };
+    run_windows();
     const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     double total = 0;
     for (double t : times) total += t;
     const double fps = static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
+    const int threads = torch::get_num_threads();
     const double flops = net->flops_per_frame(false, B);
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, W %lld, memory %lld (keys/values cached)\n",
                 mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(W), static_cast<long long>(mc.mem_len));
     std::printf("threads      %d; BLAS attention kernel %s; %lld clips x %d windows after %d warm-up\n",
-                torch::get_num_threads(), model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
+                threads, model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
                 static_cast<long long>(B), *windows, *warmup);
     std::printf("window       %8.1f ms per batch of %lld x %lld frames; CPU time %.0f%% of %d thread(s) x wall time, "
                 "%.1f frames per CPU-second\n",
                 1e3 * total / static_cast<double>(times.size()), static_cast<long long>(B), static_cast<long long>(W),
-                100.0 * cpu / (total * torch::get_num_threads()), torch::get_num_threads(),
+                100.0 * cpu / (total * threads), threads,
                 static_cast<double>(B * W) * static_cast<double>(times.size()) / cpu);
     // With the caches (transformer_xl.h, relative_attention.h) no layer projects its memory or the
     // position table again; the UEA form of the first cross layer instead projects the current
@@ -93,6 +106,7 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x), "
                 "%.0f%% of the roofline\n",
                 fps, fps * done / 1e9, fps / 30.0, kTargetFps, 100.0 * fps * done / 1e9 / gemm);
+    report_contention(*contend, "frames/s", fps, run_windows);
   });
 });
 

@@ -61,6 +61,9 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
   sub.add_option("--seq", *seq, "tokens per sequence (the batch is split into such sequences)")->check(CLI::PositiveNumber)->capture_default_str();
   sub.add_option("--dtype", *dtype, "stored weights: bfloat16, float16, float32")->capture_default_str();
   sub.add_flag("--keep", *keep, "keep the temporary model directory");
+  auto contend = std::make_shared<int>(0);
+  sub.add_option("--contend", *contend, "then time the forward again next to K busy processes")
+      ->check(CLI::NonNegativeNumber);
   sub.callback([=] {
     llm::LlamaConfig c = shape_config(*shape);
     const int64_t full_layers = c.n_layers;
@@ -120,6 +123,11 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
       std::printf("peak RSS     %.2f GB during the forward pass (%.2f GB before it; limit 8 GB for the 7B shape)\n",
                   static_cast<double>(rss) / 1e9, static_cast<double>(rss0) / 1e9);
       if (!torch::isfinite(out.front()).all().item<bool>()) throw Error("bench llm: non-finite hidden states");
+      report_contention(*contend, "tokens/s", static_cast<double>(*tokens) / s, [&] {
+        const auto a = clock::now();
+        model->hidden_states(batch);
+        return static_cast<double>(*tokens) / secs(a, clock::now());
+      });
     } catch (...) {
       std::error_code ec;
       if (!*keep) fs::remove_all(dir, ec);

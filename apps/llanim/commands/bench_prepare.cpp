@@ -1,6 +1,6 @@
 // `llanim bench prepare`: speed of the prepare chain (BVH parse, forward kinematics, pose vector)
 // on a one-minute GENEA-sized clip, against the Python reference chain (pymo parsing and
-// position parameterisation) at about 14 frames/s on this machine (SPEC 7).
+// position parameterisation) at about 14 frames/s on this machine (docs/performance.md).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -20,7 +20,7 @@ namespace llanim::cli::bench {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kPythonFramesPerSecond = 14.0;  // SPEC 7: official GENEA FGD chain in Python
+constexpr double kPythonFramesPerSecond = 14.0;  // docs/performance.md: official GENEA FGD chain in Python
 
 // Smooth random motion: every channel a sinusoid around a random offset; rotations within about
 // +-40 degrees, the root wandering a few tens of cm.

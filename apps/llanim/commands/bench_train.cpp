@@ -1,9 +1,12 @@
 // `llanim bench train`: training speed of the gesture model: random features of the config's
-// dimensions and random smooth motion on the GENEA skeleton as targets, one AdamW step per
-// segment (forward with the memory carried, the full loss, backward, optimiser step), as the
-// trainer runs it. Prints training frames/s and the achieved GFLOP/s from the model's FLOP count,
-// against the Python reference (120 frames/s at batch 4, SPEC 7) and the matrix-product roofline
-// (the float32 GEMM rate measured here, in the same process, just before).
+// dimensions and random smooth motion on the GENEA skeleton as targets, fed to train::Trainer's
+// step (train/trainer.h), the step `llanim train` runs: forward with the memory carried, the loss
+// with the seam frames, backward, gradient norm, FusedAdamW. Prints training frames/s and the
+// achieved GFLOP/s from the model's FLOP count, against the Python reference (120 frames/s at
+// batch 4, docs/performance.md) and the matrix-product roofline (the float32 GEMM rate measured
+// here, in the same process, before and after the steps).
+// `--contend K` then starts K busy processes and times the same steps again: the fraction of the
+// idle throughput a run keeps on a shared machine (docs/performance.md "Shared machines").
 // `--processes 1,2` also times the same global batch data-parallel (train/distributed.h): P local
 // processes with threads/P LibTorch threads each, Gloo on loopback, gradients averaged every step.
 #include <algorithm>
@@ -28,18 +31,20 @@
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
 #include "core/util/error.h"
+#include "core/model/thread_governor.h"
+#include "core/util/cpu_load.h"
 #include "core/util/system_info.h"
 #include "data/synth/genea_skeleton.h"
 #include "train/distributed.h"
-#include "train/fused_adamw.h"
 #include "train/loss.h"
+#include "train/trainer.h"
 
 namespace llanim::cli::bench {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kPythonTrainFps = 120.0;      // SPEC 7: PyTorch at the LLAnimation shape, batch 4, 2 threads
-constexpr double kSpecRooflineFps = 230.0;     // SPEC 7: the GEMM roofline of that work on two threads
+constexpr double kPythonTrainFps = 120.0;      // docs/performance.md: PyTorch at the LLAnimation shape, batch 4, 2 threads
+constexpr double kSpecRooflineFps = 230.0;     // docs/performance.md: the GEMM roofline of that work on two threads
 
 // Smooth random motion: every channel a sinusoid around a random offset (rotations within about
 // +-35 degrees, the root wandering some tens of cm).
@@ -88,23 +93,19 @@ double median(std::vector<double> v) {
 }
 
 // The benchmark's workload: random features of the config's dimensions, smooth random motion on
-// the skeleton as targets, the model, the loss and the optimiser. With `shards` > 1 this process
-// holds streams [shard * B / shards, (shard + 1) * B / shards) of the global batch of B.
+// the skeleton as targets, and the trainer (model, loss, optimiser). With a data-parallel `group`
+// this process holds its shard [rank * B / P, (rank + 1) * B / P) of the global batch of B.
 struct Workload {
   model::ModelConfig mc;
   motion::Skeleton skeleton;
   fs::path header_path;
   int64_t layout_dim = 0;
-  model::SpeakerInputs main, inter;
-  torch::Tensor target, clips, valid;
-  model::GestureModel net{nullptr};
-  std::unique_ptr<train::GestureLoss> loss;
-  std::unique_ptr<torch::optim::Optimizer> opt;
-  double clip_norm = 0;
+  train::Batch batch;
+  double lr = 0;
   int64_t n_params = 0;
+  std::unique_ptr<train::Trainer> trainer;
 
-  Workload(const config::Config& cfg, const std::string& header, int64_t B, bool torch_adamw, int64_t shard = 0,
-           int64_t shards = 1) {
+  Workload(const config::Config& cfg, const std::string& header, int64_t B, train::ProcessGroup& group) {
     header_path = header.empty() ? find_asset("genea2023/skeleton_header.bvh") : fs::path(header);
     skeleton = header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
     const auto layout = motion::PoseLayout::from(skeleton);
@@ -115,27 +116,24 @@ struct Workload {
     torch::manual_seed(cfg.get_int("runtime.seed"));
     const auto pose = motion::bvh_to_pose(random_motion(skeleton, B * W, 1));
     const auto norm = motion::Normalizer::fit(motion::Normalizer::Kind::Standard, pose.to(torch::kFloat64));
-    const int64_t b = B / shards, lo = shard * b;
-    target = norm.normalize(pose).view({B, W, layout.dim()}).slice(0, lo, lo + b).contiguous();
-    for (auto* in : {&main, &inter}) {
-      if (mc.uses_text()) in->text = torch::randn({B, W, mc.text_dim}).slice(0, lo, lo + b).contiguous();
-      if (mc.uses_audio()) in->audio = torch::randn({B, W, mc.audio_dim}).slice(0, lo, lo + b).contiguous();
-      in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64).slice(0, lo, lo + b).contiguous();
+    const int64_t shards = group.world_size(), b = B / shards, lo = group.rank() * b;
+    const auto part = [&](const torch::Tensor& t) { return t.slice(0, lo, lo + b).contiguous(); };
+    batch.target = part(norm.normalize(pose).view({B, W, layout.dim()}));
+    for (auto [audio, text, speaker] : {std::tie(batch.main_audio, batch.main_text, batch.main_speaker),
+                                        std::tie(batch.inter_audio, batch.inter_text, batch.inter_speaker)}) {
+      if (mc.uses_text()) text = part(torch::randn({B, W, mc.text_dim}));
+      if (mc.uses_audio()) audio = part(torch::randn({B, W, mc.audio_dim}));
+      speaker = part(torch::randint(0, mc.n_speakers, {B, 1}, torch::kInt64).expand({B, W}));
     }
-    clips = torch::arange(lo, lo + b, torch::kInt64).unsqueeze(1).expand({b, W}).contiguous();
-    valid = torch::ones({b, W});
-    net = model::GestureModel(mc);
-    net->train();
+    batch.clip_ids = torch::arange(lo, lo + b, torch::kInt64).unsqueeze(1).expand({b, W}).contiguous();
+    batch.valid = torch::ones({b, W}, torch::kBool);
+    model::GestureModel net(mc);
     for (const auto& p : net->parameters()) n_params += p.numel();
-    loss = std::make_unique<train::GestureLoss>(skeleton, layout, norm, train::LossWeights::from_config(cfg));
-    const auto betas = cfg.get_doubles("train.betas");
-    if (betas.size() != 2) throw Error("config key 'train.betas': expected two numbers");
-    const auto adamw = torch::optim::AdamWOptions(cfg.get_double("train.lr"))
-                           .weight_decay(cfg.get_double("train.weight_decay"))
-                           .betas({betas[0], betas[1]});
-    if (torch_adamw) opt = std::make_unique<torch::optim::AdamW>(net->parameters(), adamw);
-    else opt = std::make_unique<train::FusedAdamW>(net->parameters(), adamw);
-    clip_norm = cfg.get_double("train.grad_clip");
+    const auto options = train::TrainOptions::from_config(cfg);
+    lr = options.lr;
+    trainer = std::make_unique<train::Trainer>(
+        net, train::GestureLoss(skeleton, layout, norm, train::LossWeights::from_config(cfg)), options, group,
+        torch::kCPU, torch::kFloat32);
   }
 };
 
@@ -143,48 +141,37 @@ struct StepTimes {
   std::vector<double> fwd, loss, bwd, comm, opt, step, cpu;
   double last_loss = 0;
   int64_t memory = 0;
+  int threads = 0;   // the thread count at the last step
 };
 
-// `warmup` untimed and `steps` timed training steps, as the trainer runs them; with `averager` the
-// gradients are averaged over the ranks between backward and the optimiser step.
-StepTimes run_steps(Workload& w, int warmup, int steps, train::GradientAverager* averager,
-                    const std::string& profile_trace = "") {
-  using clock = std::chrono::steady_clock;
-  const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+// `warmup` untimed steps (and more until `settle_s` seconds have passed: the thread governor
+// re-measures every 2 s) and `steps` timed training steps of the trainer.
+StepTimes run_steps(Workload& w, int warmup, int steps, double settle_s = 0.0, const std::string& profile_trace = "") {
   StepTimes t;
-  model::Memory memory;
   std::ostringstream trace;
-  for (int s = 0; s < warmup + steps; ++s) {
+  const auto start = std::chrono::steady_clock::now();
+  const auto settled = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >= settle_s; };
+  for (int s = 0, timed = 0; timed < steps; ++s) {
+    const bool timing = s >= warmup && settled();
     std::unique_ptr<torch::autograd::profiler::RecordProfile> recorder;
-    if (!profile_trace.empty() && s == warmup + steps - 1)
+    if (timing && !profile_trace.empty() && timed == steps - 1)
       recorder = std::make_unique<torch::autograd::profiler::RecordProfile>(trace);
     const std::clock_t cpu0 = std::clock();
-    const auto a = clock::now();
-    auto out = w.net->forward(w.main, w.inter, w.clips, memory);
-    const auto b = clock::now();
-    const auto terms = (*w.loss)(out.pose, w.target, w.valid);
-    const auto c = clock::now();
-    for (auto& p : w.net->parameters()) p.mutable_grad() = torch::Tensor();   // set to none: no zeroing pass
-    terms.total.backward();
-    const auto d = clock::now();
-    if (averager) averager->average();
-    const auto d2 = clock::now();
-    if (w.clip_norm > 0) torch::nn::utils::clip_grad_norm_(w.net->parameters(), w.clip_norm);
-    w.opt->step();
-    const auto e = clock::now();
-    memory = std::move(out.memory);
-    t.last_loss = terms.total.item<double>();
+    const train::StepResult r = w.trainer->step(w.batch, w.lr);
+    t.last_loss = r.loss;
     recorder.reset();
-    if (s < warmup) continue;
-    t.fwd.push_back(secs(a, b));
-    t.loss.push_back(secs(b, c));
-    t.bwd.push_back(secs(c, d));
-    t.comm.push_back(secs(d, d2));
-    t.opt.push_back(secs(d2, e));
-    t.step.push_back(secs(a, e));
+    if (!timing) continue;
+    ++timed;
+    t.fwd.push_back(r.times.forward);
+    t.loss.push_back(r.times.loss);
+    t.bwd.push_back(r.times.backward);
+    t.comm.push_back(r.times.all_reduce);
+    t.opt.push_back(r.times.optimizer);
+    t.step.push_back(r.times.total);
     t.cpu.push_back(static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC);
   }
-  t.memory = memory.length();
+  t.memory = w.trainer->memory_length();
+  t.threads = torch::get_num_threads();
   if (!profile_trace.empty()) {
     std::ofstream(profile_trace) << trace.str();
     print_profile(trace.str(), 25);
@@ -242,7 +229,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   auto steps = std::make_shared<int>(5);
   auto warmup = std::make_shared<int>(2);
   auto header = std::make_shared<std::string>();
-  auto torch_adamw = std::make_shared<bool>(false);
+  auto contend = std::make_shared<int>(0);
   auto plain_runtime = std::make_shared<bool>(false);
   auto profile = std::make_shared<std::string>();
   auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1, 2});
@@ -252,7 +239,9 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   sub.add_option("--warmup", *warmup, "untimed steps first (2 fill the memory to mem_len at the paper's sizes)")
       ->check(CLI::NonNegativeNumber);
   sub.add_option("--header", *header, "BVH file whose skeleton to use (default: the GENEA header from the assets)");
-  sub.add_flag("--torch-adamw", *torch_adamw, "use LibTorch's AdamW instead of the one-pass FusedAdamW");
+  sub.add_option("--contend", *contend,
+                 "then start K busy processes and time the steps again: the fraction of the idle throughput kept")
+      ->check(CLI::NonNegativeNumber);
   sub.add_flag("--plain-runtime", *plain_runtime, "keep LibTorch's allocator (no caching allocator, cpu_runtime.h)");
   sub.add_option("--profile", *profile, "write a chrome trace of the last step to FILE and print the top operators");
   sub.add_option("--processes", *processes,
@@ -260,7 +249,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                  "1 alone skips the data-parallel runs)")
       ->delimiter(',')
       ->check(CLI::PositiveNumber);
-  sub.callback([opts, batch, steps, warmup, header, torch_adamw, plain_runtime, profile, processes] {
+  sub.callback([opts, batch, steps, warmup, header, contend, plain_runtime, profile, processes] {
     const auto cfg = opts->resolve();
     model::CpuRuntimeOptions rt;
     rt.caching_allocator = !*plain_runtime;
@@ -274,25 +263,24 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       if (B % dist.world_size != 0)
         throw Error("bench train: --batch " + std::to_string(B) + " cannot be split over " +
                     std::to_string(dist.world_size) + " processes");
-      Workload w(cfg, *header, B, *torch_adamw, dist.rank, dist.world_size);
-      std::vector<torch::Tensor> params = w.net->parameters();
-      group.broadcast(params, 0, "broadcast of the parameters");
-      train::GradientAverager averager(params, group);
-      const StepTimes t = run_steps(w, *warmup, *steps, &averager);
+      Workload w(cfg, *header, B, group);
+      w.trainer->broadcast_from_main();
+      const StepTimes t = run_steps(w, *warmup, *steps);
       std::printf("worker-result {\"step_s\": %.6f, \"comm_s\": %.6f}\n", median(t.step), median(t.comm));
       return;
     }
 
-    Workload w(cfg, *header, B, *torch_adamw);
+    train::ProcessGroup single(train::DistributedConfig{});
+    Workload w(cfg, *header, B, single);
     const auto& mc = w.mc;
     const int64_t W = mc.seg_len;
     // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
     // the roofline the achieved rate is compared with.
     const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
-    const StepTimes t = run_steps(w, *warmup, *steps, nullptr, *profile);
+    const StepTimes t = run_steps(w, *warmup, *steps, 0.0, *profile);
     const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
     const double step = median(t.step), fps = static_cast<double>(B * W) / step;
-    const double flops = w.net->flops_per_frame(true, B);
+    const double flops = w.trainer->model()->flops_per_frame(true, B);
     const double gflops = fps * flops / 1e9;
     const double roofline = gemm * 1e9 / flops;
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
@@ -306,12 +294,12 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                 static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
                 w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
                 static_cast<long long>(t.memory));
-    std::printf("runtime      %d threads; BLAS attention kernel %s; %s allocator; %s; median of %d steps after %d "
-                "warm-up; loss %.4f\n",
-                torch::get_num_threads(), model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
-                *plain_runtime ? "LibTorch's" : "caching", *torch_adamw ? "LibTorch AdamW" : "FusedAdamW", *steps,
-                *warmup, t.last_loss);
-    std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, AdamW %.1f)\n", 1e3 * step,
+    std::printf("runtime      %d threads (%s); BLAS attention kernel %s; %s allocator; train::Trainer::step with "
+                "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
+                t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
+                model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
+                *plain_runtime ? "LibTorch's" : "caching", *steps, *warmup, t.last_loss);
+    std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
                 1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
     // On a shared machine the wall time includes time the threads spent descheduled; the process
     // CPU time per step (all threads) shows how much of the machine the run actually had.
@@ -322,12 +310,22 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after the steps) -> roofline %.0f frames/s\n",
                 gemm, gemm_before, gemm_after, roofline);
     std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s; target 1.5x), "
-                "%.0f%% of the measured roofline, %.0f%% of SPEC's %.0f frames/s (target 75%%)\n",
+                "%.0f%% of the measured roofline (target 75%%), %.0f%% of the reference machine's %.0f frames/s\n",
                 fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
                 100.0 * fps / kSpecRooflineFps, kSpecRooflineFps);
 
+    // The same steps next to K busy processes, after the thread governor has had time to look.
+    if (*contend > 0) {
+      BusyProcesses busy(*contend);
+      const StepTimes c = run_steps(w, *warmup, *steps, /*settle_s=*/5.0);
+      const double cfps = static_cast<double>(B * W) / median(c.step);
+      std::printf("contended    %d busy process(es) on %d core(s): %8.1f frames/s with %d thread(s) = %.0f%% of the "
+                  "idle %.1f frames/s (target 40%%); step %.1f ms\n",
+                  *contend, sysinfo::usable_cores(), cfps, c.threads, 100.0 * cfps / fps, fps, 1e3 * median(c.step));
+    }
+
     // Data-parallel scaling at the same global batch: P processes x threads/P threads.
-    const int64_t threads_total = torch::get_num_threads();
+    const int64_t threads_total = t.threads;
     std::vector<int64_t> multi;
     for (int64_t P : *processes)
       if (P > 1) multi.push_back(P);
@@ -337,7 +335,6 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       if (!opts->file.empty()) args += " --config " + shell_quoted(opts->file);
       for (const auto& o : opts->overrides) args += " --set " + shell_quoted(o);
       if (!header->empty()) args += " --header " + shell_quoted(*header);
-      if (*torch_adamw) args += " --torch-adamw";
       if (*plain_runtime) args += " --plain-runtime";
       std::printf("processes    global batch %lld; gradients averaged over Gloo on loopback (%.1f M parameters, "
                   "%.0f MB per all-reduce)\n",

@@ -25,7 +25,7 @@
 #include "eval/fgd_training.h"
 #include "train/checkpoint.h"
 #include "train/generator.h"
-#include "train/trainer.h"
+#include "train/training_run.h"
 
 namespace llanim::cli {
 namespace {

@@ -1,10 +1,10 @@
 // `llanim train`: trains a gesture model from a YAML config into a run directory, or resumes one
-// (train/trainer.h).
+// (train/training_run.h).
 #include <cstdio>
 
 #include "apps/llanim/command.h"
 #include "core/util/error.h"
-#include "train/trainer.h"
+#include "train/training_run.h"
 
 namespace llanim::cli {
 namespace {
