@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "apps/llanim/command.h"
+#include "core/model/thread_governor.h"
 #include "core/util/system_info.h"
 
 namespace llanim::cli {
@@ -15,7 +16,9 @@ Registrar reg("doctor", "Report LibTorch, BLAS, threads and measured GFLOP/s", [
     if (blas.empty()) std::printf("BLAS         (none loaded)\n");
     for (size_t i = 0; i < blas.size(); ++i)
       std::printf("%s %s\n", i == 0 ? "BLAS        " : "            ", blas[i].c_str());
-    std::printf("threads      %d (intra-op), %d (inter-op)\n", torch::get_num_threads(),
+    std::printf("threads      %d (intra-op; %s), %d (inter-op)\n", torch::get_num_threads(),
+                model::adaptive_threads() ? "runtime.threads 0: the cores other processes left free at start"
+                                          : "fixed by --threads",
                 torch::get_num_interop_threads());
     const double gflops = sysinfo::measure_matmul_gflops(720, 1024, 4096);
     std::printf("matmul       %.1f GFLOP/s (float32, 720x1024 * 1024x4096)\n", gflops);
