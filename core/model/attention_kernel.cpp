@@ -17,7 +17,9 @@
 #include <dlfcn.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <string>
 #include <limits>
 #include <vector>
 
@@ -33,17 +35,34 @@ namespace llanim::model {
 namespace {
 
 // ---- BLAS ---------------------------------------------------------------------------------
-// The Fortran gemm of the libblas.so.3 that libtorch_cpu already loaded (OpenBLAS on this
-// machine), found at run time so that nothing extra is linked. Called inside at::parallel_for,
-// OpenBLAS's OpenMP build runs each product on the calling thread.
+// The products run inside the parallel loop, one per task, on the calling thread. float32 goes
+// to oneDNN's dnnl_sgemm (libdnnl.so.2, which libtorch_cpu already loaded): OpenBLAS's OpenMP
+// build serialises sgemm_ calls made from several threads at once, so two threads ran these small
+// products slower than one (39 GFLOP/s on one thread, 20-27 on two), while dnnl_sgemm scales
+// (62 on one, 92 on two; docs/performance.md "The attention kernel"). float64, and float32 where
+// oneDNN is missing or LLANIM_ATTENTION_GEMM=openblas, take the Fortran gemm of the libblas.so.3
+// that libtorch_cpu loaded (OpenBLAS on this machine). Both are found at run time, so nothing
+// extra is linked.
 template <typename T>
 using gemm_fn = void (*)(const char*, const char*, const int*, const int*, const int*, const T*, const T*, const int*,
                          const T*, const int*, const T*, T*, const int*);
+// Row-major: C (M x N) = alpha op(A) op(B) + beta C.
+using dnnl_sgemm_fn = int (*)(char, char, int64_t, int64_t, int64_t, float, const float*, int64_t, const float*,
+                              int64_t, float, float*, int64_t);
 
 template <typename T>
 gemm_fn<T> blas_gemm() {
   static const gemm_fn<T> fn =
       reinterpret_cast<gemm_fn<T>>(dlsym(RTLD_DEFAULT, std::is_same_v<T, float> ? "sgemm_" : "dgemm_"));
+  return fn;
+}
+
+dnnl_sgemm_fn onednn_sgemm() {
+  static const dnnl_sgemm_fn fn = [] {
+    const char* choice = std::getenv("LLANIM_ATTENTION_GEMM");
+    if (choice && std::string(choice) == "openblas") return static_cast<dnnl_sgemm_fn>(nullptr);
+    return reinterpret_cast<dnnl_sgemm_fn>(dlsym(RTLD_DEFAULT, "dnnl_sgemm"));
+  }();
   return fn;
 }
 
@@ -53,6 +72,11 @@ template <typename T>
 void gemm(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const T* A, int64_t lda, const T* B,
           int64_t ldb, T beta, T* C, int64_t ldc) {
   if (m == 0 || n == 0) return;
+  if constexpr (std::is_same_v<T, float>) {
+    if (const auto fn = onednn_sgemm()) {
+      if (fn(ta ? 'T' : 'N', tb ? 'T' : 'N', m, n, k, alpha, A, lda, B, ldb, beta, C, ldc) == 0) return;
+    }
+  }
   if (const auto fn = blas_gemm<T>()) {
     const int M = static_cast<int>(n), N = static_cast<int>(m), K = static_cast<int>(k);
     const int LA = static_cast<int>(ldb), LB = static_cast<int>(lda), LC = static_cast<int>(ldc);
@@ -400,6 +424,8 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
 }  // namespace
 
 bool attention_blas_available() { return blas_gemm<float>() != nullptr && blas_gemm<double>() != nullptr; }
+
+const char* attention_gemm_library() { return onednn_sgemm() ? "oneDNN (dnnl_sgemm)" : blas_gemm<float>() ? "OpenBLAS" : "LibTorch"; }
 
 torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                        const torch::Tensor& r, const torch::Tensor& r_w_bias,

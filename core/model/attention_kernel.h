@@ -31,5 +31,7 @@ torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tens
 // Whether the BLAS routines (sgemm_/dgemm_ of the libblas LibTorch loaded) were found; without
 // them the kernel falls back to LibTorch matrix products (slower, same results).
 bool attention_blas_available();
+// Which library runs the float32 products: "oneDNN (dnnl_sgemm)", "OpenBLAS" or "LibTorch".
+const char* attention_gemm_library();
 
 }  // namespace llanim::model

@@ -83,8 +83,8 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, W %lld, memory %lld (keys/values cached)\n",
                 mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(W), static_cast<long long>(mc.mem_len));
-    std::printf("threads      %d; BLAS attention kernel %s; %lld clips x %d windows after %d warm-up\n",
-                threads, model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
+    std::printf("threads      %d; attention products on %s; %lld clips x %d windows after %d warm-up\n",
+                threads, model::attention_gemm_library(),
                 static_cast<long long>(B), *windows, *warmup);
     std::printf("window       %8.1f ms per batch of %lld x %lld frames; CPU time %.0f%% of %d thread(s) x wall time, "
                 "%.1f frames per CPU-second\n",

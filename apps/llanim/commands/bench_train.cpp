@@ -294,10 +294,10 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                 static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
                 w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
                 static_cast<long long>(t.memory));
-    std::printf("runtime      %d threads (%s); BLAS attention kernel %s; %s allocator; train::Trainer::step with "
+    std::printf("runtime      %d threads (%s); attention products on %s; %s allocator; train::Trainer::step with "
                 "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
                 t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
-                model::attention_blas_available() ? "yes" : "no (LibTorch fallback)",
+                model::attention_gemm_library(),
                 *plain_runtime ? "LibTorch's" : "caching", *steps, *warmup, t.last_loss);
     std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
                 1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
