@@ -20,6 +20,10 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
+# at::parallel_for is a header template: it splits work over LibTorch's OpenMP threads only in
+# translation units compiled with OpenMP (_OPENMP defined); without it every llanim kernel runs on
+# one thread (docs/performance.md "Our own kernels and OpenMP").
+find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(SAMPLERATE REQUIRED IMPORTED_TARGET samplerate)
@@ -54,7 +58,7 @@ add_custom_command(
 
 llanim_module(llanim_core core
   ${TORCH_LIBRARIES} yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json
-  PkgConfig::SNDFILE PkgConfig::SAMPLERATE Threads::Threads ${CMAKE_DL_LIBS})
+  PkgConfig::SNDFILE PkgConfig::SAMPLERATE Threads::Threads OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
 target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP})
 target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
 

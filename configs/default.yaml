@@ -13,7 +13,7 @@ runtime:
 
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)
-  fps: 30                 # motion frame rate; BVH Frame Time must agree
+  fps: 30.0               # motion frame rate (frames/s, any positive number); BVH Frame Time must agree
   swap_roles: false       # also train with main agent and interlocutor swapped. Off: GENEA 2023's trn split
                           # already holds every interaction with each speaker as main agent, and a swapped
                           # copy puts the root target in front of the other speaker, facing the other way

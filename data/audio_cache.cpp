@@ -420,6 +420,10 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   EmbedAudioReport report;
   report.encoder = header.encoder_text;
   report.skipped = static_cast<int64_t>(tracks.size()) - stale;
+  // A new audio cache that fails is removed (its files, and the directory when this run made
+  // it); an existing one keeps an index of what is consistent, so the next run resumes.
+  std::error_code ec;
+  const bool fresh = !old_index, dir_existed = fs::exists(cache, ec);
   fs::create_directories(cache);
   // From here on an interrupted run leaves an index that lists only consistent tracks.
   if (stale > 0) write_index(cache, header, tracks, false);
@@ -441,6 +445,7 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
       torch::Tensor raw = npy::load(t.source);
       if (!raw.is_floating_point()) fail(t.source, "expected floating-point features");
       if (raw.dim() != 2) fail(t.source, "expected a 2-D array (frames, 768), got " + std::to_string(raw.dim()) + "-D");
+      if (raw.size(1) == 0) fail(t.source, "0 features per frame (expected (frames, D) with D > 0, 768 for PASE+)");
       feats = audio::fit_frame_count(raw.to(torch::kFloat32), t.frames, options.frame_tolerance, t.source, t.reference());
       std::lock_guard<std::mutex> lock(mu);
       if (header.dim == 0) header.dim = feats.size(1);
@@ -469,6 +474,14 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   try {
     parallel_for(todo.size(), script ? 1 : threads, encode_track);
   } catch (...) {
+    if (fresh) {
+      std::error_code rm;
+      for (const auto& t : tracks)
+        if (t.done) fs::remove(cache / t.file(), rm);
+      fs::remove(cache / kIndexFile, rm);
+      if (!dir_existed) fs::remove_all(cache, rm);
+      throw;
+    }
     try {
       write_index(cache, header, tracks, false);  // what finished stays usable on the next run
     } catch (...) {
@@ -524,6 +537,9 @@ AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
       Entry x;
       x.split = e.at("split").get<std::string>();
       x.prefix = e.at("prefix").get<std::string>();
+      for (const std::string* name : {&x.split, &x.prefix})
+        if (const std::string why = clip_name_problem(*name); !why.empty())
+          fail(ipath, "track name '" + *name + "' " + why);
       x.role = parse_role(e.at("role").get<std::string>(), ipath);
       x.frames = e.at("frames").get<int64_t>();
       x.wav = e.at("wav").get<std::string>();

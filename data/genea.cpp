@@ -112,8 +112,8 @@ std::vector<Row> read_metadata(const fs::path& csv, const std::string& split) {
     if (r.prefix.empty()) fail_at(csv, line_no, "empty prefix");
     if (r.prefix.rfind(split + "_", 0) != 0)
       fail_at(csv, line_no, "prefix '" + r.prefix + "' does not belong to split '" + split + "'");
-    if (r.prefix.find_first_of("/\\") != std::string::npos)
-      fail_at(csv, line_no, "prefix '" + r.prefix + "' contains a path separator");
+    if (const std::string why = clip_name_problem(r.prefix); !why.empty())
+      fail_at(csv, line_no, "prefix '" + r.prefix + "' " + why);
     if (!seen.insert(r.prefix).second) fail_at(csv, line_no, "duplicate prefix '" + r.prefix + "'");
     for (int k = 0; k < 2; ++k) {
       r.id[k] = parse_speaker_id(fields[col[1 + 2 * k]], csv, line_no, kColumns[1 + 2 * k]);
@@ -128,6 +128,14 @@ std::vector<Row> read_metadata(const fs::path& csv, const std::string& split) {
 }  // namespace
 
 const char* role_name(Role role) { return role == Role::MainAgent ? "main-agent" : "interloctr"; }
+
+std::string clip_name_problem(const std::string& name) {
+  if (name.empty()) return "is empty";
+  if (name.size() > 200) return "is longer than 200 bytes";
+  if (name.find_first_of(std::string("/\\\0", 3)) != std::string::npos) return "contains a path separator or NUL";
+  if (name.front() == '.') return "starts with '.'";
+  return "";
+}
 
 std::string clip_file_name(const std::string& prefix, Role role, const std::string& ext) {
   return prefix + "_" + role_name(role) + "." + ext;

@@ -46,6 +46,12 @@ struct Clip {
   const Track& track(Role role) const { return role == Role::MainAgent ? main : interlocutor; }
 };
 
+// Whether `name` (a clip prefix or split read from a file) can stand as one file-name component:
+// non-empty, at most 200 bytes, no '/', '\\' or NUL, not starting with '.' (so never "." or
+// ".."). Outputs are named after clips, so a name from a crafted index could otherwise write
+// outside the output directory. Returns the reason it cannot, or empty when it can.
+std::string clip_name_problem(const std::string& name);
+
 // "<prefix>_<role>.<ext>", e.g. "trn_2023_v0_000_main-agent.bvh".
 std::string clip_file_name(const std::string& prefix, Role role, const std::string& ext);
 

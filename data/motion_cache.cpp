@@ -263,6 +263,10 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
   if (!(options.fps > 0)) throw Error("data.fps: must be positive");
   const fs::path root = fs::absolute(options.data_root).lexically_normal();
   const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+  // A new cache that fails is removed whole (nothing half-made is left); an existing one keeps an
+  // index of what is consistent, marked incomplete, so the next prepare resumes.
+  std::error_code ec;
+  const bool fresh = !fs::exists(cache, ec) || fs::is_empty(cache, ec);
 
   // ---- 1. Check every source before writing anything. ----
   std::vector<PrepTrack> tracks;
@@ -398,8 +402,13 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
     }
     writer.drain();
   } catch (...) {
-    // Keep what was done: the next run resumes from an index that matches the files.
     writer.drain_quietly();
+    if (fresh) {
+      std::error_code rm;
+      fs::remove_all(cache, rm);
+      throw;
+    }
+    // Keep what was done: the next run resumes from an index that matches the files.
     try {
       if (stale > 0) {
         for (const PrepTrack* t : writer.done()) consistent.push_back(t);
@@ -465,6 +474,9 @@ MotionCache MotionCache::open(const fs::path& dir) {
       Entry x;
       x.split = e.at("split").get<std::string>();
       x.prefix = e.at("prefix").get<std::string>();
+      for (const std::string* name : {&x.split, &x.prefix})
+        if (const std::string why = clip_name_problem(*name); !why.empty())
+          fail(ipath, "track name '" + *name + "' " + why);
       x.role = parse_role(e.at("role").get<std::string>(), ipath);
       x.speaker_id = e.at("speaker_id").get<int64_t>();
       x.has_fingers = e.at("has_fingers").get<bool>();

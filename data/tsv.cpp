@@ -49,6 +49,32 @@ std::vector<std::string> split_tabs(const std::string& line) {
   return out;
 }
 
+// Offset of the first byte that breaks UTF-8 in `s`, or npos. Transcripts go into JSON (the text
+// caches' words.json) and into the LLM's tokenizer, and both need UTF-8.
+size_t invalid_utf8_at(const std::string& s) {
+  size_t i = 0;
+  while (i < s.size()) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    size_t n = 0;
+    unsigned min = 0;
+    if (c < 0x80) n = 0;
+    else if ((c & 0xE0) == 0xC0) n = 1, min = 0x80;
+    else if ((c & 0xF0) == 0xE0) n = 2, min = 0x800;
+    else if ((c & 0xF8) == 0xF0) n = 3, min = 0x10000;
+    else return i;
+    if (n > 0 && i + n >= s.size()) return i;   // a sequence cut off by the end
+    unsigned cp = n == 0 ? c : (c & (0x3F >> n));
+    for (size_t k = 1; k <= n; ++k) {
+      const unsigned char d = static_cast<unsigned char>(s[i + k]);
+      if ((d & 0xC0) != 0x80) return i;
+      cp = (cp << 6) | (d & 0x3F);
+    }
+    if (n > 0 && (cp < min || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF))) return i;
+    i += n + 1;
+  }
+  return std::string::npos;
+}
+
 }  // namespace
 
 std::vector<Word> parse_transcript(const std::string& text, const std::string& name) {
@@ -81,6 +107,8 @@ std::vector<Word> parse_transcript(const std::string& text, const std::string& n
     previous_start = start;
     previous_line = line_no;
 
+    if (const size_t bad = invalid_utf8_at(cols[2]); bad != std::string::npos)
+      fail_at(name, line_no, "text is not valid UTF-8 (byte " + std::to_string(bad + 1) + " of the text column)");
     std::vector<std::string> tokens;
     std::istringstream ss(cols[2]);
     for (std::string t; ss >> t;) tokens.push_back(t);

@@ -252,6 +252,11 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
                              "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
             (generated ? gen : rea)[i - b0] = std::move(m);
           }
+          // Per-clip metrics (BA, semantic triggers, the report's side-by-side player) pair frame t
+          // of the generated clip with frame t of the real one and of the speech.
+          if (gen[i - b0].num_frames != rea[i - b0].num_frames)
+            fail(w.gen_bvh, std::to_string(gen[i - b0].num_frames) + " frames, the real clip " + w.real_bvh.string() +
+                                " has " + std::to_string(rea[i - b0].num_frames));
           if (!w.wav.empty()) {
             const auto t = clock_type::now();
             w.audio = audio_beats(w.wav, beat, w.figure);

@@ -1,6 +1,7 @@
 // The official GENEA 2023 FGD encoder and loading it from the official torch checkpoint.
 #include "eval/fgd_autoencoder.h"
 
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -78,6 +79,28 @@ void load_state_dict(nn::Module& module, const std::map<std::string, torch::Tens
   }
 }
 
+void check_fgd_dimensions(const std::map<std::string, torch::Tensor>& state, int64_t pose_dim, int64_t n_frames,
+                          const std::string& what) {
+  const auto expect = [&](const std::string& key, std::vector<int64_t> shape, const std::string& from) {
+    const auto it = state.find(key);
+    if (it == state.end()) throw Error(what + ": missing key " + key);
+    if (it->second.sizes() != torch::IntArrayRef(shape)) {
+      std::ostringstream os;
+      os << what << ": " << key << " has shape " << it->second.sizes() << ", but " << from << " needs "
+         << torch::IntArrayRef(shape);
+      throw Error(os.str());
+    }
+  };
+  if (pose_dim <= 0 || n_frames <= 0 || FgdEncoderImpl::conv_output_frames(n_frames) <= 0)
+    throw Error(what + ": pose_dim " + std::to_string(pose_dim) + ", n_frames " + std::to_string(n_frames) +
+                " too small for the conv stack");
+  expect("pose_encoder.net.0.0.weight", {128, pose_dim, 3}, "pose_dim " + std::to_string(pose_dim));
+  const int64_t frames = FgdEncoderImpl::conv_output_frames(n_frames);
+  if (frames > std::numeric_limits<int64_t>::max() / 32)
+    throw Error(what + ": n_frames " + std::to_string(n_frames) + " is too large");
+  expect("pose_encoder.out_net.0.weight", {256, 32 * frames}, "n_frames " + std::to_string(n_frames));
+}
+
 FgdAutoencoder load_fgd_autoencoder(const std::filesystem::path& checkpoint) {
   const CheckpointValue root = read_checkpoint(checkpoint);
   int64_t pose_dim = 0, n_frames = 0;
@@ -89,9 +112,12 @@ FgdAutoencoder load_fgd_autoencoder(const std::filesystem::path& checkpoint) {
   } catch (const Error& e) {
     fail(checkpoint, e.what());
   }
-  FgdAutoencoder model(pose_dim, n_frames);
+  FgdAutoencoder model{nullptr};
   try {
-    load_state_dict(*model, state_dict(*gen_dict, "gen_dict"), "gen_dict", "decoder.");
+    const auto state = state_dict(*gen_dict, "gen_dict");
+    check_fgd_dimensions(state, pose_dim, n_frames, "gen_dict");
+    model = FgdAutoencoder(pose_dim, n_frames);
+    load_state_dict(*model, state, "gen_dict", "decoder.");
   } catch (const Error& e) {
     fail(checkpoint, e.what());
   }

@@ -60,6 +60,13 @@ TORCH_MODULE(FgdAutoencoder);
 void load_state_dict(torch::nn::Module& module, const std::map<std::string, torch::Tensor>& state,
                      const std::string& what, const std::string& ignore_prefix = "");
 
+// Checks a checkpoint's `pose_dim` and `n_frames` against the shapes of the first convolution
+// ((128, pose_dim, 3)) and the first linear layer ((256, 32 * conv frames)) in its state dict
+// before any network is built: the file's own tensors bound both numbers, so a crafted header
+// cannot ask for a huge network. Error (naming `what`) on a mismatch or a missing key.
+void check_fgd_dimensions(const std::map<std::string, torch::Tensor>& state, int64_t pose_dim, int64_t n_frames,
+                          const std::string& what);
+
 // Reads a checkpoint {pose_dim, n_frames, gen_dict} (the official fgd_autoencoder_30.bin) and
 // returns the autoencoder in eval mode (BatchNorm with running statistics), float32, no grad.
 FgdAutoencoder load_fgd_autoencoder(const std::filesystem::path& checkpoint);

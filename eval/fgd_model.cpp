@@ -49,8 +49,10 @@ FgdModel FgdModel::load(const std::filesystem::path& checkpoint) {
   if (m.stride_ < 1 || m.n_frames_ < 1) fail(checkpoint, "n_frames and stride must be positive");
   if ((m.std_ <= 0).any().item<bool>()) fail(checkpoint, "normalisation std has values <= 0");
   try {
+    const auto state = state_dict(*gen_dict, "gen_dict");
+    check_fgd_dimensions(state, pose_dim, m.n_frames_, "gen_dict");
     m.model_ = FgdAutoencoder(pose_dim, m.n_frames_);
-    load_state_dict(*m.model_, state_dict(*gen_dict, "gen_dict"), "gen_dict", "decoder.");
+    load_state_dict(*m.model_, state, "gen_dict", "decoder.");
   } catch (const Error& e) {
     fail(checkpoint, e.what());
   } catch (const c10::Error& e) {

@@ -128,6 +128,9 @@ SemanticManifest SemanticManifest::load(const std::filesystem::path& path) {
           x.hand = t.value("hand", std::string("none"));
           x.start = t.at("start").get<double>();
           x.end = t.at("end").get<double>();
+          if (!(x.start >= 0.0 && x.end >= x.start && std::isfinite(x.end)))
+            fail(path, "clip " + prefix + ": trigger '" + x.word + "' has start " + std::to_string(x.start) +
+                           " s and end " + std::to_string(x.end) + " s (need 0 <= start <= end)");
           trig.push_back(std::move(x));
         }
         if (role == "main-agent") m.tracks_[prefix] = trig;
@@ -256,8 +259,16 @@ Detection GestureDetector::held_min(const std::vector<std::vector<double>>& xs, 
 }
 
 Detection GestureDetector::detect(const std::string& gesture, double start, double end) const {
-  const int64_t a = std::max<int64_t>(0, static_cast<int64_t>(std::ceil((start - s_.before) * fps_ - 1e-9)));
-  const int64_t b = std::min<int64_t>(frames_, static_cast<int64_t>(std::floor((end + s_.after) * fps_ + 1e-9)) + 1);
+  // The search window [a, b) in frames, clipped to the clip: a trigger past the clip's end (a
+  // manifest for a longer take) gives an empty window, never an index past the features.
+  if (!std::isfinite(start) || !std::isfinite(end))
+    throw Error("semantic-gesture detector: trigger time is not finite");
+  const auto frame_at = [&](double seconds, bool up) {
+    const double f = up ? std::ceil(seconds * fps_ - 1e-9) : std::floor(seconds * fps_ + 1e-9);
+    return static_cast<int64_t>(std::clamp(f, 0.0, static_cast<double>(frames_)));
+  };
+  const int64_t a = frame_at(start - s_.before, true);
+  const int64_t b = std::max(a, std::min(frames_, frame_at(end + s_.after, false) + 1));
   const auto peak = [&](const std::vector<double>& x, double thr) {
     Detection d;
     d.threshold = thr;

@@ -5,6 +5,7 @@
 
 #include <caffe2/serialize/inline_container.h>
 
+#include <algorithm>
 #include <cstring>
 #include <sstream>
 #include <unordered_map>
@@ -188,7 +189,7 @@ class Unpickler {
         case ')': push(make(Kind::Tuple)); break;  // EMPTY_TUPLE
         case 't': {                                // TUPLE
           auto v = make(Kind::Tuple);
-          v->items = pop_mark(at);
+          for (auto& item : pop_mark(at)) add_item(at, *v, std::move(item));
           push(v);
           break;
         }
@@ -196,7 +197,7 @@ class Unpickler {
           const size_t n = op - 0x84;
           if (stack_.size() < n) error(at, "TUPLE" + std::to_string(n) + " on a short stack");
           auto v = make(Kind::Tuple);
-          v->items.assign(stack_.end() - n, stack_.end());
+          for (auto it = stack_.end() - n; it != stack_.end(); ++it) add_item(at, *v, std::move(*it));
           stack_.resize(stack_.size() - n);
           push(v);
           break;
@@ -204,27 +205,27 @@ class Unpickler {
         case ']': push(make(Kind::List)); break;  // EMPTY_LIST
         case 'a': {                               // APPEND
           auto item = pop(at);
-          container(at, Kind::List).items.push_back(item);
+          add_item(at, container(at, Kind::List), std::move(item));
           break;
         }
         case 'e': {  // APPENDS
           auto items = pop_mark(at);
-          auto& list = container(at, Kind::List).items;
-          list.insert(list.end(), items.begin(), items.end());
+          auto& list = container(at, Kind::List);
+          for (auto& item : items) add_item(at, list, std::move(item));
           break;
         }
         case '}': push(make(Kind::Dict)); break;  // EMPTY_DICT
         case 's': {                               // SETITEM
           auto value = pop(at);
           auto key = pop(at);
-          set_item(container(at, Kind::Dict), key, value);
+          set_item(at, container(at, Kind::Dict), key, value);
           break;
         }
         case 'u': {  // SETITEMS
           auto items = pop_mark(at);
           if (items.size() % 2) error(at, "SETITEMS with an odd number of values");
           auto& dict = container(at, Kind::Dict);
-          for (size_t i = 0; i < items.size(); i += 2) set_item(dict, items[i], items[i + 1]);
+          for (size_t i = 0; i < items.size(); i += 2) set_item(at, dict, items[i], items[i + 1]);
           break;
         }
         case 'h': get(at, byte()); break;  // BINGET
@@ -240,6 +241,7 @@ class Unpickler {
         case 'R': {  // REDUCE
           auto args = pop(at);
           auto callable = pop(at);
+          if (args->kind == Kind::Tuple) args->sealed = true;
           push(reduce(at, *callable, *args));
           break;
         }
@@ -318,16 +320,36 @@ class Unpickler {
   CheckpointValue& container(size_t at, Kind kind) {
     if (stack_.empty() || stack_.back()->kind != kind)
       error(at, std::string("expected a ") + CheckpointValue::kind_name(kind) + " on the stack");
+    if (stack_.back()->sealed)
+      error(at, std::string("changes a ") + CheckpointValue::kind_name(kind) +
+                    " that is already inside another value (recursive structures are not read)");
     return *stack_.back();
   }
-  static void set_item(CheckpointValue& dict, const CheckpointValuePtr& key,
-                       const CheckpointValuePtr& value) {
+  // Every value placed into a container goes through here. A value inside a container is sealed
+  // (complete, never changed again), so no container can come to hold itself: the structure stays
+  // a tree of shared values, at most kMaxDepth deep (docs/formats.md "Torch checkpoints").
+  void place(size_t at, CheckpointValue& parent, const CheckpointValuePtr& child) {
+    if (child.get() == &parent) error(at, "a container that contains itself (recursive structures are not read)");
+    if (child->depth + 1 > CheckpointValue::kMaxDepth)
+      error(at, "values nested more than " + std::to_string(CheckpointValue::kMaxDepth) + " deep");
+    child->sealed = true;
+    parent.depth = std::max(parent.depth, child->depth + 1);
+  }
+  void add_item(size_t at, CheckpointValue& parent, CheckpointValuePtr child) {
+    place(at, parent, child);
+    parent.items.push_back(std::move(child));
+  }
+  void set_item(size_t at, CheckpointValue& dict, const CheckpointValuePtr& key, const CheckpointValuePtr& value) {
+    place(at, dict, key);
+    place(at, dict, value);
     for (auto& e : dict.entries) {
       if (keys_equal(*e.first, *key)) {
         e.second = value;
         return;
       }
     }
+    if (dict.entries.size() >= kMaxDictEntries)
+      error(at, "a dict of more than " + std::to_string(kMaxDictEntries) + " entries");
     dict.entries.emplace_back(key, value);
   }
   void get(size_t at, uint32_t index) {
@@ -349,6 +371,12 @@ class Unpickler {
     auto v = make(Kind::Global);
     v->text = name;
     return v;
+  }
+
+  static std::string ints_repr(const std::vector<int64_t>& v) {
+    std::string s = "[";
+    for (size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(v[i]);
+    return s + "]";
   }
 
   static int64_t int_arg(const CheckpointValue& v, const char* what, const Unpickler& self,
@@ -386,15 +414,24 @@ class Unpickler {
       const auto size = ints_arg(*a[2], "tensor size", at);
       const auto stride = ints_arg(*a[3], "tensor stride", at);
       if (size.size() != stride.size()) error(at, "tensor size and stride differ in length");
+      // Checked products: a crafted shape must not overflow into a small (or negative) count.
       int64_t last = offset, numel = 1;
       for (size_t i = 0; i < size.size(); ++i) {
         if (size[i] < 0 || stride[i] < 0) error(at, "negative tensor size or stride");
-        numel *= size[i];
-        last += (size[i] - 1) * stride[i];
+        int64_t reach = 0;
+        if (__builtin_mul_overflow(numel, size[i], &numel) ||
+            (size[i] > 0 && (__builtin_mul_overflow(size[i] - 1, stride[i], &reach) ||
+                             __builtin_add_overflow(last, reach, &last))))
+          error(at, "tensor size " + ints_repr(size) + " with stride " + ints_repr(stride) + " overflows int64");
       }
       if (offset < 0 || (numel > 0 && last >= st.numel()))
         error(at, "tensor view reaches element " + std::to_string(last) + " of a storage of " +
                       std::to_string(st.numel()));
+      // Zero or overlapping strides would let a small storage expand into a huge copy; state
+      // dicts never hold such views.
+      if (numel > st.numel())
+        error(at, "tensor of " + std::to_string(numel) + " elements over a storage of " + std::to_string(st.numel()) +
+                      " (zero or overlapping strides are not read)");
       auto v = make(Kind::Tensor);
       v->tensor = numel == 0 ? torch::empty(size, st.options())
                              : st.as_strided(size, stride, offset).clone();
@@ -435,6 +472,9 @@ class Unpickler {
       } catch (const c10::Error& e) {
         fail(name_, "cannot read record " + record + ": " + e.what_without_backtrace());
       }
+      if (static_cast<uint64_t>(numel) > size / c10::elementSize(dtype))
+        fail(name_, "record " + record + " is truncated: " + std::to_string(size) + " bytes, the storage needs " +
+                        std::to_string(numel) + " elements of " + std::to_string(c10::elementSize(dtype)) + " bytes");
       const size_t needed = size_t(numel) * c10::elementSize(dtype);
       if (size < needed)
         fail(name_, "record " + record + " is truncated: " + std::to_string(size) +
@@ -447,6 +487,10 @@ class Unpickler {
     }
     return cached;
   }
+
+  // A dict entry is at least two BINUNICODE/BINGET opcodes; this is far beyond any state dict and
+  // keeps the linear key search (insertion order matters) from going quadratic on crafted input.
+  static constexpr size_t kMaxDictEntries = 100000;
 
   std::string name_;
   const std::string& bytes_;
@@ -508,27 +552,55 @@ const torch::Tensor& CheckpointValue::as_tensor() const {
   return tensor;
 }
 
-std::string CheckpointValue::repr() const {
+CheckpointValue::~CheckpointValue() {
+  // Children whose last owner is this value are emptied before they die, so that destroying a
+  // deep value needs no deep recursion.
+  std::vector<CheckpointValuePtr> pending;
+  const auto take = [&](CheckpointValue& v) {
+    for (auto& i : v.items) pending.push_back(std::move(i));
+    for (auto& [k, x] : v.entries) {
+      pending.push_back(std::move(k));
+      pending.push_back(std::move(x));
+    }
+    v.items.clear();
+    v.entries.clear();
+  };
+  take(*this);
+  while (!pending.empty()) {
+    CheckpointValuePtr v = std::move(pending.back());
+    pending.pop_back();
+    if (v && v.use_count() == 1) take(*v);
+  }
+}
+
+std::string CheckpointValue::repr(size_t max_chars) const {
+  std::string out = repr_into(max_chars);
+  if (out.size() > max_chars) out = out.substr(0, max_chars) + "...";
+  return out;
+}
+
+std::string CheckpointValue::repr_into(size_t budget) const {
   std::ostringstream os;
   switch (kind) {
     case Kind::None: os << "None"; break;
     case Kind::Bool: os << (boolean ? "True" : "False"); break;
     case Kind::Int: os << integer; break;
     case Kind::Float: os << real; break;
-    case Kind::String: os << "'" << text << "'"; break;
+    case Kind::String: os << "'" << text.substr(0, budget) << "'"; break;
     case Kind::Global: os << text; break;
     case Kind::Tuple:
     case Kind::List: {
       os << (kind == Kind::Tuple ? "(" : "[");
-      for (size_t i = 0; i < items.size(); ++i) os << (i ? ", " : "") << items[i]->repr();
+      for (size_t i = 0; i < items.size() && static_cast<size_t>(os.tellp()) <= budget; ++i)
+        os << (i ? ", " : "") << items[i]->repr_into(budget);
       if (kind == Kind::Tuple && items.size() == 1) os << ",";
       os << (kind == Kind::Tuple ? ")" : "]");
       break;
     }
     case Kind::Dict: {
       os << (ordered ? "OrderedDict{" : "{");
-      for (size_t i = 0; i < entries.size(); ++i)
-        os << (i ? ", " : "") << entries[i].first->repr() << ": " << entries[i].second->repr();
+      for (size_t i = 0; i < entries.size() && static_cast<size_t>(os.tellp()) <= budget; ++i)
+        os << (i ? ", " : "") << entries[i].first->repr_into(budget) << ": " << entries[i].second->repr_into(budget);
       os << "}";
       break;
     }

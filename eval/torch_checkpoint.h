@@ -26,6 +26,10 @@ using CheckpointValuePtr = std::shared_ptr<CheckpointValue>;
 struct CheckpointValue {
   enum class Kind { None, Bool, Int, Float, String, Tuple, List, Dict, Tensor, Storage, Global };
 
+  // The reader bounds nesting (kMaxDepth) and never builds a cycle, so that printing and
+  // destroying a value recurse at most kMaxDepth deep; the destructor itself is iterative.
+  static constexpr int kMaxDepth = 200;
+
   Kind kind = Kind::None;
   bool boolean = false;
   int64_t integer = 0;
@@ -35,9 +39,19 @@ struct CheckpointValue {
   std::vector<std::pair<CheckpointValuePtr, CheckpointValuePtr>> entries;  // Dict, insertion order
   bool ordered = false;                 // Dict built as collections.OrderedDict
   torch::Tensor tensor;                 // Tensor; Storage: the flat (numel) storage
+  // Reader bookkeeping: containers nested below this one (0 for a leaf), and whether this value
+  // is already inside another container (then it is complete and may not change).
+  int depth = 0;
+  bool sealed = false;
+
+  CheckpointValue() = default;
+  CheckpointValue(const CheckpointValue&) = default;
+  CheckpointValue(CheckpointValue&&) = default;
+  CheckpointValue& operator=(const CheckpointValue&) = default;
+  CheckpointValue& operator=(CheckpointValue&&) = default;
+  ~CheckpointValue();
 
   bool is_dict() const { return kind == Kind::Dict; }
-  bool is_tensor() const { return kind == Kind::Tensor; }
   // Entry of a dict with string key `key`, or nullptr (also when this is not a dict).
   const CheckpointValue* find(const std::string& key) const;
   // Same, but throws llanim::Error naming `key` when absent.
@@ -47,9 +61,13 @@ struct CheckpointValue {
   const std::string& as_string() const;
   const torch::Tensor& as_tensor() const;
 
-  // Python-like one-line description, tensors as "tensor(float32, [128, 168, 3])".
-  std::string repr() const;
+  // Python-like one-line description, tensors as "tensor(float32, [128, 168, 3])", cut to about
+  // `max_chars` characters (it goes into error messages).
+  std::string repr(size_t max_chars = 200) const;
   static const char* kind_name(Kind kind);
+
+ private:
+  std::string repr_into(size_t budget) const;   // stops adding items once `budget` is passed
 };
 
 // Reads a torch zip checkpoint. Errors (llanim::Error naming the file): not a zip archive, no

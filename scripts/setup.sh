@@ -19,6 +19,7 @@ PACKAGES=(
   nlohmann-json3-dev      # JSON (indexes, metrics, manifests)
   espeak-ng               # optional: speech-like audio for the synthetic corpus
   chromium                # headless browser for the tests of the report and study pages
+  clang libclang-rt-14-dev  # fuzz targets (scripts/fuzz.sh): libFuzzer, AddressSanitizer, UBSan
 )
 
 missing=()

@@ -324,6 +324,10 @@ TEST(AudioIo, BadFilesAreOneLineErrorsNamingTheFile) {
   EXPECT_NE(e.find("nan.wav: non-finite sample"), std::string::npos) << e;
   EXPECT_NE(e.find("0.250 s"), std::string::npos) << e;
   EXPECT_EQ(e.find('\n'), std::string::npos);
+  // A tiny rate makes a small file claim hours of speech (a 1 Hz header: 600,000 frames to animate).
+  write_audio(dir / "slow.wav", sine(1.0, 2000.0, 4), 1, 4);
+  const std::string slow = error_of([&] { read_audio_info(dir / "slow.wav"); });
+  EXPECT_NE(slow.find("slow.wav: sample rate 4 Hz is below 8000 Hz"), std::string::npos) << slow;
 }
 
 // ---- TorchScript ----

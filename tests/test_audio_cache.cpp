@@ -1,7 +1,8 @@
 // Tests of the audio feature cache (data/audio_cache.h) and `llanim embed-audio`: small corpora
 // with real WAVs at several rates and tiny BVHs are embedded with the built-in encoder, imported
 // PASE+ .npy files and a TorchScript module; re-runs skip, changes recompute, bad inputs fail
-// before anything is written, and an interrupted CLI run resumes where it stopped.
+// before anything is written, a new cache that fails leaves nothing, and an update that fails
+// resumes where it stopped.
 #include <cmath>
 
 #include <gtest/gtest.h>
@@ -350,17 +351,29 @@ TEST(EmbedAudioCli, EmbedsResumesAfterAFailureAndSkips) {
   auto r = testing::run_llanim(cmd);
   EXPECT_EQ(r.status, 1) << r.output;
   EXPECT_NE(r.output.find("llanim: error: " + broken.string() + ": non-finite sample"), std::string::npos) << r.output;
-  json idx = read_index(cache);
-  EXPECT_FALSE(idx["complete"].get<bool>());
-  EXPECT_EQ(idx["tracks"].size(), 7u);  // trn (4) and val before the broken track (3), in order
-  EXPECT_THROW(AudioFeatureCache::open(cache), Error);
+  // A new cache that fails leaves nothing.
+  EXPECT_FALSE(fs::exists(cache));
 
-  // Repaired: the run resumes with the 5 tracks left.
+  // Repaired, the whole cache is made; then the WAV breaks again and an update fails: the
+  // existing cache keeps an index of its 11 consistent tracks, marked incomplete.
   fs_util::write_file_atomic(broken, original);
   r = testing::run_llanim(cmd);
   ASSERT_EQ(r.status, 0) << r.output;
-  EXPECT_NE(r.output.find("processed 5, skipped 7 tracks"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find("embed-audio: 5/5 tracks"), std::string::npos) << r.output;  // progress line
+  EXPECT_NE(r.output.find("processed 12, skipped 0 tracks"), std::string::npos) << r.output;
+  audio::write_audio(broken, samples, 1, 16000, SF_FORMAT_WAV | SF_FORMAT_FLOAT);
+  r = testing::run_llanim(cmd);
+  EXPECT_EQ(r.status, 1) << r.output;
+  json idx = read_index(cache);
+  EXPECT_FALSE(idx["complete"].get<bool>());
+  EXPECT_EQ(idx["tracks"].size(), 11u);
+  EXPECT_THROW(AudioFeatureCache::open(cache), Error);
+
+  // Repaired again: the run resumes with the one track left.
+  fs_util::write_file_atomic(broken, original);
+  r = testing::run_llanim(cmd);
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("processed 1, skipped 11 tracks"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("embed-audio: 1/1 tracks"), std::string::npos) << r.output;  // progress line
   EXPECT_NE(r.output.find("encoder builtin, dim 249"), std::string::npos) << r.output;
   const AudioFeatureCache feats = AudioFeatureCache::open(cache);
   EXPECT_EQ(feats.entries().size(), 12u);

@@ -404,6 +404,15 @@ TEST(BvhErrors, FrameLines) {
                   "bad.bvh:22: more frame lines than 'Frames: 2' says");
 }
 
+// A hierarchy without channels has empty frame lines, so nothing bounded "Frames:" (a 5 KB file
+// asked for 2.6 TB of positions downstream).
+TEST(BvhErrors, NoChannelsAtAll) {
+  const std::string text =
+      "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 0\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\n"
+      "MOTION\nFrames: 1000000000\nFrame Time: 0.0333333\n";
+  EXPECT_CONTAINS(parse_error(text), "bad.bvh: the hierarchy declares no channels");
+}
+
 TEST(BvhErrors, ReadBvhNamesTheFile) {
   testing::ScratchDir dir;
   const auto p = dir / "short_line.bvh";

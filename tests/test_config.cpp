@@ -91,6 +91,53 @@ TEST(Config, GettersRejectWrongTypes) {
   EXPECT_THROW(c.get_int("no.such.key"), Error);
 }
 
+// Values that used to escape as raw library messages (std::stoll, yaml-cpp's "bad conversion"),
+// directories read as empty configs, and the integer-only frame rate.
+TEST(Config, TypedErrorsNameTheKey) {
+  testing::ScratchDir dir;
+  const auto big = error_of([] { Config::load(std::nullopt, {"runtime.seed=99999999999999999999"}).get_int("runtime.seed"); });
+  EXPECT_NE(big.find("config key 'runtime.seed'"), std::string::npos) << big;
+  EXPECT_NE(big.find("does not fit a 64-bit integer"), std::string::npos) << big;
+  fs_util::write_file_atomic(dir / "betas.yaml", "train:\n  betas: [0.9, {a: 1}]\n");
+  const auto betas = error_of([&] { Config::load(dir / "betas.yaml").get_doubles("train.betas"); });
+  EXPECT_NE(betas.find("train.betas"), std::string::npos) << betas;
+  EXPECT_EQ(betas.find("bad conversion"), std::string::npos) << betas;
+  // A directory is not a config, neither given directly nor inherited.
+  std::filesystem::create_directories(dir / "conf.d");
+  const auto d = error_of([&] { Config::load(dir / "conf.d"); });
+  EXPECT_NE(d.find("conf.d: is a directory"), std::string::npos) << d;
+  fs_util::write_file_atomic(dir / "inh.yaml", "inherit: conf.d\n");
+  EXPECT_NE(error_of([&] { Config::load(dir / "inh.yaml"); }).find("is a directory"), std::string::npos);
+  // Any positive frame rate, written as a number.
+  EXPECT_DOUBLE_EQ(Config::load(std::nullopt, {"data.fps=29.97"}).get_double("data.fps"), 29.97);
+  fs_util::write_file_atomic(dir / "fps.yaml", "data:\n  fps: 30.0\n");
+  EXPECT_DOUBLE_EQ(Config::load(dir / "fps.yaml").get_double("data.fps"), 30.0);
+  fs_util::write_file_atomic(dir / "fps_int.yaml", "data:\n  fps: 25\n");   // older configs and runs
+  EXPECT_DOUBLE_EQ(Config::load(dir / "fps_int.yaml").get_double("data.fps"), 25.0);
+}
+
+TEST(Config, TypedSettersNeedNoQuoting) {
+  Config c = Config::defaults();
+  c.set_string("data.root", "/data/with: colon # and hash");
+  EXPECT_EQ(c.get_string("data.root"), "/data/with: colon # and hash");
+  c.set_string("train.cache", "123");
+  EXPECT_EQ(c.get_string("train.cache"), "123");
+  c.set_int("runtime.seed", -7);
+  EXPECT_EQ(c.get_int("runtime.seed"), -7);
+  c.set_double("data.fps", 29.97);
+  EXPECT_DOUBLE_EQ(c.get_double("data.fps"), 29.97);
+  c.set_double("train.lr", 2.0);
+  EXPECT_DOUBLE_EQ(c.get_double("train.lr"), 2.0);
+  c.set_bool("data.swap_roles", true);
+  EXPECT_TRUE(c.get_bool("data.swap_roles"));
+  EXPECT_NE(error_of([&] { c.set_string("runtime.seed", "abc"); }).find("expects an integer"), std::string::npos);
+  EXPECT_NE(error_of([&] { c.set_int("no.such", 1); }).find("unknown key 'no.such'"), std::string::npos);
+  // The resolved config reloads to the same values.
+  testing::ScratchDir dir;
+  c.save(dir / "c.yaml");
+  EXPECT_EQ(Config::load(dir / "c.yaml").to_yaml(), c.to_yaml());
+}
+
 TEST(Config, ShippedConfigsLoad) {
   // Every YAML under configs/ must load against the schema.
   for (const auto& e : std::filesystem::directory_iterator(std::filesystem::path(LLANIM_SOURCE_DIR) / "configs")) {

@@ -242,6 +242,16 @@ TEST_F(EvalCorpus, BadInputsAreClearErrors) {
   motion::write_bvh(s / "short" / files[0].filename(), m, 4);
   e = error_of(options(s / "short"));
   EXPECT_NE(e.find("too short"), std::string::npos) << e;
+  // Generated and real clips of different lengths (per-frame metrics pair them frame by frame).
+  copy_dir(real(), s / "cut");
+  m = motion::read_bvh(files[0]);
+  const int64_t real_frames = m.num_frames;
+  m.num_frames -= 10;
+  m.values.resize(static_cast<size_t>(m.num_frames * m.skeleton.num_channels));
+  motion::write_bvh(s / "cut" / files[0].filename(), m, 4);
+  e = error_of(options(s / "cut"));
+  EXPECT_NE(e.find(files[0].filename().string() + ": " + std::to_string(real_frames - 10) + " frames, the real clip"),
+            std::string::npos) << e;
   // Missing audio, a clip the manifest does not list, a figure of an unknown clip.
   fs::create_directories(s / "noaudio");
   auto o = options(*dir_ / "copy");

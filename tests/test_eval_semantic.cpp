@@ -138,6 +138,16 @@ TEST(SemanticRecall, DetectorStatisticsAndErrors) {
   const auto d = det.detect("nod", 100.0, 101.0);  // beyond the clip: an empty window
   EXPECT_FALSE(d.detected);
   EXPECT_TRUE(std::isnan(d.statistic));
+  // Every detector, laugh's context window included, with triggers past the end, straddling it
+  // and absurdly far (these read out of bounds before).
+  for (const char* g : {"nod", "shake", "arms_wide", "point", "hand_to_mouth", "hand_to_chest", "laugh"})
+    for (const auto& [a, b] : {std::pair{100.0, 101.0}, std::pair{o.seconds - 0.2, o.seconds + 5.0}, std::pair{1e300, 1e301}}) {
+      const auto r = det.detect(g, a, b);
+      if (a > o.seconds) {
+        EXPECT_FALSE(r.detected) << g;
+      }
+    }
+  EXPECT_THROW(det.detect("nod", std::nan(""), 1.0), Error);
   EXPECT_THROW(det.detect("wave", 1.0, 2.0), Error);
   motion::Skeleton other = sk;
   other.joints[7].name = "head";  // b_head renamed
@@ -168,6 +178,16 @@ TEST(SemanticManifest, ReadsTracksByStemAndRejectsOtherFiles) {
   }
   fs_util::write_file_atomic(dir / "broken.json", "{");
   EXPECT_THROW(eval::SemanticManifest::load(dir / "broken.json"), Error);
+  fs_util::write_file_atomic(dir / "backwards.json", R"({"lexicon": {}, "clips": [
+    {"prefix": "val_2023_v0_000", "roles": {"main-agent": {"triggers": [
+      {"word": "yes", "gesture": "nod", "start": 2.0, "end": 1.0}]}}}]})");
+  try {
+    eval::SemanticManifest::load(dir / "backwards.json");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("backwards.json"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("need 0 <= start <= end"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

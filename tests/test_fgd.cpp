@@ -175,6 +175,80 @@ TEST(TorchCheckpoint, ErrorsNameTheFileAndTheProblem) {
   expect_error(dir / "trunc.bin", "truncated pickle");
 }
 
+// Crafted pickles that used to crash the reader or make it allocate far beyond the file: each is
+// now a one-line error naming the file (docs/formats.md "Torch checkpoints").
+TEST(TorchCheckpoint, CraftedStructuresAreBoundedErrors) {
+  testing::ScratchDir dir;
+  // 1,000,000 nested 1-tuples: destroying (or printing) such a value recursed once per level.
+  write_archive(dir / "deep.bin", {{"data.pkl", "\x80\x02N" + std::string(1000000, '\x85') + "."}});
+  expect_error(dir / "deep.bin", "nested more than 200 deep");
+  // A list that contains itself (memo PUT, GET, APPEND): printing it recursed for ever.
+  write_archive(dir / "self.bin", {{"data.pkl", std::string("\x80\x02]q\x00" "h\x00" "a.", 9)}});
+  expect_error(dir / "self.bin", "contains itself");
+  // A list changed after it went into another one (the only way to build a longer cycle).
+  write_archive(dir / "sealed.bin", {{"data.pkl", std::string("\x80\x02]q\x00]q\x01" "h\x00" "a" "h\x00" "Na.", 16)}});
+  expect_error(dir / "sealed.bin", "already inside another value");
+  // A zero stride that expands a 6-float storage into 200 x 3 copies (the fuzzed 10 GB case).
+  write_archive(dir / "stride0.bin",
+                {{"data.pkl", "\x80\x02" + tensor2("FloatStorage", "0", 6, 0, 200, 3, 0, 1) + "."},
+                 {"data/0", floats_bytes({1, 2, 3, 4, 5, 6})}});
+  expect_error(dir / "stride0.bin", "zero or overlapping strides");
+  // A storage claiming more elements than its record holds, so large its byte count overflows.
+  write_archive(dir / "huge.bin",
+                {{"data.pkl", "\x80\x02" "ctorch._utils\n_rebuild_tensor_v2\n((" + str("storage") + "ctorch\nFloatStorage\n" +
+                                  str("0") + str("cpu") + "\x8a\x08" + std::string("\xff\xff\xff\xff\xff\xff\xff\x3f", 8) +
+                                  "tQ" + int1(0) + int1(1) + "\x85" + int1(1) + "\x85\x89" "ccollections\nOrderedDict\n)RtR."},
+                 {"data/0", floats_bytes({1, 2, 3})}});
+  expect_error(dir / "huge.bin", "is truncated");
+  // Error messages stay one short line even for a huge value.
+  std::string big = "\x80\x02](";
+  for (int i = 0; i < 20000; ++i) big += str("a long string in a long list");
+  big += "eQ.";
+  write_archive(dir / "bigrepr.bin", {{"data.pkl", big}});
+  try {
+    eval::read_checkpoint(dir / "bigrepr.bin");
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_LT(std::string(e.what()).size(), 600u) << e.what();
+    EXPECT_NE(std::string(e.what()).find("persistent id"), std::string::npos) << e.what();
+  }
+}
+
+// The header numbers of an FGD checkpoint are checked against its own tensors before the network
+// is built: n_frames = 10^11 asked for a 150 GB linear layer.
+TEST(TorchCheckpoint, FgdHeaderNumbersAreBoundedByTheStateDict) {
+  testing::ScratchDir dir;
+  const auto save = [&](int64_t pose_dim, int64_t n_frames, const fs::path& path) {
+    c10::Dict<std::string, torch::Tensor> gen;
+    gen.insert("pose_encoder.net.0.0.weight", torch::zeros({128, 168, 3}));
+    gen.insert("pose_encoder.out_net.0.weight", torch::zeros({256, 32 * eval::FgdEncoderImpl::conv_output_frames(30)}));
+    c10::impl::GenericDict d(c10::StringType::get(), c10::AnyType::get());
+    d.insert("pose_dim", pose_dim);
+    d.insert("n_frames", n_frames);
+    d.insert("gen_dict", gen);
+    const auto bytes = torch::pickle_save(d);
+    fs_util::write_file_atomic(path, std::string(bytes.begin(), bytes.end()));
+  };
+  const auto error = [&](const fs::path& path) {
+    try {
+      eval::load_fgd_autoencoder(path);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  save(168, 100000000000, dir / "frames.bin");
+  std::string e = error(dir / "frames.bin");
+  EXPECT_NE(e.find("frames.bin: gen_dict: pose_encoder.out_net.0.weight has shape [256, 320], but n_frames 100000000000"),
+            std::string::npos) << e;
+  save(1000000000, 30, dir / "dims.bin");
+  e = error(dir / "dims.bin");
+  EXPECT_NE(e.find("dims.bin: gen_dict: pose_encoder.net.0.0.weight has shape [128, 168, 3], but pose_dim 1000000000"),
+            std::string::npos) << e;
+  save(168, 2, dir / "small.bin");
+  EXPECT_NE(error(dir / "small.bin").find("too small for the conv stack"), std::string::npos);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Frechet distance.
 

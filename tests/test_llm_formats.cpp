@@ -267,6 +267,11 @@ TEST_F(LlmFormats, BadInputsAreClearErrors) {
   bad[3] = 'X';
   fs_util::write_file_atomic(dir_ / "bad.gguf", bad);
   expect_error([&] { Checkpoint::open(dir_ / "bad.gguf"); }, {"bad.gguf", "magic"});
+  // A layer "number" that is not one (std::stoll's raw "stoll" escaped before).
+  std::string named = gguf;
+  named.replace(named.find("blk.0.attn_norm"), 15, "blk.Q.attn_norm");
+  fs_util::write_file_atomic(dir_ / "name.gguf", named);
+  expect_error([&] { Checkpoint::open(dir_ / "name.gguf"); }, {"name.gguf", "tensor 'blk.Q.attn_norm.weight' has no layer number"});
   fs_util::write_file_atomic(dir_ / "cut.gguf", gguf.substr(0, gguf.size() / 2));
   expect_error([&] { Checkpoint::open(dir_ / "cut.gguf"); }, {"cut.gguf", "past the end"});
   fs_util::write_file_atomic(dir_ / "header.gguf", gguf.substr(0, 100));

@@ -51,6 +51,20 @@ TEST(Npy, TruncatedAndBadFilesAreClearErrors) {
   }
   fs_util::write_file_atomic(dir / "b.npy", "hello world");
   EXPECT_THROW(npy::load(dir / "b.npy"), Error);
+  // A shape whose product overflows int64 (it wrapped into a small count, or reached c10's
+  // "Storage size calculation overflowed"), and one far beyond the bytes there.
+  for (const std::string shape : {"(4294967296, 4294967296, 16)", "(100000000000, 1000)"}) {
+    std::string h = "{'descr': '<f4', 'fortran_order': False, 'shape': " + shape + ", }";
+    h += std::string(63 - (10 + h.size()) % 64, ' ') + "\n";
+    const std::string magic = std::string("\x93NUMPY\x01\x00", 8) + char(h.size() & 0xff) + char(h.size() >> 8);
+    fs_util::write_file_atomic(dir / "huge.npy", magic + h + std::string(64, '\0'));
+    try {
+      npy::load(dir / "huge.npy");
+      ADD_FAILURE() << shape;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("huge.npy: truncated .npy data: the shape"), std::string::npos) << e.what();
+    }
+  }
   EXPECT_THROW(npy::load(dir / "missing.npy"), Error);
 }
 

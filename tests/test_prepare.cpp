@@ -257,13 +257,19 @@ TEST(Prepare, FrameTimeMustMatchFps) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find(p.string() + ": Frame Time 0.04"), std::string::npos) << e.what();
   }
-  // Failing after some tracks were written leaves an index marked incomplete, which open refuses.
+  // A new cache that fails is removed whole: nothing half-made is left.
+  EXPECT_FALSE(fs::exists(c.cache()));
+  fs_util::write_file_atomic(p, tiny_bvh(7, 0.5));
+  EXPECT_EQ(prepare_cache(c.options()).processed, 8);
+  // An existing cache that fails while it is updated keeps an index of what is consistent,
+  // marked incomplete (open refuses it), and the next run resumes from it.
+  fs_util::write_file_atomic(p, tiny_bvh(7, 0.5, 10.0, "0.04"));
+  EXPECT_THROW(prepare_cache(c.options()), Error);
   EXPECT_THROW(MotionCache::open(c.cache()), Error);
   fs_util::write_file_atomic(p, tiny_bvh(7, 0.5));
   const auto r = prepare_cache(c.options());
-  // The run resumes: the trn tracks written before the failure are up to date.
-  EXPECT_EQ(r.processed, 4);
-  EXPECT_EQ(r.skipped, 4);
+  EXPECT_EQ(r.processed, 1);
+  EXPECT_EQ(r.skipped, 7);
   EXPECT_NO_THROW(MotionCache::open(c.cache()));
 }
 

@@ -195,6 +195,98 @@ TEST_F(TrainCommand, BadRunDirectoriesAreClearErrors) {
   EXPECT_FALSE(fs::exists(tmp / "g" / "val_2023_v0_000_main-agent.bvh"));
 }
 
+// A start that fails writes nothing; a run that stops before its first checkpoint is accepted by
+// a rerun with the same --out and by --resume (it used to be stuck: "already holds a run" and
+// "no checkpoint").
+TEST_F(TrainCommand, AFailedStartIsNeverStuck) {
+  testing::ScratchDir tmp;
+  auto lr = run_llanim(train_args(tmp / "run", 1) + " --set train.lr=.nan");
+  EXPECT_NE(lr.status, 0);
+  EXPECT_NE(lr.output.find("config key 'train.lr'"), std::string::npos) << lr.output;
+  EXPECT_TRUE(!fs::exists(tmp / "run") || fs::is_empty(tmp / "run")) << "the failed start wrote files";
+  auto eps = run_llanim(train_args(tmp / "run", 1) + " --set train.eps=0");
+  EXPECT_NE(eps.status, 0);
+  EXPECT_NE(eps.output.find("config key 'train.eps'"), std::string::npos) << eps.output;
+
+  // A run that stops at its first step (NaN features): config and normaliser are there, no
+  // checkpoint.
+  fs::copy(cache(), tmp / "cache", fs::copy_options::recursive);
+  std::vector<fs::path> poisoned;
+  for (const auto& e : fs::recursive_directory_iterator(tmp / "cache")) {
+    if (e.path().string().find(".audio.npy") == std::string::npos) continue;
+    auto x = npy::load(e.path()).to(torch::kFloat32);
+    x[x.size(0) / 2][0] = std::numeric_limits<float>::quiet_NaN();
+    npy::save(e.path(), x.to(torch::kFloat16));
+    poisoned.push_back(e.path());
+  }
+  const std::string args = "--threads 1 train --cache " + (tmp / "cache").string() + " --out " +
+                           (tmp / "run").string() + " --set train.epochs=1" + kTiny;
+  ASSERT_NE(run_llanim(args).status, 0);
+  ASSERT_TRUE(fs::exists(tmp / "run" / "config.yaml"));
+  ASSERT_FALSE(fs::exists(tmp / "run" / "checkpoints" / "last"));
+  // The features mended: --resume starts the run from the beginning, with its own config.
+  for (const auto& p : poisoned) fs::copy_file(cache() / fs::relative(p, tmp / "cache"), p, fs::copy_options::overwrite_existing);
+  const auto resumed = run_llanim("--threads 1 train --resume " + (tmp / "run").string() + " --quiet");
+  ASSERT_EQ(resumed.status, 0) << resumed.output;
+  EXPECT_TRUE(fs::exists(tmp / "run" / "checkpoints" / "last"));
+  // The same for a rerun with --out over a stopped start.
+  ASSERT_NE(run_llanim(train_args(tmp / "run2", 1) + " --set train.lr=1e-3 --set train.epochs=1 --set model.d_model=-1").status, 0);
+  fs::create_directories(tmp / "run2" / "checkpoints");
+  fs_util::write_file_atomic(tmp / "run2" / "config.yaml", "# left by a killed start\n");
+  const auto rerun = run_llanim(train_args(tmp / "run2", 1));
+  ASSERT_EQ(rerun.status, 0) << rerun.output;
+  EXPECT_TRUE(fs::exists(tmp / "run2" / "checkpoints" / "last"));
+}
+
+// A run records its caches by absolute paths, so generate works from any directory; a run whose
+// config holds a relative path (older versions) finds the cache beside the run, and a cache that
+// moved away is an error saying which key to set.
+TEST_F(TrainCommand, RunsWorkFromAnyDirectory) {
+  testing::ScratchDir tmp;
+  fs::copy(cache(), tmp / "cache", fs::copy_options::recursive);
+  fs::create_directories(tmp / "runs");
+  const auto r = testing::run_command("cd " + tmp.path().string() + " && " + LLANIM_BINARY +
+                                      " --threads 1 train --cache cache --out runs/r --set train.epochs=1" + kTiny);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string saved = fs_util::read_file(tmp / "runs" / "r" / "config.yaml");
+  EXPECT_NE(saved.find((tmp / "cache").string()), std::string::npos) << saved;
+  const std::string gen = " --threads 1 generate --run " + (tmp / "runs" / "r").string() + " --split val --out " +
+                          (tmp / "gen").string() + " --quiet";
+  const auto g = testing::run_command("cd / && " + std::string(LLANIM_BINARY) + gen);
+  ASSERT_EQ(g.status, 0) << g.output;
+  // An older run's relative path: found beside the run directory.
+  std::string text = saved;
+  text.replace(text.find((tmp / "cache").string()), (tmp / "cache").string().size(), "cache");
+  fs_util::write_file_atomic(tmp / "runs" / "r" / "config.yaml", text);
+  fs::remove_all(tmp / "gen");
+  const auto old = testing::run_command("cd / && " + std::string(LLANIM_BINARY) + gen);
+  ASSERT_EQ(old.status, 0) << old.output;
+  // The cache moved: the error names the run's config, the key and how to point at it.
+  fs::rename(tmp / "cache", tmp / "moved");
+  const auto moved = testing::run_command("cd / && " + std::string(LLANIM_BINARY) + gen);
+  EXPECT_NE(moved.status, 0);
+  EXPECT_NE(moved.output.find("config.yaml: train.cache is cache"), std::string::npos) << moved.output;
+  EXPECT_NE(moved.output.find("--set train.cache=DIR"), std::string::npos) << moved.output;
+}
+
+// Output files are named after clips from a cache index: a crafted name must not reach outside
+// --out.
+TEST_F(TrainCommand, ClipNamesFromAnIndexStayInsideOut) {
+  testing::ScratchDir tmp;
+  ASSERT_EQ(run_llanim(train_args(tmp / "run", 1)).status, 0);
+  fs::copy(cache(), tmp / "cache", fs::copy_options::recursive);
+  std::string index = fs_util::read_file(tmp / "cache" / "index.json");
+  const size_t at = index.find("\"val_2023_v0_000\"");
+  ASSERT_NE(at, std::string::npos);
+  index.replace(at, 17, "\"../../escaped\"");
+  fs_util::write_file_atomic(tmp / "cache" / "index.json", index);
+  const auto g = run_llanim("--threads 1 generate --run " + (tmp / "run").string() + " --data " + (tmp / "cache").string() +
+                            " --split val --out " + (tmp / "out" / "gen").string());
+  EXPECT_NE(g.status, 0);
+  EXPECT_NE(g.output.find("index.json: track name '../../escaped' contains a path separator"), std::string::npos) << g.output;
+  EXPECT_FALSE(fs::exists(tmp / "escaped_main-agent.bvh"));
+}
+
 TEST_F(TrainCommand, SpeakerIdsAndSelectionAreChecked) {
   testing::ScratchDir tmp;
   // The corpus's ids are 1 and 2: with offset 2 the first is negative, with 1 speaker embedding

@@ -101,6 +101,14 @@ TEST(Tsv, NegativeTimeIsAnError) {
   EXPECT_EQ(error_of("-0.5\t1\ta\n"), "x.tsv:1: start time -0.5 is negative");
 }
 
+TEST(Tsv, TextThatIsNotUtf8IsAnError) {
+  // Latin-1 "caf\xe9": the text cache's words.json could not be written (after other files were).
+  EXPECT_EQ(error_of("0\t1\tcaf\xe9\n"), "x.tsv:1: text is not valid UTF-8 (byte 4 of the text column)");
+  EXPECT_EQ(error_of("0\t1\tok\n1\t2\t\xe2\x82\n"), "x.tsv:2: text is not valid UTF-8 (byte 1 of the text column)");
+  EXPECT_EQ(error_of("0\t1\t\xc0\xaf\n"), "x.tsv:1: text is not valid UTF-8 (byte 1 of the text column)");  // overlong '/'
+  EXPECT_EQ(parse_transcript("0\t1\tcaf\xc3\xa9 \xe2\x82\xac\n", "x.tsv").size(), 2u);
+}
+
 TEST(Tsv, StartAfterEndIsAnError) {
   EXPECT_EQ(error_of("0\t1\ta\n2.5\t2.0\tb\n"), "x.tsv:2: start 2.5 is after end 2.0");
 }

@@ -57,6 +57,16 @@ json read_index(const fs::path& path, const std::string& made_by) {
   }
 }
 
+// A field read from an index: a missing key or a wrong type is an error naming the index.
+template <class F>
+auto index_field(const fs::path& path, F&& read) -> decltype(read()) {
+  try {
+    return read();
+  } catch (const json::exception& e) {
+    fail(path, std::string("malformed index: ") + e.what());
+  }
+}
+
 // Speaker ids (metadata.csv's) seen in training, with their frame counts (both roles of the trn split).
 struct SpeakerTable {
   std::map<int64_t, int64_t> frames;
@@ -124,17 +134,17 @@ class RunAudioEncoder {
   RunAudioEncoder(const config::Config& cfg, const fs::path& cache_dir, double fps) {
     index_path_ = cache_dir / "audio_index.json";
     const json index = read_index(index_path_, "`llanim embed-audio`");
-    const json& enc = index.at("encoder");
-    spec_text_ = enc.value("id", "builtin");
+    const json enc = index_field(index_path_, [&] { return index.at("encoder"); });
+    spec_text_ = index_field(index_path_, [&] { return enc.value("id", std::string("builtin")); });
     options_ = data::EmbedAudioOptions::from_config(cfg);
     options_.encoder = data::AudioEncoderSpec::parse(spec_text_);
     options_.fps = fps;
-    dim_ = enc.value("dim", int64_t{0});
+    dim_ = index_field(index_path_, [&] { return enc.value("dim", int64_t{0}); });
     if (options_.encoder.kind == data::AudioEncoderSpec::Kind::PaseNpy) return;
     if (options_.encoder.kind == data::AudioEncoderSpec::Kind::TorchScript && !fs::exists(options_.encoder.path))
       fail(options_.encoder.path, "the run's TorchScript audio encoder (recorded in " + index_path_.string() + ") is missing");
     const std::string hash = data::audio_encoder_hash(options_);
-    if (hash != enc.value("hash", ""))
+    if (hash != index_field(index_path_, [&] { return enc.value("hash", std::string()); }))
       fail(index_path_, "the run's audio features were computed with other encoder settings (" +
                             enc.value("settings", json::object()).dump() + ") than its config gives; animate would "
                             "compute different features (fix the run's config.yaml audio section or pass --set audio.*)");
@@ -160,6 +170,7 @@ class RunAudioEncoder {
   torch::Tensor imported_features(const fs::path& npy_file, int64_t frames, const std::string& reference) const {
     torch::Tensor raw = npy::load(npy_file);
     if (!raw.is_floating_point() || raw.dim() != 2) fail(npy_file, "expected a 2-D floating-point array (frames, D)");
+    if (raw.size(1) == 0) fail(npy_file, "0 features per frame (expected (frames, D) with D > 0)");
     if (dim_ > 0 && raw.size(1) != dim_)
       fail(npy_file, std::to_string(raw.size(1)) + " features per frame, the run's audio cache has " + std::to_string(dim_));
     return audio::fit_frame_count(raw.to(torch::kFloat32), frames, options_.frame_tolerance, npy_file, reference)
@@ -206,6 +217,7 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   const model::ModelConfig& mcfg = gen.model_config();
   const double fps = gen.fps();
   DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());
+  locate_run_caches(sources, req.run_dir, /*need_motion=*/false);
   load_run_standardisation(sources, cfg, req.run_dir);
   data::TranscriptCheck tcheck;
   tcheck.max_overlap = cfg.get_double("animate.max_overlap");
@@ -273,11 +285,25 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
     const auto t0 = clock_type::now();
     const fs::path index_path = sources.text_cache / "text_index.json";
     const json index = read_index(index_path, "`llanim embed-text`");
-    const fs::path model_path = !req.model.empty() ? req.model : fs::path(index.at("model").value("path", ""));
+    struct {
+      std::string model_path, fingerprint, tokenizer_path, tokenizer_hash, key;
+      json settings;
+    } rec;
+    index_field(index_path, [&] {
+      rec.model_path = index.at("model").value("path", "");
+      rec.fingerprint = index.at("model").value("fingerprint", "");
+      rec.tokenizer_path = index.at("tokenizer").value("path", "");
+      rec.tokenizer_hash = index.at("tokenizer").value("hash", "");
+      rec.settings = index.at("settings");
+      if (!rec.settings.is_object()) fail(index_path, "malformed index: \"settings\" is not an object");
+      if (index.contains("key")) rec.key = index["key"].get<std::string>();
+      return 0;
+    });
+    const fs::path model_path = !req.model.empty() ? req.model : fs::path(rec.model_path);
     if (model_path.empty() || !fs::exists(model_path))
       fail(model_path.empty() ? index_path : model_path,
            "the run's text model is not there (recorded in " + index_path.string() + "); give --model PATH");
-    fs::path tok_path = !req.tokenizer.empty() ? req.tokenizer : fs::path(index.at("tokenizer").value("path", ""));
+    fs::path tok_path = !req.tokenizer.empty() ? req.tokenizer : fs::path(rec.tokenizer_path);
     if (!req.model.empty() && req.tokenizer.empty()) {
       const fs::path beside = llm::default_tokenizer_for(req.model);
       if (!beside.empty()) tok_path = beside;
@@ -285,21 +311,23 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
     if (tok_path.empty() || !fs::exists(tok_path))
       fail(tok_path.empty() ? index_path : tok_path, "the run's tokenizer is not there; give --tokenizer PATH");
     const auto model = llm::LlamaModel::open(model_path, llm::LlamaOptions::from_config(cfg));
-    const std::string want_fp = index.at("model").value("fingerprint", "");
+    const std::string& want_fp = rec.fingerprint;
     if (model->checkpoint().fingerprint() != want_fp)
       fail(model_path, "is not the model the run's text features were made with (fingerprint " +
                            model->checkpoint().fingerprint() + ", the run's " + want_fp + ", " + index_path.string() + ")");
     llm::Tokenizer tokenizer = llm::Tokenizer::load(tok_path);
-    const std::string want_tok = index.at("tokenizer").value("hash", "");
+    const std::string& want_tok = rec.tokenizer_hash;
     if (tokenizer.hash() != want_tok)
       fail(tok_path, "is not the tokenizer the run's text features were made with (" + index_path.string() + ")");
     llm::TextEmbedOptions topt = llm::TextEmbedOptions::from_config(cfg);
-    const json& st = index.at("settings");
-    topt.layer = st.value("layer", topt.layer);
-    topt.window = st.value("window", topt.window);
-    topt.window_overlap = st.value("window_overlap", topt.window_overlap);
+    index_field(index_path, [&] {
+      topt.layer = rec.settings.value("layer", topt.layer);
+      topt.window = rec.settings.value("window", topt.window);
+      topt.window_overlap = rec.settings.value("window_overlap", topt.window_overlap);
+      return 0;
+    });
     const llm::TextEmbedder embedder(model, std::move(tokenizer), topt);
-    if (index.contains("key") && embedder.key() != index["key"].get<std::string>())
+    if (!rec.key.empty() && embedder.key() != rec.key)
       fail(index_path, "the text feature settings of the run's cache do not match the model (key " + embedder.key() + ")");
 
     std::vector<llm::WordAlignment> aligned;

@@ -69,7 +69,7 @@ GestureGenerator::GestureGenerator(const fs::path& run_dir, const std::string& c
   s_->net->eval();
   s_->smooth.emplace(static_cast<int>(s_->cfg.get_int("motion.smoothing.window")),
                      static_cast<int>(s_->cfg.get_int("motion.smoothing.order")));
-  s_->fps = static_cast<double>(s_->cfg.get_int("data.fps"));
+  s_->fps = s_->cfg.get_double("data.fps");
 }
 
 const config::Config& GestureGenerator::config() const { return s_->cfg; }
@@ -147,6 +147,8 @@ GenerateReport generate(const GenerateRequest& req) {
     sources.motion_cache = *req.cache;
     sources.audio_cache = *req.cache;
     sources.text_cache = *req.cache;
+  } else {
+    locate_run_caches(sources, req.run_dir, /*need_motion=*/true);
   }
   load_run_standardisation(sources, gen.config(), req.run_dir);
   std::vector<GenerationClip> clips = load_generation_clips(sources, req.split);

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <set>
+#include <sstream>
 
 #include "core/config/config.h"
 #include "train/distributed.h"
@@ -173,6 +174,23 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
                 "acc, kinetic), got '" + o.select + "'");
   o.seed = static_cast<uint64_t>(cfg.get_int("runtime.seed"));
   if (o.batch < 1 || o.epochs < 1) throw Error("config: train.batch and train.epochs must be positive");
+  // AdamW's own checks would come only when the optimiser is built, after the run directory is
+  // written, and without naming the key.
+  const auto in_range = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v < hi; };
+  const auto bad = [](const char* key, double v, const char* need) {
+    std::ostringstream got;
+    got << v;
+    return Error(std::string("config key '") + key + "': " + need + ", got " + got.str());
+  };
+  if (!in_range(o.lr, 0.0, std::numeric_limits<double>::infinity())) throw bad("train.lr", o.lr, "must be a finite number >= 0");
+  if (!in_range(o.beta1, 0.0, 1.0)) throw bad("train.betas", o.beta1, "beta1 must be in [0, 1)");
+  if (!in_range(o.beta2, 0.0, 1.0)) throw bad("train.betas", o.beta2, "beta2 must be in [0, 1)");
+  if (!(std::isfinite(o.eps) && o.eps > 0.0)) throw bad("train.eps", o.eps, "must be a finite number > 0");
+  if (!in_range(o.weight_decay, 0.0, std::numeric_limits<double>::infinity()))
+    throw bad("train.weight_decay", o.weight_decay, "must be a finite number >= 0");
+  if (!(std::isfinite(o.grad_clip) && o.grad_clip >= 0.0))
+    throw bad("train.grad_clip", o.grad_clip, "must be a finite number >= 0 (0: no clipping)");
+  if (o.warmup_steps < 0) throw bad("train.warmup", static_cast<double>(o.warmup_steps), "must be >= 0");
   return o;
 }
 

@@ -51,6 +51,34 @@ void prepare_track(SpeakerTrack& t, const DataSources& sources) {
     t.text_words = sources.text_stats->normalize(t.text_words.to(torch::kFloat32)).to(t.text_words.scalar_type());
 }
 
+void locate_run_caches(DataSources& sources, const fs::path& run_dir, bool need_motion) {
+  const auto locate = [&](fs::path& dir, const char* key, bool needed) {
+    std::error_code ec;
+    if (dir.empty() || fs::is_directory(dir, ec)) return;
+    if (dir.is_relative()) {
+      for (fs::path base = fs::absolute(run_dir).lexically_normal().parent_path(); !base.empty();
+           base = base.parent_path()) {
+        if (fs::is_directory(base / dir, ec)) {
+          dir = base / dir;
+          return;
+        }
+        if (base == base.root_path()) break;
+      }
+    }
+    if (needed)
+      fail(run_dir / "config.yaml", std::string(key) + " is " + dir.string() + ", which is not a directory from " +
+                                        fs::current_path().string() + " or beside the run; point at the cache with --set " +
+                                        key + "=DIR");
+  };
+  // audio/text default to the motion cache; one key may stand for all three.
+  const bool shared_audio = sources.audio_cache == sources.motion_cache, shared_text = sources.text_cache == sources.motion_cache;
+  locate(sources.motion_cache, "train.cache", need_motion || (shared_audio && sources.use_audio) || (shared_text && sources.use_text));
+  if (shared_audio) sources.audio_cache = sources.motion_cache;
+  else locate(sources.audio_cache, "train.audio_cache", sources.use_audio);
+  if (shared_text) sources.text_cache = sources.motion_cache;
+  else locate(sources.text_cache, "train.text_cache", sources.use_text);
+}
+
 void load_run_standardisation(DataSources& sources, const config::Config& run_cfg, const fs::path& run_dir) {
   // A run's config holds the resolved choice (true/false); "auto" only in runs made before it existed.
   const auto on = [&](const char* key) {

@@ -45,6 +45,14 @@ struct DataSources {
 // that are set (frames without a word stay zero: they are not word vectors).
 void prepare_track(SpeakerTrack& track, const DataSources& sources);
 
+// The caches a run names (its config's train.cache, train.audio_cache, train.text_cache), found
+// from wherever the command runs. A run records absolute paths; a relative one (runs of older
+// versions, or hand-edited configs) is tried against the current directory, then against each
+// parent of the run directory, since the run was usually made from one of them. The caches
+// `need_motion` / `use_audio` / `use_text` ask for must be found: Error naming the run's
+// config.yaml, the key and how to point at the cache (`--set KEY=DIR`).
+void locate_run_caches(DataSources& sources, const fs::path& run_dir, bool need_motion);
+
 // Where a run keeps its standardisation statistics: the files of data/feature_stats.h inside it.
 // `load_run_standardisation` reads what the run's config says it was trained with.
 void load_run_standardisation(DataSources& sources, const config::Config& run_cfg, const fs::path& run_dir);

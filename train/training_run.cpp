@@ -170,6 +170,26 @@ void prune_checkpoints(const fs::path& run_dir, int64_t keep) {
   }
 }
 
+// The files a run writes before its first checkpoint (training_run.h, "Run directory").
+const char* const kRunStartFiles[] = {
+    "config.yaml",           "skeleton.bvh",         "loss_scales.json",     "train.log",
+    "metrics.jsonl",         "normalizer.json",      "normalizer.center.npy", "normalizer.scale.npy",
+    "audio_stats.json",      "audio_stats.center.npy", "audio_stats.scale.npy", "text_stats.json",
+    "text_stats.center.npy", "text_stats.scale.npy"};
+
+// A run directory that never reached its first checkpoint (training failed or was killed
+// first): removes what the start wrote, so that the run can begin again; other files stay.
+void clear_unstarted_run(const fs::path& run_dir) {
+  bool any = false;
+  for (const char* name : kRunStartFiles) any = fs::remove(run_dir / name) || any;
+  std::error_code ec;
+  if (fs::is_directory(run_dir / "checkpoints", ec)) {
+    fs::remove_all(run_dir / "checkpoints");
+    any = true;
+  }
+  if (any) spdlog::info("{}: it held a run that stopped before its first checkpoint; starting that run again", run_dir.string());
+}
+
 std::string step_name(int64_t global_step) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "step-%08lld", static_cast<long long>(global_step));
@@ -192,9 +212,34 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   const bool use_audio = variant != "text", use_text = variant != "audio";
   DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
   const fs::path& run_dir = req.run_dir;
+  if (!req.resume) {
+    // The run records where its caches are as absolute paths: generate and animate then work
+    // from any directory (train/training_data.h, locate_run_caches).
+    const auto absolute = [&](const char* key, fs::path& dir) {
+      if (cfg.is_null(key)) return;
+      dir = fs::absolute(dir).lexically_normal();
+      cfg.set_string(key, dir.string());
+    };
+    absolute("train.cache", sources.motion_cache);
+    if (!cfg.is_null("train.audio_cache")) absolute("train.audio_cache", sources.audio_cache);
+    else sources.audio_cache = sources.motion_cache;
+    if (!cfg.is_null("train.text_cache")) absolute("train.text_cache", sources.text_cache);
+    else sources.text_cache = sources.motion_cache;
+  } else {
+    locate_run_caches(sources, run_dir, /*need_motion=*/true);
+  }
+  const fs::path ckpt_dir = run_dir / "checkpoints";
+  // A run is started once it has a checkpoint. `--resume` of a run that stopped before its first
+  // one starts it again from its own config, as a rerun with --out would.
+  const bool resume = req.resume && fs::exists(ckpt_dir / "last");
+  if (req.resume && !resume) {
+    if (!fs::exists(run_dir / "config.yaml")) fail(run_dir, "is not a run directory (no config.yaml)");
+    spdlog::warn("{}: no checkpoint yet (the run stopped before its first one); starting it from the beginning",
+                 run_dir.string());
+  }
   // Input standardisation (data/feature_stats.h): a new run resolves features.*_standardize and
   // takes the statistics from the caches (the run keeps copies); a resumed run reads its copies.
-  if (req.resume) {
+  if (resume) {
     load_run_standardisation(sources, cfg, run_dir);
   } else {
     const std::string encoder = use_audio ? data::AudioFeatureCache::open(sources.audio_cache).encoder() : "";
@@ -210,7 +255,6 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
           data::feature_stats_stem(sources.text_cache, data::FeatureKind::Text),
           "run `llanim embed-text` on this cache again: it writes them, or set features.text_standardize: false");
   }
-  const fs::path ckpt_dir = run_dir / "checkpoints";
 
   // Data-parallel ranks meet first; from here on every rank runs the same steps, and only rank 0
   // writes the run directory. A rank that fails closes its connections, and the others fail at
@@ -229,11 +273,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
                  opt.batch / dist.world_size);
   }
 
-  if (req.resume) {
-    if (!fs::exists(ckpt_dir / "last")) fail(run_dir, "has no checkpoint to resume from (checkpoints/last)");
-  } else if (main_rank) {
-    if (fs::exists(run_dir / "config.yaml") || fs::exists(ckpt_dir))
+  if (!resume && main_rank) {
+    if (fs::exists(ckpt_dir / "last"))
       fail(run_dir, "already holds a run (use --resume to continue it, or choose another --out)");
+    clear_unstarted_run(run_dir);
   }
 
   // Data first: a missing feature cache fails before anything is written.
@@ -272,7 +315,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   std::optional<RunLog> log;
   if (main_rank) {
   fs::create_directories(ckpt_dir);
-  if (!req.resume) {
+  if (!resume) {
     // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
     // with it, so generation and animation need no access to the training cache.
     trn.normalizer.save(run_dir / "normalizer");
@@ -287,7 +330,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);
-  if (!req.resume) {
+  if (!resume) {
     // Pose dimensions that never vary in the training data (legs of a seated corpus, joints the
     // capture does not track) are not predicted: the model's output there is held at the training
     // value, so that no noise of the network moves a joint that never moves (docs/method.md
@@ -308,7 +351,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     std::string line;
     for (const auto& [k, v] : weights.static_scale) line += fmt::format("{}{} {:.4g}", line.empty() ? "" : ", ", k, v);
     spdlog::info("loss.scale static: a still mean pose's terms on the training clips: {}", line);
-    if (main_rank && !req.resume) {
+    if (main_rank && !resume) {
       nlohmann::json j(weights.static_scale);
       fs_util::write_file_atomic(run_dir / "loss_scales.json", j.dump(1) + "\n");
     }
@@ -338,7 +381,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   bool already_finished = false;   // a resume of a run that has done all its epochs
   st.config_hash = config_hash;
   st.world_size = dist.world_size;
-  if (req.resume) {
+  if (resume) {
     const fs::path last = resolve_checkpoint(run_dir, "last");
     st = trainer.restore(last);
     if (st.world_size != dist.world_size)

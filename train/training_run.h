@@ -11,6 +11,10 @@
 //   metrics.jsonl    one JSON object per logged step: {"step","epoch","loss","rot",...,"lr",
 //                    "grad_norm","frames_per_s"}; validation lines {"step","epoch","val_loss",...}
 //   checkpoints/     see train/checkpoint.h; plus memory.pt when saved mid-epoch
+// A run is started once checkpoints/last exists. Every option is checked before anything is
+// written; a run that fails or is killed before its first checkpoint leaves a directory that both
+// a rerun with the same --out and `--resume` accept: either starts the run again (removing only
+// the files listed in kRunStartFiles, training_run.cpp).
 #pragma once
 
 #include <filesystem>

@@ -6,6 +6,8 @@
 #include <memory>
 
 #include <samplerate.h>
+
+#include <algorithm>
 #include <sndfile.h>
 
 #include "core/util/error.h"
@@ -28,6 +30,9 @@ SndHandle open_for_reading(const fs::path& path, SF_INFO& info) {
   if (!f) fail(path, std::string("cannot read audio: ") + sf_strerror(nullptr));
   SndHandle h(f);
   if (info.samplerate <= 0) fail(path, "invalid sample rate " + std::to_string(info.samplerate));
+  if (info.samplerate < kMinSampleRate)
+    fail(path, "sample rate " + std::to_string(info.samplerate) + " Hz is below " + std::to_string(kMinSampleRate) +
+                   " Hz (telephone speech); resample the recording first");
   if (info.channels <= 0) fail(path, "invalid channel count " + std::to_string(info.channels));
   if (info.frames <= 0) fail(path, "no audio samples (empty file)");
   return h;
@@ -56,8 +61,18 @@ Audio read_audio(const fs::path& path) {
   const SndHandle h = open_for_reading(path, info);
   const int64_t frames = info.frames;
   const int ch = info.channels;
-  std::vector<float> buf(static_cast<size_t>(frames * ch));
-  const sf_count_t got = sf_readf_float(h.get(), buf.data(), frames);
+  // Read in blocks: memory follows the samples actually decoded, never the header's promise.
+  std::vector<float> buf;
+  constexpr sf_count_t kBlock = 1 << 16;
+  sf_count_t got = 0;
+  for (;;) {
+    buf.resize(static_cast<size_t>((got + kBlock) * ch));
+    const sf_count_t n = sf_readf_float(h.get(), buf.data() + got * ch, std::min<sf_count_t>(kBlock, frames - got));
+    if (n <= 0) break;
+    got += n;
+    if (got >= frames) break;
+  }
+  buf.resize(static_cast<size_t>(got * ch));
   if (got != frames)
     fail(path, "truncated audio: the header promises " + std::to_string(frames) + " samples, " +
                    std::to_string(static_cast<long long>(got)) + " could be read");

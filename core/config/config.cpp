@@ -6,7 +6,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cerrno>
 #include <cstdlib>
+#include <limits>
+#include <sstream>
 #include <functional>
 #include <regex>
 
@@ -219,6 +222,33 @@ YAML::Node lookup(const YAML::Node& root, const std::string& key) {
   }
 }
 
+// The scalar of an integer-typed node; Error naming the key when it does not fit int64 (no raw
+// std::stoll exception).
+int64_t scalar_int(const YAML::Node& n, const std::string& key) {
+  const std::string& t = n.Scalar();
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(t.c_str(), &end, 10);
+  if (errno == ERANGE || end != t.c_str() + t.size())
+    throw Error("config key '" + key + "': " + t + " does not fit a 64-bit integer");
+  return v;
+}
+
+// The scalar of a number-typed node (YAML's .inf / .nan included); Error naming the key.
+double scalar_double(const YAML::Node& n, const std::string& key) {
+  const std::string& t = n.Scalar();
+  if (t == ".inf" || t == ".Inf" || t == ".INF" || t == "+.inf" || t == "+.Inf" || t == "+.INF")
+    return std::numeric_limits<double>::infinity();
+  if (t == "-.inf" || t == "-.Inf" || t == "-.INF") return -std::numeric_limits<double>::infinity();
+  if (t == ".nan" || t == ".NaN" || t == ".NAN") return std::numeric_limits<double>::quiet_NaN();
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(t.c_str(), &end);
+  if (end != t.c_str() + t.size() || (errno == ERANGE && std::isinf(v)))
+    throw Error("config key '" + key + "': " + t + " is not a representable number");
+  return v;
+}
+
 }  // namespace
 
 Config Config::defaults() {
@@ -246,6 +276,24 @@ void Config::set(const std::string& assignment) {
     value = YAML::Node(text);
   }
   if (!value.IsDefined() || (value.IsNull() && text.empty())) value = YAML::Node(YAML::NodeType::Null);
+  assign(key, value, where);
+}
+
+void Config::set_string(const std::string& key, const std::string& value) {
+  assign(key, YAML::Node(value), "set " + key);
+}
+void Config::set_int(const std::string& key, int64_t value) { assign(key, YAML::Node(std::to_string(value)), "set " + key); }
+void Config::set_bool(const std::string& key, bool value) { assign(key, YAML::Node(value ? "true" : "false"), "set " + key); }
+void Config::set_double(const std::string& key, double value) {
+  std::ostringstream os;
+  os.precision(17);
+  os << value;
+  std::string text = os.str();
+  if (std::isfinite(value) && text.find_first_of(".eE") == std::string::npos) text += ".0";
+  assign(key, YAML::Node(text), "set " + key);
+}
+
+void Config::assign(const std::string& key, const YAML::Node& value, const std::string& where) {
   // Build the nested mapping {a: {b: value}} and check it like a file.
   YAML::Node wrapped = YAML::Clone(value);
   std::vector<std::string> parts;
@@ -275,28 +323,29 @@ void Config::set(const std::string& assignment) {
   YAML::Node target = root_;
   for (size_t i = 0; i + 1 < parts.size(); ++i) target.reset(target[parts[i]]);
   if (type_of(target_schema) == Type::String && value.IsScalar())
-    target[parts.back()] = YAML::Node(text);
+    target[parts.back()] = YAML::Node(value.Scalar());
   else
-    target[parts.back()] = value;
+    target[parts.back()] = YAML::Clone(value);
 }
 
 int64_t Config::get_int(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   if (type_of(n) != Type::Int) throw Error("config key '" + key + "' is not an integer");
-  return std::stoll(n.Scalar());
+  return scalar_int(n, key);
 }
 
 double Config::get_double(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   const Type t = type_of(n);
   if (t != Type::Int && t != Type::Float) throw Error("config key '" + key + "' is not a number");
-  return n.as<double>();
+  return scalar_double(n, key);
 }
 
 bool Config::get_bool(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   if (type_of(n) != Type::Bool) throw Error("config key '" + key + "' is not a boolean");
-  return n.as<bool>();
+  const std::string& t = n.Scalar();
+  return t == "true" || t == "True" || t == "TRUE";
 }
 
 std::string Config::get_string(const std::string& key) const {
@@ -311,7 +360,11 @@ std::vector<std::string> Config::get_strings(const std::string& key) const {
   if (type_of(n) == Type::Null) return {};
   if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
   std::vector<std::string> out;
-  for (const auto& e : n) out.push_back(e.Scalar());
+  for (size_t i = 0; i < n.size(); ++i) {
+    if (!n[i].IsScalar() || type_of(n[i]) == Type::Null)
+      throw Error("config key '" + key + "[" + std::to_string(i) + "]' is not a string");
+    out.push_back(n[i].Scalar());
+  }
   return out;
 }
 
@@ -319,7 +372,12 @@ std::vector<double> Config::get_doubles(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
   std::vector<double> out;
-  for (const auto& e : n) out.push_back(e.as<double>());
+  for (size_t i = 0; i < n.size(); ++i) {
+    const std::string k = key + "[" + std::to_string(i) + "]";
+    const Type t = type_of(n[i]);
+    if (t != Type::Int && t != Type::Float) throw Error("config key '" + k + "' is not a number");
+    out.push_back(scalar_double(n[i], k));
+  }
   return out;
 }
 
@@ -327,7 +385,11 @@ std::vector<int64_t> Config::get_ints(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
   std::vector<int64_t> out;
-  for (const auto& e : n) out.push_back(e.as<int64_t>());
+  for (size_t i = 0; i < n.size(); ++i) {
+    const std::string k = key + "[" + std::to_string(i) + "]";
+    if (type_of(n[i]) != Type::Int) throw Error("config key '" + k + "' is not an integer");
+    out.push_back(scalar_int(n[i], k));
+  }
   return out;
 }
 

@@ -28,6 +28,11 @@ class Config {
 
   // Applies one "a.b=value" override (checked like a file entry).
   void set(const std::string& assignment);
+  // Typed setters (checked the same way), with no YAML quoting of the value to get right.
+  void set_string(const std::string& key, const std::string& value);
+  void set_int(const std::string& key, int64_t value);
+  void set_double(const std::string& key, double value);
+  void set_bool(const std::string& key, bool value);
 
   // Typed access by dotted key; Error naming the key when absent or of another type.
   int64_t get_int(const std::string& key) const;
@@ -45,6 +50,7 @@ class Config {
   void save(const std::filesystem::path& path) const;
 
  private:
+  void assign(const std::string& key, const YAML::Node& value, const std::string& where);
   YAML::Node root_;
 };
 

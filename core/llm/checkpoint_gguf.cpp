@@ -4,6 +4,7 @@
 // data section aligned to general.alignment (32), each tensor's offset relative to it. Only the
 // llama architecture; F32, F16, BF16 and Q8_0 tensors. GGUF (like llama2.c) stores q/k rows in
 // the interleaved RoPE order. Versions 2 and 3 share this layout.
+#include <algorithm>
 #include <cstring>
 #include <optional>
 
@@ -185,7 +186,11 @@ std::shared_ptr<Checkpoint> Checkpoint::open_gguf(const fs::path& file) {
     if (g == "output.weight") return "lm_head.weight";
     if (g.rfind("blk.", 0) == 0) {
       const size_t dot = g.find('.', 4);
+      if (dot == std::string::npos) return "";
       const std::string l = g.substr(4, dot - 4), rest = g.substr(dot + 1);
+      // "blk.<layer>.": the layer must be a small decimal number (c.n_layers is checked later).
+      if (l.empty() || l.size() > 6 || !std::all_of(l.begin(), l.end(), [](char ch) { return ch >= '0' && ch <= '9'; }))
+        fail(file, "tensor '" + g + "' has no layer number after 'blk.'");
       const int64_t layer = std::stoll(l);
       if (rest == "attn_norm.weight") return layer_tensor(layer, "input_layernorm.weight");
       if (rest == "ffn_norm.weight") return layer_tensor(layer, "post_attention_layernorm.weight");

@@ -14,6 +14,7 @@
 #include "core/model/attention_kernel.h"
 
 #include <ATen/Parallel.h>
+#include <ATen/record_function.h>
 #include <dlfcn.h>
 
 #include <cmath>
@@ -35,14 +36,13 @@ namespace llanim::model {
 namespace {
 
 // ---- BLAS ---------------------------------------------------------------------------------
-// The products run inside the parallel loop, one per task, on the calling thread. float32 goes
-// to oneDNN's dnnl_sgemm (libdnnl.so.2, which libtorch_cpu already loaded): OpenBLAS's OpenMP
-// build serialises sgemm_ calls made from several threads at once, so two threads ran these small
-// products slower than one (39 GFLOP/s on one thread, 20-27 on two), while dnnl_sgemm scales
-// (62 on one, 92 on two; docs/performance.md "The attention kernel"). float64, and float32 where
-// oneDNN is missing or LLANIM_ATTENTION_GEMM=openblas, take the Fortran gemm of the libblas.so.3
-// that libtorch_cpu loaded (OpenBLAS on this machine). Both are found at run time, so nothing
-// extra is linked.
+// The products run inside the parallel loop, one per task, on the calling thread (a nested
+// BLAS call runs single-threaded). float32 goes to oneDNN's dnnl_sgemm (libdnnl.so.2, which
+// libtorch_cpu already loaded), which is faster than OpenBLAS on these small shapes: one paper
+// layer's inference attention took 52-54 ms against 59-72 ms (docs/performance.md "The attention
+// kernel"). float64, and float32 where oneDNN is missing or LLANIM_ATTENTION_GEMM=openblas, take
+// the Fortran gemm of the libblas.so.3 that libtorch_cpu loaded (OpenBLAS on this machine). Both
+// are found at run time, so nothing extra is linked.
 template <typename T>
 using gemm_fn = void (*)(const char*, const char*, const int*, const int*, const int*, const T*, const T*, const int*,
                          const T*, const int*, const T*, T*, const int*);
@@ -431,6 +431,8 @@ torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tens
                                        const torch::Tensor& r, const torch::Tensor& r_w_bias,
                                        const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
                                        double dropatt, bool training) {
+  // Named in the operator profiles of `bench train/generate --profile`.
+  RECORD_FUNCTION("llanim::relative_attention", std::vector<c10::IValue>());
   if (!(dropatt >= 0.0 && dropatt < 1.0))
     throw Error("relative attention: dropatt must be in [0, 1), got " + std::to_string(dropatt));
   const double rate = training ? dropatt : 0.0;

@@ -97,6 +97,10 @@ class HierarchyParser {
       }
     }
     skeleton_.index_channels();
+    // Without channels the frame lines are empty, so nothing in the file bounds or checks
+    // "Frames:", and every later stage would allocate per frame for nothing.
+    if (skeleton_.num_channels == 0)
+      fail(name_, "the hierarchy declares no channels, so the MOTION section holds no values");
     return std::move(skeleton_);
   }
 
@@ -318,7 +322,7 @@ void parse_frames(const std::string& text, const std::string& name, size_t pos, 
   const char* p = text.data() + pos;
   const char* const end = text.data() + text.size();
   motion.num_frames = frames;
-  if (nch == 0) return;  // frame lines are empty: nothing to read or count
+  if (nch == 0) return;   // refused by the hierarchy parser; kept for skeletons built in code
 
   // A frame line takes at least 2 bytes per value, which bounds what a truncated file with an
   // absurd "Frames:" can make us allocate.

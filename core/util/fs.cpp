@@ -13,6 +13,10 @@
 namespace llanim::fs_util {
 
 std::string read_file(const fs::path& path) {
+  // An ifstream opens a directory and reads it as empty: a config or index given as a directory
+  // would pass as an empty file.
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) fail(path, "is a directory, not a file");
   std::ifstream in(path, std::ios::binary);
   if (!in) {
     if (!fs::exists(path)) fail(path, "file not found");

@@ -2,6 +2,7 @@
 // then a Python dict literal {'descr': '<f4', 'fortran_order': False, 'shape': (N, D), }.
 #include "core/util/npy.h"
 
+#include <algorithm>
 #include <cstring>
 
 #include "core/util/error.h"
@@ -92,8 +93,19 @@ torch::Tensor parse(const std::string& bytes, const std::string& name) {
     if (next == std::string::npos) break;
     pos = next + 1;
   }
-  int64_t count = 1;
-  for (auto d : shape) count *= d;
+  // Checked against the bytes actually there before anything is allocated: a crafted shape must
+  // neither overflow nor ask for more than the file holds.
+  const size_t available = bytes.size() - offset;
+  uint64_t count = 1;
+  for (auto d : shape)
+    if (d < 0) fail(name, "negative dimension in .npy shape '" + shape_text + "'");
+  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) count = 0;
+  for (auto d : shape) {
+    if (count == 0) break;
+    if (__builtin_mul_overflow(count, static_cast<uint64_t>(d), &count) || count > available)
+      fail(name, "truncated .npy data: the shape " + shape_text + " needs more than the " + std::to_string(available) +
+                     " bytes the file holds");
+  }
   const size_t nbytes = static_cast<size_t>(count) * info->size;
   if (bytes.size() < offset + nbytes)
     fail(name, "truncated .npy data: expected " + std::to_string(nbytes) + " bytes, found " +

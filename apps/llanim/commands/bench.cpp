@@ -10,13 +10,19 @@
 #include <cstdlib>
 
 #include <cstdio>
+#include <map>
+#include <optional>
+#include <sstream>
 #include <thread>
 
 #include <ATen/Parallel.h>
+#include <nlohmann/json.hpp>
+#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include "core/model/thread_governor.h"
 #include "core/util/cpu_load.h"
 #include "core/util/error.h"
+#include "core/util/system_info.h"
 
 namespace llanim::cli::bench {
 
@@ -89,4 +95,43 @@ Registrar reg("bench", "Measure the speed of a pipeline stage against the Python
 }, 90);
 
 }  // namespace
+void GemmRateSamples::sample() { rates_.push_back(sysinfo::measure_matmul_gflops(720, 1024, 4096, 3)); }
+double GemmRateSamples::mean() const {
+  double sum = 0;
+  for (double r : rates_) sum += r;
+  return rates_.empty() ? 0.0 : sum / static_cast<double>(rates_.size());
+}
+double GemmRateSamples::min() const { return rates_.empty() ? 0.0 : *std::min_element(rates_.begin(), rates_.end()); }
+double GemmRateSamples::max() const { return rates_.empty() ? 0.0 : *std::max_element(rates_.begin(), rates_.end()); }
+
+struct OperatorProfile::Recorder {
+  std::ostringstream trace;
+  std::optional<torch::autograd::profiler::RecordProfile> profile;
+};
+
+OperatorProfile::OperatorProfile() : recorder_(std::make_unique<Recorder>()) { recorder_->profile.emplace(recorder_->trace); }
+OperatorProfile::~OperatorProfile() = default;
+
+std::string OperatorProfile::finish() {
+  recorder_->profile.reset();   // writes the trace
+  return recorder_->trace.str();
+}
+
+void print_profile(const std::string& trace, int top, const std::string& what) {
+  const auto events = nlohmann::json::parse(trace);
+  std::map<std::string, std::pair<double, int64_t>> total;   // name -> (microseconds, calls)
+  for (const auto& e : events) {
+    if (!e.is_object() || e.value("ph", "") != "X") continue;
+    auto& t = total[e.value("name", "?")];
+    t.first += e.value("dur", 0.0);
+    t.second += 1;
+  }
+  std::vector<std::pair<std::string, std::pair<double, int64_t>>> rows(total.begin(), total.end());
+  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.second.first > b.second.first; });
+  std::printf("profile      %s, inclusive times of the %d largest operators:\n", what.c_str(), top);
+  for (int i = 0; i < top && i < static_cast<int>(rows.size()); ++i)
+    std::printf("  %10.1f ms %6lld x  %s\n", rows[i].second.first / 1e3, static_cast<long long>(rows[i].second.second),
+                rows[i].first.c_str());
+}
+
 }  // namespace llanim::cli::bench

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -45,5 +46,42 @@ class BusyProcesses {
 // started then would choose it (runtime.threads 0: a fresh look at the free cores), and prints
 // the throughput as a fraction of `idle`, measured just before in the same run.
 void report_contention(int k, const std::string& unit, double idle, const std::function<double()>& measure);
+
+// The machine's float32 GEMM rate (720x1024 by 1024x4096, the paper model's feed-forward shape)
+// sampled between a benchmark's timed steps. On a shared or virtual machine the rate moves from
+// second to second (83-166 GFLOP/s within one minute here), so one sample before and one after
+// a run can miss what the run itself had; the mean of samples taken between its steps is the
+// roofline, and the range shows how much the machine moved.
+class GemmRateSamples {
+ public:
+  void sample();
+  double mean() const;
+  double min() const;
+  double max() const;
+  size_t count() const { return rates_.size(); }
+
+ private:
+  std::vector<double> rates_;
+};
+
+// `--profile FILE` of a benchmark: LibTorch's (legacy) autograd profiler records every operator
+// run between construction and finish(), which returns the chrome trace (chrome://tracing).
+class OperatorProfile {
+ public:
+  OperatorProfile();
+  ~OperatorProfile();
+  OperatorProfile(const OperatorProfile&) = delete;
+  OperatorProfile& operator=(const OperatorProfile&) = delete;
+  std::string finish();
+
+ private:
+  struct Recorder;
+  std::unique_ptr<Recorder> recorder_;
+};
+
+// Prints the `top` largest operators of a chrome trace from OperatorProfile by total inclusive
+// time (a nested operator counts in its caller too), with their call counts; `what` names the
+// profiled span ("one step").
+void print_profile(const std::string& trace, int top, const std::string& what);
 
 }  // namespace llanim::cli::bench

@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <fstream>
+#include <optional>
 
 #include "apps/llanim/commands/bench.h"
 #include "core/model/attention_kernel.h"
@@ -24,13 +26,15 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
   auto windows = std::make_shared<int>(8);
   auto warmup = std::make_shared<int>(2);
   auto contend = std::make_shared<int>(0);
+  auto profile = std::make_shared<std::string>();
   add_config_options(sub, *opts);
+  sub.add_option("--profile", *profile, "write a chrome trace of the last window to FILE and print the top operators");
   sub.add_option("--contend", *contend, "then time it again next to K busy processes (fraction of the idle figure)")
       ->check(CLI::NonNegativeNumber);
   sub.add_option("--batch", *batch, "clips generated together")->check(CLI::PositiveNumber);
   sub.add_option("--windows", *windows, "timed windows of W frames per clip")->check(CLI::PositiveNumber);
   sub.add_option("--warmup", *warmup, "untimed windows first (fill the memory)")->check(CLI::NonNegativeNumber);
-  sub.callback([opts, batch, windows, warmup, contend] {
+  sub.callback([opts, batch, windows, warmup, contend, profile] {
     const auto cfg = opts->resolve();
     model::tune_cpu_runtime();
     const model::ModelConfig mc = model::ModelConfig::from_config(cfg);
@@ -45,26 +49,34 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
       in->speaker = torch::randint(0, mc.n_speakers, {B}, torch::kInt64);
     }
     const auto clips = torch::arange(B, torch::kInt64).unsqueeze(1).expand({B, W}).contiguous();
-    // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
-    // the roofline the achieved rate is compared with.
-    const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
+    // The GEMM rate sampled before and after every timed window (bench.h, GemmRateSamples): its
+    // mean is the roofline the achieved rate is compared with.
+    GemmRateSamples gemm;
+    GemmRateSamples* sampling = &gemm;
 
     torch::NoGradGuard no_grad;
     using clock = std::chrono::steady_clock;
     std::vector<double> times;
     double cpu = 0;
+    std::string trace;
     // One pass: `warmup` untimed and `windows` timed windows, the memory carried from a fresh start.
     const auto run_windows = [&] {
       model::Memory memory;
       times.clear();
       cpu = 0;
-      for (int s = 0; s < *warmup + *windows; ++s) {
+      // With --profile, one more window after the timed ones (once per run) is recorded.
+      const int extra = !profile->empty() && trace.empty() ? 1 : 0;
+      for (int s = 0; s < *warmup + *windows + extra; ++s) {
+        std::optional<OperatorProfile> recorder;
+        if (s == *warmup + *windows) recorder.emplace();
+        if (sampling && s >= *warmup && s < *warmup + *windows) sampling->sample();
         const std::clock_t cpu0 = std::clock();
         const auto a = clock::now();
         auto out = net->forward(main, inter, clips, memory);
         memory = std::move(out.memory);
         const double t = std::chrono::duration<double>(clock::now() - a).count();
-        if (s >= *warmup) {
+        if (recorder) trace = recorder->finish();
+        if (s >= *warmup && !recorder) {
           times.push_back(t);
           cpu += static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC;
         }
@@ -74,7 +86,8 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
       return static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
     };
     run_windows();
-    const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
+    gemm.sample();
+    sampling = nullptr;   // the contention pass compares with the idle frames/s only
     double total = 0;
     for (double t : times) total += t;
     const double fps = static_cast<double>(B * W) * static_cast<double>(times.size()) / total;
@@ -101,11 +114,16 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     const double done = flops - static_cast<double>(mc.n_layers()) * (memory_kv + positions) + extra;
     std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value and position caches)\n",
                 done / 1e9, flops / 1e9);
-    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after) -> roofline %.0f frames/s\n", gemm,
-                gemm_before, gemm_after, gemm * 1e9 / done);
+    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; mean of %zu samples between the windows, %.1f-%.1f) "
+                "-> roofline %.0f frames/s\n",
+                gemm.mean(), gemm.count(), gemm.min(), gemm.max(), gemm.mean() * 1e9 / done);
     std::printf("generation   %8.1f frames/s  %6.1f GFLOP/s  = %.1fx real time at 30 fps (target %.0f frames/s = 25x), "
                 "%.0f%% of the roofline\n",
-                fps, fps * done / 1e9, fps / 30.0, kTargetFps, 100.0 * fps * done / 1e9 / gemm);
+                fps, fps * done / 1e9, fps / 30.0, kTargetFps, 100.0 * fps * done / 1e9 / gemm.mean());
+    if (!profile->empty()) {
+      std::ofstream(*profile) << trace;
+      print_profile(trace, 25, "one window (profiled, so slower)");
+    }
     report_contention(*contend, "frames/s", fps, run_windows);
   });
 });

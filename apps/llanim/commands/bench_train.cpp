@@ -17,12 +17,12 @@
 #include <ctime>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
-#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include "apps/llanim/commands/bench.h"
 #include "core/model/attention_kernel.h"
@@ -66,25 +66,6 @@ motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint
             off + amp * std::sin(6.2832 * freq * static_cast<double>(f) / 30.0 + phase);
     }
   return m;
-}
-
-// Totals of the operators in a chrome trace written by the legacy autograd profiler (inclusive
-// times: nested operators count in their callers too), largest first.
-void print_profile(const std::string& trace, int top) {
-  const auto events = nlohmann::json::parse(trace);
-  std::map<std::string, std::pair<double, int64_t>> total;   // name -> (microseconds, calls)
-  for (const auto& e : events) {
-    if (!e.is_object() || e.value("ph", "") != "X") continue;
-    auto& t = total[e.value("name", "?")];
-    t.first += e.value("dur", 0.0);
-    t.second += 1;
-  }
-  std::vector<std::pair<std::string, std::pair<double, int64_t>>> rows(total.begin(), total.end());
-  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.second.first > b.second.first; });
-  std::printf("profile      one step, inclusive times of the %d largest operators:\n", top);
-  for (int i = 0; i < top && i < static_cast<int>(rows.size()); ++i)
-    std::printf("  %10.1f ms %6lld x  %s\n", rows[i].second.first / 1e3, static_cast<long long>(rows[i].second.second),
-                rows[i].first.c_str());
 }
 
 double median(std::vector<double> v) {
@@ -146,20 +127,21 @@ struct StepTimes {
 
 // `warmup` untimed steps (and more until `settle_s` seconds have passed: the thread governor
 // re-measures every 2 s) and `steps` timed training steps of the trainer.
-StepTimes run_steps(Workload& w, int warmup, int steps, double settle_s = 0.0, const std::string& profile_trace = "") {
+StepTimes run_steps(Workload& w, int warmup, int steps, double settle_s = 0.0, const std::string& profile_trace = "",
+                    GemmRateSamples* gemm = nullptr) {
   StepTimes t;
   std::ostringstream trace;
   const auto start = std::chrono::steady_clock::now();
   const auto settled = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() >= settle_s; };
   for (int s = 0, timed = 0; timed < steps; ++s) {
     const bool timing = s >= warmup && settled();
-    std::unique_ptr<torch::autograd::profiler::RecordProfile> recorder;
-    if (timing && !profile_trace.empty() && timed == steps - 1)
-      recorder = std::make_unique<torch::autograd::profiler::RecordProfile>(trace);
+    std::optional<OperatorProfile> recorder;
+    if (timing && !profile_trace.empty() && timed == steps - 1) recorder.emplace();
+    if (timing && gemm) gemm->sample();
     const std::clock_t cpu0 = std::clock();
     const train::StepResult r = w.trainer->step(w.batch, w.lr);
     t.last_loss = r.loss;
-    recorder.reset();
+    if (recorder) trace << recorder->finish();
     if (!timing) continue;
     ++timed;
     t.fwd.push_back(r.times.forward);
@@ -174,7 +156,7 @@ StepTimes run_steps(Workload& w, int warmup, int steps, double settle_s = 0.0, c
   t.threads = torch::get_num_threads();
   if (!profile_trace.empty()) {
     std::ofstream(profile_trace) << trace.str();
-    print_profile(trace.str(), 25);
+    print_profile(trace.str(), 25, "one step");
   }
   return t;
 }
@@ -274,11 +256,12 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     Workload w(cfg, *header, B, single);
     const auto& mc = w.mc;
     const int64_t W = mc.seg_len;
-    // The GEMM rate before and after the timed steps (the machine may be shared): their mean is
-    // the roofline the achieved rate is compared with.
-    const double gemm_before = sysinfo::measure_matmul_gflops(720, 1024, 4096);
-    const StepTimes t = run_steps(w, *warmup, *steps, 0.0, *profile);
-    const double gemm_after = sysinfo::measure_matmul_gflops(720, 1024, 4096), gemm = 0.5 * (gemm_before + gemm_after);
+    // The GEMM rate sampled before every timed step and after the last (bench.h,
+    // GemmRateSamples): its mean is the roofline the achieved rate is compared with.
+    GemmRateSamples gemm_samples;
+    const StepTimes t = run_steps(w, *warmup, *steps, 0.0, *profile, &gemm_samples);
+    gemm_samples.sample();
+    const double gemm = gemm_samples.mean();
     const double step = median(t.step), fps = static_cast<double>(B * W) / step;
     const double flops = w.trainer->model()->flops_per_frame(true, B);
     const double gflops = fps * flops / 1e9;
@@ -307,8 +290,9 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
                 1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
     std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
-    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; %.1f before, %.1f after the steps) -> roofline %.0f frames/s\n",
-                gemm, gemm_before, gemm_after, roofline);
+    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
+                "-> roofline %.0f frames/s\n",
+                gemm, gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
     std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s; target 1.5x), "
                 "%.0f%% of the measured roofline (target 75%%), %.0f%% of the reference machine's %.0f frames/s\n",
                 fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
