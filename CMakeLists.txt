@@ -100,7 +100,7 @@ target_compile_options(llanim PRIVATE ${LLANIM_WARNINGS})
 target_link_libraries(llanim PRIVATE ${LLANIM_MODULES} CLI11::CLI11)
 target_precompile_headers(llanim REUSE_FROM llanim_core)
 
-# The sentencepiece shim (SPEC 6): Debian's libsentencepiece carries its own protobuf and cannot
+# The sentencepiece shim (docs/platform.md): Debian's libsentencepiece carries its own protobuf and cannot
 # be linked into a LibTorch program, so a small shared library that links only sentencepiece is
 # built beside the executables and dlopen'ed (RTLD_DEEPBIND) by core/llm/tokenizer.cpp, which
 # looks for it next to the running binary (or at $LLANIM_SPM_SHIM).

@@ -174,7 +174,7 @@ evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evalu
     start: 0.0            # beat-timing figure (`--figure CLIP`): first second shown
     seconds: 5.0          # length shown
     joint: b_r_wrist      # joint whose speed and motion beats are drawn
-  train_fgd:              # `llanim train-fgd`: an own FGD autoencoder (SPEC 4; the official recipe)
+  train_fgd:              # `llanim train-fgd`: an own FGD autoencoder (docs/metrics.md; the official recipe)
     splits: [trn]         # cache splits to train on
     roles: [main-agent]   # roles to train on (main-agent, interloctr)
     joint_set: all        # fgd | all | list (as evaluate.fd.joint_set)
@@ -188,7 +188,7 @@ evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evalu
     min_std: 0.1          # floor of the per-dimension normalisation std (cm)
     seed: 1               # weight initialisation and shuffling seed
 
-model:                    # the cross-attentive Transformer-XL (SPEC 1, 2); defaults = the paper's sizes
+model:                    # the cross-attentive Transformer-XL (docs/method.md); defaults = the paper's sizes
   variant: text           # input variant: audio (PASE+ only) | text (Llama only) | concat | cross
   text_dim: 4096          # text feature size (Llama-2-7B hidden size)
   audio_dim: 768          # audio feature size (3 x 256 PASE+ vectors per frame; the built-in audio features may differ)

@@ -1,4 +1,4 @@
-# LLAnimation at the paper's sizes (Windle, Matthews & Taylor 2024; SPEC 1, 2): cross-attentive
+# LLAnimation at the paper's sizes (Windle, Matthews & Taylor 2024; docs/method.md): cross-attentive
 # Transformer-XL with 6 self-attention + 2 cross layers, d_model 1024, 32 heads of 32, d_inner 4096,
 # segments of 90 frames with 180 frames of memory, dropout 0.2; AdamW lr 1e-5, weight decay 0.01,
 # batch 32, 1300 epochs, seed 1. The variant files (llanimation_{audio,text,concat,cross}.yaml)

@@ -1,4 +1,4 @@
-// The audio feature cache written by `llanim embed-audio` (contract: notes/feature_cache.md).
+// The audio feature cache written by `llanim embed-audio` (this comment is its contract).
 // It may share its directory with the motion cache of `llanim prepare`; it only uses these names:
 //
 //   CACHE/audio_index.json                    encoder (id, hash, dim, settings), fps, and per track:
@@ -20,7 +20,8 @@
 // index and its .npy exists; everything else is recomputed. All inputs are checked (layout, WAV
 // headers, durations against the motion, PASE+ files present) before anything is written. Every
 // file is written atomically and the index is rewritten as tracks finish (at most once a second,
-// marked incomplete until the end), so an interrupted run resumes where it stopped.
+// marked incomplete until the end), so an interrupted run resumes where it stopped. A new cache
+// that fails on bad input is removed instead (docs/formats.md).
 #pragma once
 
 #include <filesystem>

@@ -1,4 +1,4 @@
-// The GENEA 2023 dataset layout (SPEC 3):
+// The GENEA 2023 dataset layout (docs/data.md):
 //   <root>/<split>/metadata.csv
 //   <root>/<split>/{main-agent,interloctr}/{bvh,wav,tsv}/<prefix>_<role>.<ext>
 // with prefixes like "trn_2023_v0_000" and roles "main-agent" / "interloctr". metadata.csv has a

@@ -1,4 +1,4 @@
-// The text feature cache written by `llanim embed-text` (contract: notes/feature_cache.md).
+// The text feature cache written by `llanim embed-text` (this comment is its contract).
 // Under the cache directory (which may be the `prepare` motion cache):
 //
 //   text_index.json                        model fingerprint, tokenizer hash, settings, dim, and

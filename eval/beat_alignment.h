@@ -21,7 +21,7 @@
 //                 over the selected joints (default both wrists; BEAT scored the right wrist only,
 //                 EMAGE the mean over upper-body joints). Undefined (NaN) without audio beats.
 //
-// BEAT's own code differentiated BVH rotation channels; this follows SPEC 4 and uses joint
+// BEAT's own code differentiated BVH rotation channels; this follows docs/metrics.md and uses joint
 // positions, like EMAGE's skeleton variant.
 #pragma once
 

@@ -43,7 +43,7 @@ struct FgdEncoderImpl : torch::nn::Module {
 TORCH_MODULE(FgdEncoder);
 
 // The autoencoder as the checkpoint names it. Only the encoder is built for now; the decoder
-// (`decoder.*` keys) is needed only to train an own FGD autoencoder (SPEC 4) and will be added
+// (`decoder.*` keys) is needed only to train an own FGD autoencoder (docs/metrics.md) and will be added
 // as a `decoder` submodule then.
 struct FgdAutoencoderImpl : torch::nn::Module {
   FgdAutoencoderImpl(int64_t pose_dim, int64_t n_frames);

@@ -1,4 +1,4 @@
-// Training an own FGD autoencoder (`llanim train-fgd`, SPEC 4) on the world joint positions of a
+// Training an own FGD autoencoder (`llanim train-fgd`, docs/metrics.md) on the world joint positions of a
 // motion cache, for skeletons other than GENEA's or other joint sets. The architecture is the
 // official one (Yoon et al.'s EmbeddingNet as shipped with GENEA 2023): the encoder of
 // eval/fgd_autoencoder.h and its decoder

@@ -195,7 +195,8 @@ class Unpickler {
         }
         case 0x85: case 0x86: case 0x87: {  // TUPLE1..3
           const size_t n = op - 0x84;
-          if (stack_.size() < n) error(at, "TUPLE" + std::to_string(n) + " on a short stack");
+          if (stack_.size() < n || (!marks_.empty() && stack_.size() - n < marks_.back()))
+            error(at, "TUPLE" + std::to_string(n) + " on a short stack");
           auto v = make(Kind::Tuple);
           for (auto it = stack_.end() - n; it != stack_.end(); ++it) add_item(at, *v, std::move(*it));
           stack_.resize(stack_.size() - n);
@@ -313,6 +314,9 @@ class Unpickler {
     if (marks_.empty()) error(at, "no MARK on the stack");
     const size_t m = marks_.back();
     marks_.pop_back();
+    // Every pop respects the innermost mark, so this holds; kept as a check (found by
+    // fuzz_torch_pickle when TUPLE1-3 could still pop below a mark).
+    if (m > stack_.size()) error(at, "MARK above the top of the stack");
     std::vector<CheckpointValuePtr> items(stack_.begin() + m, stack_.end());
     stack_.resize(m);
     return items;

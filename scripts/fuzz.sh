@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Fuzzes llanim's readers (fuzz/README.md): builds the libFuzzer targets of fuzz/ with clang,
 # AddressSanitizer and UndefinedBehaviorSanitizer into build-fuzz/, then
-#   scripts/fuzz.sh [SECONDS] [TARGET...]   fuzzes each target for SECONDS (default 60), two at a
-#                                            time, and prints execs/s and total execs per target;
+#   scripts/fuzz.sh [SECONDS] [TARGET...]   fuzzes each target for SECONDS (default 60),
+#                                            $FUZZ_JOBS at a time (default 2), and prints execs/s
+#                                            and total execs per target;
 #   scripts/fuzz.sh --regress [TARGET...]   replays the kept corpora fuzz/corpus/<target>/ once
 #                                            (what the tests run).
 # New inputs that reach new code are merged into fuzz/corpus/<target>/ (commit them: they are the
@@ -62,7 +63,7 @@ pids=()
 for t in "${targets[@]}"; do
   run_one "$t" &
   pids+=("$!:$t")
-  if [ ${#pids[@]} -ge 2 ]; then
+  if [ ${#pids[@]} -ge "${FUZZ_JOBS:-2}" ]; then
     for p in "${pids[@]}"; do wait "${p%%:*}" || true; done
     pids=()
   fi
@@ -72,8 +73,8 @@ for p in "${pids[@]}"; do wait "${p%%:*}" || true; done
 printf '%-14s %12s %14s  %s\n' target "execs/s" "total execs" result
 for t in "${targets[@]}"; do
   log=$BUILD/fuzz-$t.log
-  execs=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
-  rate=$(grep -o 'stat::average_exec_per_sec: [0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
+  rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | tail -1 | grep -o '[0-9]*$' || echo 0)
   found=$(find "$BUILD/findings/$t" -type f | wc -l)
   result="no finding"
   if [ "$found" -gt 0 ]; then result="$found finding(s) in $BUILD/findings/$t (see $log)"; status=1; fi

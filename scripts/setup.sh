@@ -8,7 +8,7 @@ PACKAGES=(
   libtorch-dev            # LibTorch 1.13 (CPU): tensors, autograd, nn modules, c10d/Gloo
   libopenblas0-openmp     # fast BLAS for LibTorch; the reference BLAS is ~15x slower
   libgloo-dev             # Gloo headers for c10d::ProcessGroupGloo (multi-process training)
-  libsentencepiece-dev    # Llama-2 BPE tokenizer (loaded through a dlopen'd shim, SPEC 6)
+  libsentencepiece-dev    # Llama-2 BPE tokenizer (loaded through a dlopen'd shim, docs/platform.md)
   libsndfile1-dev         # WAV/FLAC reading and writing
   libsamplerate0-dev      # resampling audio to 16 kHz
   libyaml-cpp-dev         # YAML configs

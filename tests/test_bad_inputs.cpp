@@ -106,26 +106,24 @@ struct Case {
 
 std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs::path& run) {
   const std::string trn_bvh = "trn/main-agent/bvh", trn_tsv = "trn/main-agent/tsv", trn_wav = "trn/main-agent/wav";
-  const auto prepare = [](const fs::path& c, const fs::path& d) {
-    return "prepare --data " + c.string() + " --out " + (d / "out").string();
+  // A copy of the corpus with the first `ext` file under `sub` edited, run through `command`
+  // (prepare, or embed-audio for the WAVs, which prepare does not decode).
+  const auto broken_corpus = [&](const std::string& command, const std::string& sub, const std::string& ext,
+                                 const std::function<std::string(std::string)>& edit) {
+    return [=](const fs::path& d) {
+      const fs::path c = corpus_copy(corpus, d);
+      const fs::path f = first_file(c / sub, ext);
+      fs_util::write_file_atomic(f, edit(fs_util::read_file(f)));
+      return command + " --data " + c.string() + " --out " + (d / "out").string();
+    };
   };
   const auto break_file = [&](const std::string& sub, const std::string& ext,
                               const std::function<std::string(std::string)>& edit) {
-    return [=](const fs::path& d) {
-      const fs::path c = corpus_copy(corpus, d);
-      const fs::path f = first_file(c / sub, ext);
-      fs_util::write_file_atomic(f, edit(fs_util::read_file(f)));
-      return prepare(c, d);
-    };
+    return broken_corpus("prepare", sub, ext, edit);
   };
   const auto embed_broken = [&](const std::string& sub, const std::string& ext,
                                 const std::function<std::string(std::string)>& edit) {
-    return [=](const fs::path& d) {
-      const fs::path c = corpus_copy(corpus, d);
-      const fs::path f = first_file(c / sub, ext);
-      fs_util::write_file_atomic(f, edit(fs_util::read_file(f)));
-      return "embed-audio --quiet --data " + c.string() + " --out " + (d / "out").string();
-    };
+    return broken_corpus("embed-audio --quiet", sub, ext, edit);
   };
   const auto write_then = [](const std::string& file, const std::string& bytes, const std::string& args) {
     return [=](const fs::path& d) {

@@ -21,7 +21,7 @@ TEST(LlmTokenizer, Llama2DocumentedIds) {
   EXPECT_EQ(tok.eos_id(), 2);
   EXPECT_EQ(tok.encode("Hello world, this is a test."),
             (std::vector<int64_t>{15043, 3186, 29892, 445, 338, 263, 1243, 29889}));
-  // SPEC 1: "eating" -> "▁e","ating", "crab" -> "▁c","rab", "thinking" one piece.
+  // docs/method.md: "eating" -> "▁e","ating", "crab" -> "▁c","rab", "thinking" one piece.
   EXPECT_EQ(tok.encode_pieces("eating crab thinking"),
             (std::vector<std::string>{"\xe2\x96\x81" "e", "ating", "\xe2\x96\x81" "c", "rab", "\xe2\x96\x81thinking"}));
   EXPECT_EQ(tok.decode(tok.encode("Hello world, this is a test.")), "Hello world, this is a test.");

@@ -32,7 +32,7 @@ TEST(TextWords, LastTokenMappingWithLlama2Tokenizer) {
   EXPECT_EQ(a.text, joined);
   EXPECT_EQ(a.ids, tok.encode(joined));  // one sequence, exactly the tokenizer's ids
   ASSERT_EQ(a.word_tokens.size(), words.size());
-  // SPEC 1's examples: "thinking" is one piece; "eating" -> "▁e","ating" keeps "ating".
+  // docs/method.md's examples: "thinking" is one piece; "eating" -> "▁e","ating" keeps "ating".
   EXPECT_EQ(pieces_of(tok, a, 2), (std::vector<std::string>{std::string(kBoundary) + "thinking"}));
   EXPECT_EQ(pieces_of(tok, a, 4), (std::vector<std::string>{std::string(kBoundary) + "e", "ating"}));
   // Trailing punctuation belongs to its word and is its last token.

@@ -1,4 +1,4 @@
-// Data-parallel training across processes and machines on LibTorch's c10d (SPEC 6): torchrun's
+// Data-parallel training across processes and machines on LibTorch's c10d (docs/platform.md): torchrun's
 // environment (RANK, WORLD_SIZE, LOCAL_RANK, MASTER_ADDR, MASTER_PORT) or the `distributed:`
 // config section, rendezvous through a c10d::TCPStore served by rank 0, and a process group:
 // Gloo on CPU, NCCL on CUDA in a build against a CUDA LibTorch (LLANIM_CUDA, README "Scaling

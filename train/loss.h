@@ -1,4 +1,4 @@
-// The LLAnimation training loss (SPEC 1, 2): L1 terms on the pose vector and on joint positions
+// The LLAnimation training loss (docs/method.md): L1 terms on the pose vector and on joint positions
 // from differentiable forward kinematics, with their temporal differences:
 //   total = rot * L1(pose) + pos * L1(positions) + root_pos * L1(root)
 //         + vel * L1(d positions) + root_vel * L1(d root) + acc * L1(d^2 positions)

@@ -14,7 +14,7 @@ namespace llanim::audio {
 
 namespace fs = std::filesystem;
 
-// The encoders' sample rate (SPEC 1: PASE+ works on 16 kHz audio).
+// The encoders' sample rate (docs/method.md: PASE+ works on 16 kHz audio).
 constexpr int kEncoderRate = 16000;
 // Slower files are refused: below telephone speech (8 kHz) a recording carries no usable speech,
 // and a tiny rate makes a small file claim hours (a 1 Hz header turns 40 KB into 5.5 hours of

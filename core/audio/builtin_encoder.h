@@ -11,7 +11,7 @@
 //                    in [0, 1]; a frame is voiced when d'(tau) < yin_threshold, i.e. voicing >
 //                    1 - yin_threshold, and its mean square is above log_floor
 // and `vectors_per_frame` consecutive vectors are concatenated per motion frame, like PASE+'s
-// 3 x 256 = 768 layout (SPEC 1): motion frame t starts at sample s = floor(t * 16000 / fps)
+// 3 x 256 = 768 layout (docs/method.md): motion frame t starts at sample s = floor(t * 16000 / fps)
 // (frames.h) and its vector k is centred at s + hop * k + hop / 2. With the defaults (80 bands,
 // 3 vectors) the dimension is 3 * 83 = 249.
 //

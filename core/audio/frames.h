@@ -1,4 +1,4 @@
-// How audio lines up with 30 fps motion frames (SPEC 1), shared by every audio encoder:
+// How audio lines up with 30 fps motion frames (docs/method.md), shared by every audio encoder:
 //
 // * Frame t of a clip covers the 16 kHz samples [start(t), start(t) + 534), start(t) =
 //   floor(t * 16000 / fps): hops of 533, 533, 534 samples, i.e. one extra sample every third

@@ -1,4 +1,4 @@
-// Llama checkpoints on disk (SPEC 5): llama2.c `.bin` (v0, v1), Hugging Face safetensors
+// Llama checkpoints on disk (docs/formats.md): llama2.c `.bin` (v0, v1), Hugging Face safetensors
 // (single file or sharded, with config.json) and GGUF v3, memory-mapped and read through one
 // interface with Hugging Face tensor names. Weights stored as F32, F16, BF16 (and GGUF Q8_0)
 // are handed out as float32; the mapping is never copied whole into memory.

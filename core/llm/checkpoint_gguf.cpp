@@ -1,4 +1,4 @@
-// GGUF v3 checkpoints (SPEC 5): magic "GGUF", u32 version, u64 tensor count, u64 metadata count,
+// GGUF v3 checkpoints (docs/formats.md): magic "GGUF", u32 version, u64 tensor count, u64 metadata count,
 // typed key/value metadata (strings are u64 length + bytes, arrays a u32 element type + u64
 // count), tensor infos (name, u32 rank, u64 dims innermost first, u32 type, u64 offset) and the
 // data section aligned to general.alignment (32), each tensor's offset relative to it. Only the

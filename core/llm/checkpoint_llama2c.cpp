@@ -1,4 +1,4 @@
-// llama2.c checkpoints (SPEC 5). v0 (legacy): seven int32 (dim, hidden_dim, n_layers, n_heads,
+// llama2.c checkpoints (docs/formats.md). v0 (legacy): seven int32 (dim, hidden_dim, n_layers, n_heads,
 // n_kv_heads, vocab_size, seq_len; a negative vocab_size means a separate classifier), then
 // float32 tensors grouped over layers: token embeddings, attention norms, wq, wk, wv, wo, ffn
 // norms, w1, w2, w3, final norm, two RoPE tables (seq_len x head_dim/2, unused), [classifier].

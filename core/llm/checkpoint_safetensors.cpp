@@ -1,4 +1,4 @@
-// Hugging Face safetensors checkpoints (SPEC 5): a u64 little-endian header size, a JSON header
+// Hugging Face safetensors checkpoints (docs/formats.md): a u64 little-endian header size, a JSON header
 // {name: {dtype, shape, data_offsets: [begin, end]}, "__metadata__": {...}} and the raw data,
 // offsets relative to the end of the header. Sharded models list their files in
 // model.safetensors.index.json ({"weight_map": {name: file}}). The model's sizes come from the

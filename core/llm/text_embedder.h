@@ -1,4 +1,4 @@
-// From words to Llama hidden states (SPEC 1). A transcript's words, in time order, are joined
+// From words to Llama hidden states (docs/method.md). A transcript's words, in time order, are joined
 // with single spaces and tokenised as one sequence (BOS first); every word's embedding is the
 // hidden state of its *last* BPE token.
 //

@@ -1,5 +1,5 @@
 // Tokenizer: the sentencepiece shim loaded with dlopen(RTLD_NOW | RTLD_LOCAL | RTLD_DEEPBIND),
-// so that sentencepiece's own protobuf copy binds to itself and never to LibTorch's (SPEC 6).
+// so that sentencepiece's own protobuf copy binds to itself and never to LibTorch's (docs/platform.md).
 #include "core/llm/tokenizer.h"
 
 #include <dlfcn.h>
@@ -105,7 +105,6 @@ std::string shim_error() { return shim().last_error(); }
 
 }  // namespace
 
-fs::path Tokenizer::shim_path() { return shim().path; }
 
 Tokenizer Tokenizer::load(const fs::path& model_file) {
   const Shim& s = shim();

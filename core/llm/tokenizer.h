@@ -1,5 +1,5 @@
 // The Llama sentencepiece tokenizer, through the dlopen'ed shim (shim/sentencepiece/spm_shim.h;
-// SPEC 6 explains why sentencepiece cannot be linked into this program). The shim is looked
+// docs/platform.md explains why sentencepiece cannot be linked into this program). The shim is looked
 // up at $LLANIM_SPM_SHIM, else as libllanim_spm_shim.so next to the running executable (the
 // build puts it beside `llanim` and `llanim_tests`), else in ../lib beside it.
 #pragma once
@@ -56,9 +56,6 @@ class Tokenizer {
   };
   // Trains with the shim's SentencePieceTrainer; Error with its message on failure.
   static void train(const TrainOptions& options);
-
-  // Where the shim was found (loads it on first use).
-  static fs::path shim_path();
 
  private:
   std::shared_ptr<void> handle_;

@@ -87,17 +87,6 @@ class CachingCpuAllocator final : public c10::Allocator {
     std::free(p);
   }
 
-  void release_all() const {
-    std::vector<void*> blocks;
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      for (auto& [bytes, list] : free_) blocks.insert(blocks.end(), list.begin(), list.end());
-      free_.clear();
-      cached_bytes_ = 0;
-    }
-    for (void* p : blocks) std::free(p);
-  }
-
   CachingAllocatorStats stats() const {
     std::lock_guard<std::mutex> lock(mutex_);
     return {cached_bytes_, allocated_bytes_, hits_, misses_};
@@ -148,10 +137,6 @@ void tune_cpu_runtime(const CpuRuntimeOptions& options) {
 
 CachingAllocatorStats caching_allocator_stats() {
   return g_installed ? CachingCpuAllocator::instance()->stats() : CachingAllocatorStats{};
-}
-
-void release_cached_memory() {
-  if (g_installed) CachingCpuAllocator::instance()->release_all();
 }
 
 }  // namespace llanim::model

@@ -2,7 +2,7 @@
 //
 // Caching allocator: LibTorch's CPU allocator hands every tensor to malloc and back; for the
 // multi-megabyte activations of a training step glibc returns the pages to the system, and on this
-// machine touching fresh pages costs about 8 ms per MB (SPEC 6's sandbox; a 470 MB temporary takes
+// machine touching fresh pages costs about 8 ms per MB (docs/platform.md's sandbox; a 470 MB temporary takes
 // 3 s to first touch, an AdamW step over the paper model 7 s instead of 0.5 s). The caching
 // allocator keeps freed blocks of 64 KB and more in size classes (1/8 of a power of two apart) and
 // reuses them, so after the first step a training or generation loop allocates no fresh pages.
@@ -35,7 +35,5 @@ struct CachingAllocatorStats {
   int64_t hits = 0, misses = 0; // large allocations served from the cache / from the system
 };
 CachingAllocatorStats caching_allocator_stats();
-// Returns every cached free block to the system.
-void release_cached_memory();
 
 }  // namespace llanim::model

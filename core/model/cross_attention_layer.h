@@ -1,4 +1,4 @@
-// One cross layer of the cross-attentive Transformer-XL (UEA GENEA 2023 entry, SPEC 2): queries
+// One cross layer of the cross-attentive Transformer-XL (UEA GENEA 2023 entry, docs/method.md): queries
 // from the main agent's encoder output h, keys and values from the interlocutor stream c (the
 // interlocutor's projected input for the first cross layer, the previous cross layer's output
 // after it), both with the layer's memory in front, relative positions as in self-attention;

@@ -1,11 +1,11 @@
-// The four LLAnimation input variants (SPEC 1), mapping one speaker's per-frame features and
+// The four LLAnimation input variants (docs/method.md), mapping one speaker's per-frame features and
 // speaker embedding S to the model width d:
 //   audio  (PASE+ only):  X = W_a [A, S] + b_a
 //   text   (Llama only):  X = W_t [T, S] + b_t
 //   concat (+):           X = W [A, T, S] + b
 //   cross  (x):           X_a = W_a [A, S] + b_a, X_t = W_t [T, S] + b_t,
 //                         X = softmax(X_a X_t^T / sqrt(d)) X_t   (audio queries, text keys/values)
-// One module serves both speakers (the shared input projection of SPEC 2). In the cross variant
+// One module serves both speakers (the shared input projection of docs/method.md). In the cross variant
 // the attention runs over the frames of the current segment, never across a clip boundary, and,
 // with `causal` (model.fusion_causal), never to text frames after the audio frame.
 #pragma once

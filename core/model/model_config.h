@@ -1,6 +1,6 @@
 // Sizes and options of the LLAnimation gesture model (the `model:` section of the config): the
-// input variant (SPEC 1: audio, text, concat or cross), feature dimensions, the cross-attentive
-// Transformer-XL's sizes (SPEC 2) and its segment / memory lengths. Torch-free.
+// input variant (docs/method.md: audio, text, concat or cross), feature dimensions, the cross-attentive
+// Transformer-XL's sizes (docs/method.md) and its segment / memory lengths. Torch-free.
 #pragma once
 
 #include <cstdint>

@@ -1,4 +1,4 @@
-// The cross-attentive Transformer-XL backbone (SPEC 2): n_self relative self-attention layers over
+// The cross-attentive Transformer-XL backbone (docs/method.md): n_self relative self-attention layers over
 // the main agent, then n_cross cross layers whose keys/values come from the interlocutor, with
 // segment-level recurrence: each layer attends over [memory, current segment], the memory being
 // the layer's input from the previous segments (detached, last mem_len frames). Relative

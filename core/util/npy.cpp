@@ -111,7 +111,9 @@ torch::Tensor parse(const std::string& bytes, const std::string& name) {
     fail(name, "truncated .npy data: expected " + std::to_string(nbytes) + " bytes, found " +
                    std::to_string(bytes.size() - offset));
   auto t = torch::empty(shape, torch::TensorOptions().dtype(info->type));
-  std::memcpy(t.data_ptr(), bytes.data() + offset, nbytes);
+  // An empty tensor has no storage (data_ptr() is null), and memcpy's pointers must never be
+  // null, even for 0 bytes (found by fuzz_npy).
+  if (nbytes > 0) std::memcpy(t.data_ptr(), bytes.data() + offset, nbytes);
   return t;
 }
 

@@ -1,5 +1,5 @@
 // What `llanim doctor` reports: LibTorch build, the BLAS library actually loaded, threads, and a
-// measured matrix-product rate (the reference BLAS is ~15x slower than OpenBLAS, SPEC 6).
+// measured matrix-product rate (the reference BLAS is ~15x slower than OpenBLAS, docs/platform.md).
 #pragma once
 
 #include <string>

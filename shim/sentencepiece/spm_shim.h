@@ -2,7 +2,7 @@
  *
  * Debian's libsentencepiece carries its own protobuf-lite and exports those symbols; LibTorch
  * pulls in a different libprotobuf, and linking both into one program crashes during static
- * initialisation (SPEC 6). This shared library links only sentencepiece, exposes plain C
+ * initialisation (docs/platform.md). This shared library links only sentencepiece, exposes plain C
  * functions, and is loaded at run time by core/llm/tokenizer.cpp with
  * dlopen(RTLD_NOW | RTLD_LOCAL | RTLD_DEEPBIND), so its protobuf never meets LibTorch's.
  *

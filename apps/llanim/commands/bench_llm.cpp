@@ -26,7 +26,7 @@ llm::LlamaConfig shape_config(const std::string& shape) {
   c.vocab_size = 32000;
   c.max_seq_len = 4096;
   c.rms_eps = 1e-5;
-  if (shape == "7b") {  // Llama-2-7B (SPEC 5)
+  if (shape == "7b") {  // Llama-2-7B (docs/formats.md)
     c.dim = 4096, c.hidden_dim = 11008, c.n_layers = 32, c.n_heads = 32, c.n_kv_heads = 32;
   } else if (shape == "1b") {  // a TinyLlama-1.1B-like shape with grouped-query attention
     c.dim = 2048, c.hidden_dim = 5632, c.n_layers = 22, c.n_heads = 32, c.n_kv_heads = 4;

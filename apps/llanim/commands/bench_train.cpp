@@ -293,8 +293,9 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
                 "-> roofline %.0f frames/s\n",
                 gemm, gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
-    std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s; target 1.5x), "
-                "%.0f%% of the measured roofline (target 75%%), %.0f%% of the reference machine's %.0f frames/s\n",
+    std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s on the reference "
+                "day; scripts/python_reference_train.py measures today's; target 1.5x), %.0f%% of the measured roofline "
+                "(target 75%%), %.0f%% of the reference machine's %.0f frames/s\n",
                 fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
                 100.0 * fps / kSpecRooflineFps, kSpecRooflineFps);
 
