@@ -62,15 +62,15 @@ llanim_module(llanim_core core
 target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP})
 target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
 
-# data/ builds on core; train/ and eval/ on both. A module joins once it has sources.
-set(LLANIM_MODULES llanim_core)
-foreach(mod data train eval)
-  file(GLOB_RECURSE _s CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/${mod}/*.cpp)
-  if(_s)
-    llanim_module(llanim_${mod} ${mod} ${LLANIM_MODULES})
-    list(APPEND LLANIM_MODULES llanim_${mod})
-  endif()
-endforeach()
+# The module graph (docs/architecture.md): each library links only the modules it may use, so a
+# call across a forbidden edge fails to link; the layering test (cmake/check_layering.cmake)
+# checks the #include lines against the same graph.
+#   core <- data <- train <- infer        core <- data <- eval
+llanim_module(llanim_data data llanim_core)
+llanim_module(llanim_train train llanim_data)
+llanim_module(llanim_infer infer llanim_train)
+llanim_module(llanim_eval eval llanim_data)
+set(LLANIM_MODULES llanim_core llanim_data llanim_train llanim_infer llanim_eval)
 
 # The report and study pages (web/): bundled with esbuild from npm on every build and compiled
 # into llanim_eval (eval/report/web_assets.h).
@@ -134,6 +134,9 @@ if(NOT LLANIM_TEST_FILTER)
 endif()
 include(GoogleTest)
 gtest_discover_tests(llanim_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60)
+# Every #include of every module against the module graph above.
+add_test(NAME layering.IncludesFollowTheModuleGraph
+         COMMAND ${CMAKE_COMMAND} -DROOT=${CMAKE_SOURCE_DIR} -P ${CMAKE_SOURCE_DIR}/cmake/check_layering.cmake)
 
 # The browser tests of the report and study pages (web/tests/browser.test.mjs): Debian's chromium,
 # headless, driven by playwright-core from npm. They skip (exit 77) when chromium or the npm
@@ -145,4 +148,26 @@ if(LLANIM_NODE)
   set_tests_properties(browser.ReportAndStudyPages PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 600)
 else()
   message(STATUS "node not found: the browser tests of the report and study pages are not registered")
+endif()
+
+# The sanitizer build (scripts/test.sh --sanitize, README "Sanitizer build"): llanim's own code
+# under AddressSanitizer and UndefinedBehaviorSanitizer, any finding fatal. LibTorch and the other
+# Debian libraries stay uninstrumented. The sentencepiece shim is left uninstrumented too: ASan
+# cannot dlopen with RTLD_DEEPBIND, so a sanitizer build loads the shim into a link namespace of
+# its own with dlmopen, where no sanitizer runtime is present (docs/platform.md).
+option(LLANIM_SANITIZE "Build with -fsanitize=address,undefined (scripts/test.sh --sanitize)" OFF)
+if(LLANIM_SANITIZE)
+  # vptr checks need RTTI of every polymorphic type, which LibTorch's uninstrumented objects cross.
+  set(LLANIM_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr
+      -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+  foreach(t ${LLANIM_MODULES} llanim llanim_tests)
+    target_compile_options(${t} PRIVATE ${LLANIM_SANITIZE_FLAGS})
+    target_link_options(${t} PRIVATE ${LLANIM_SANITIZE_FLAGS})
+  endforeach()
+  # The runtime options and leak suppressions live in the executables themselves, so every run
+  # (CTest, test discovery at build time, the CLI tests' child processes) gets them.
+  target_sources(llanim PRIVATE ${CMAKE_SOURCE_DIR}/apps/sanitizer_options.cpp)
+  target_sources(llanim_tests PRIVATE ${CMAKE_SOURCE_DIR}/apps/sanitizer_options.cpp)
+  set_source_files_properties(${CMAKE_SOURCE_DIR}/apps/sanitizer_options.cpp PROPERTIES
+                              SKIP_PRECOMPILE_HEADERS ON)
 endif()

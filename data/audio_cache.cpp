@@ -4,16 +4,13 @@
 #include "data/audio_cache.h"
 #include "data/feature_stats.h"
 
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <exception>
 #include <fstream>
 #include <mutex>
 #include <optional>
 #include <set>
-#include <thread>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -25,6 +22,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/npy.h"
+#include "core/util/thread_pool.h"
 
 namespace llanim::data {
 
@@ -141,35 +139,6 @@ std::optional<json> read_old_index(const fs::path& cache) {
   }
   spdlog::warn("{}: not an audio index of this version (rebuilding the audio cache)", p.string());
   return std::nullopt;
-}
-
-// Runs fn(i) for i in [0, n) on up to `threads` threads; the first exception stops the others
-// from taking new work and is rethrown after all have finished.
-template <class Fn>
-void parallel_for(size_t n, int threads, Fn fn) {
-  std::atomic<size_t> next{0};
-  std::atomic<bool> failed{false};
-  std::exception_ptr error;
-  std::mutex mu;
-  auto worker = [&] {
-    while (!failed) {
-      const size_t i = next++;
-      if (i >= n) break;
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!error) error = std::current_exception();
-        failed = true;
-      }
-    }
-  };
-  const int nt = std::max(1, std::min<int>(threads, static_cast<int>(n)));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < nt; ++i) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
-  if (error) std::rethrow_exception(error);
 }
 
 // The PASE+ file of a track: DIR/<split>/<stem>.npy, else DIR/<stem>.npy.
@@ -368,7 +337,7 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   }
 
   // Every WAV header and duration, every PASE+ file; content hashes.
-  parallel_for(tracks.size(), threads, [&](size_t i) {
+  run_indexed(tracks.size(), threads, [&](size_t i) {
     AudioTrack& t = tracks[i];
     t.info = audio::read_audio_info(t.src.wav);
     t.audio_frames = audio::frames_for_duration(t.info.frames, t.info.sample_rate, options.fps);
@@ -472,7 +441,7 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
     progress.update(finished, audio_seconds, last);
   };
   try {
-    parallel_for(todo.size(), script ? 1 : threads, encode_track);
+    run_indexed(todo.size(), script ? 1 : threads, encode_track);
   } catch (...) {
     if (fresh) {
       std::error_code rm;

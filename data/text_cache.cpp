@@ -10,6 +10,7 @@
 #include <spdlog/spdlog.h>
 
 #include "core/config/config.h"
+#include "core/util/duration.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/npy.h"
@@ -24,16 +25,6 @@ constexpr int kIndexVersion = 1;
 
 fs::path with_suffix(const fs::path& dir, const std::string& stem, const std::string& suffix) {
   return dir / (stem + suffix);
-}
-
-std::string format_duration(double s) {
-  if (!std::isfinite(s) || s < 0) return "?";
-  char buf[64];
-  const long t = std::lround(s);
-  if (t >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t % 3600) / 60);
-  else if (t >= 60) std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
-  else std::snprintf(buf, sizeof buf, "%lds", t);
-  return buf;
 }
 
 // First frame index t >= 0 with t / fps >= x.

@@ -1,26 +1,25 @@
-// The evaluation driver (see evaluate.h): clips matched by name; per clip, BVH parsing and the
-// audio onsets on worker threads, then forward kinematics and every motion feature (positions are
-// dropped after); set metrics from pooled per-clip summaries; bootstrap intervals.
+// The evaluation driver (see evaluate.h), in the order evaluate() runs its phases: the plan (clips
+// matched by name, models and settings, every input checked); the per-clip pass (BVH parsing and
+// the audio onsets on worker threads, then forward kinematics and every motion feature, positions
+// dropped after); motion beats and per-clip reports; set metrics from pooled per-clip summaries;
+// bootstrap intervals; figures; the record of what was computed. The report formats are in
+// evaluation_report.cpp.
 #include "eval/evaluate.h"
 
 #include <ATen/Parallel.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <functional>
 #include <map>
 #include <random>
-#include <set>
-#include <sstream>
-#include <thread>
 
 #include "core/motion/bvh.h"
 #include "core/motion/forward_kinematics.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/thread_pool.h"
 #include "eval/beat_alignment.h"
 #include "eval/beat_figure.h"
 #include "eval/fd_stats.h"
@@ -105,57 +104,59 @@ double percentile(std::vector<double> v, double q) {
   return v[lo] + (pos - double(lo)) * (v[hi] - v[lo]);
 }
 
-std::string fmt(const std::optional<double>& v, int decimals) {
-  if (!v) return "n/a";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", decimals, *v);
-  return b;
-}
-
-std::string fmt_ci(const Metric& m, int decimals) {
-  if (!m.ci_low || !m.ci_high) return "";
-  return "[" + fmt(m.ci_low, decimals) + ", " + fmt(m.ci_high, decimals) + "]";
-}
-
-json opt_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
-
 Metric null_metric(const std::string& reason) {
   Metric m;
   m.reason = reason;
   return m;
 }
 
-std::string latex_escape(const std::string& s) {
-  std::string o;
-  for (const char c : s) {
-    if (c == '_' || c == '%' || c == '&' || c == '#' || c == '$') o += '\\';
-    o += c;
-  }
-  return o;
+// Everything decided before any motion is read: the clip pairs, the FGD model, the manifest, the
+// settings of each metric and the joint selections on the reference skeleton.
+struct Plan {
+  std::vector<ClipWork> clips;
+  int64_t real_clips = 0;                // real BVH files found, used or not
+  std::optional<FgdModel> fgd_model;
+  int64_t chunk_frames = kFgdChunkFrames;
+  std::optional<SemanticManifest> manifest;
+  BeatSettings beat;
+  SemanticSettings sem;
+  std::string fd_set;
+  std::vector<std::string> fd_joints;
+  int64_t boot_samples = 0;
+  uint64_t boot_seed = 0;
+  double fig_start = 0, fig_seconds = 0;
+  std::string fig_joint;
+  double movement_min_std = 0;
+  motion::Skeleton skeleton;             // of the first real clip; every clip must share it
+  std::vector<int64_t> fd_index, beat_index, fig_index, fgd_index;
+  int64_t n() const { return static_cast<int64_t>(clips.size()); }
+};
+
+struct Totals {
+  int64_t chunks_gen = 0, chunks_real = 0, frames_gen = 0, frames_real = 0;
+};
+
+struct Timings {
+  double pass = 0, aggregate = 0, bootstrap = 0;
+};
+
+std::string report_name(const EvaluateOptions& opt) {
+  if (!opt.name.empty()) return opt.name;
+  fs::path g = fs::absolute(opt.generated_dir).lexically_normal();
+  if (g.filename().empty()) g = g.parent_path();  // "dir/" -> "dir"
+  return g.filename().string();
 }
 
-}  // namespace
-
-json Metric::to_json() const { return opt_json(value); }
-
-EvaluationReport evaluate(const EvaluateOptions& opt) {
-  const auto t_start = clock_type::now();
+// Inputs and settings: every error about them comes before any clip is read.
+Plan plan_evaluation(const EvaluateOptions& opt) {
   const config::Config& cfg = opt.config;
-  EvaluationReport rep;
-  if (!opt.name.empty()) {
-    rep.name = opt.name;
-  } else {
-    fs::path g = fs::absolute(opt.generated_dir).lexically_normal();
-    if (g.filename().empty()) g = g.parent_path();  // "dir/" -> "dir"
-    rep.name = g.filename().string();
-  }
-
-  // Inputs and settings.
+  Plan p;
+  auto& clips = p.clips;
   const auto real_files = bvh_files_in(opt.real_dir);
+  p.real_clips = static_cast<int64_t>(real_files.size());
   const auto gen_files = bvh_files_in(opt.generated_dir);
   std::map<std::string, fs::path> real_by_stem;
   for (const auto& f : real_files) real_by_stem[f.stem().string()] = f;
-  std::vector<ClipWork> clips;
   for (const auto& g : gen_files) {
     const auto it = real_by_stem.find(g.stem().string());
     if (it == real_by_stem.end())
@@ -167,29 +168,28 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     w.real_bvh = it->second;
     clips.push_back(std::move(w));
   }
-  const auto n = static_cast<int64_t>(clips.size());
 
   fs::path ckpt = opt.fgd_checkpoint;
   if (ckpt.empty() && !cfg.is_null("evaluate.fgd_checkpoint")) ckpt = cfg.get_string("evaluate.fgd_checkpoint");
-  std::optional<FgdModel> fgd_model;
-  if (!ckpt.empty()) fgd_model = FgdModel::load(ckpt);
-  const int64_t chunk_frames = fgd_model ? fgd_model->n_frames() : kFgdChunkFrames;
+  if (!ckpt.empty()) p.fgd_model = FgdModel::load(ckpt);
+  if (p.fgd_model) p.chunk_frames = p.fgd_model->n_frames();
 
   fs::path manifest_path = opt.manifest;
   if (manifest_path.empty() && !cfg.is_null("evaluate.manifest")) manifest_path = cfg.get_string("evaluate.manifest");
-  std::optional<SemanticManifest> manifest;
-  if (!manifest_path.empty()) manifest = SemanticManifest::load(manifest_path);
+  if (!manifest_path.empty()) p.manifest = SemanticManifest::load(manifest_path);
+  auto& manifest = p.manifest;
 
-  const BeatSettings beat = BeatSettings::from_config(cfg);
-  const SemanticSettings sem = SemanticSettings::from_config(cfg);
-  const std::string fd_set = cfg.get_string("evaluate.fd.joint_set");
+  p.beat = BeatSettings::from_config(cfg);
+  p.sem = SemanticSettings::from_config(cfg);
+  p.fd_set = cfg.get_string("evaluate.fd.joint_set");
   const auto fd_listed = cfg.get_strings("evaluate.fd.joints");
-  const int64_t boot_samples = cfg.get_int("evaluate.bootstrap.samples");
-  const auto boot_seed = static_cast<uint64_t>(cfg.get_int("evaluate.bootstrap.seed"));
-  if (boot_samples < 0) throw Error("evaluate.bootstrap.samples must be >= 0");
-  const double fig_start = cfg.get_double("evaluate.figure.start");
-  const double fig_seconds = cfg.get_double("evaluate.figure.seconds");
-  const std::string fig_joint = cfg.get_string("evaluate.figure.joint");
+  p.boot_samples = cfg.get_int("evaluate.bootstrap.samples");
+  p.boot_seed = static_cast<uint64_t>(cfg.get_int("evaluate.bootstrap.seed"));
+  if (p.boot_samples < 0) throw Error("evaluate.bootstrap.samples must be >= 0");
+  p.fig_start = cfg.get_double("evaluate.figure.start");
+  p.fig_seconds = cfg.get_double("evaluate.figure.seconds");
+  p.fig_joint = cfg.get_string("evaluate.figure.joint");
+  p.movement_min_std = cfg.get_double("evaluate.movement.min_std");
 
   if (!opt.audio_dir.empty()) {
     std::error_code ec;
@@ -210,19 +210,31 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     if (opt.audio_dir.empty()) throw Error("--figure " + f + ": the beat-timing figure needs --audio");
     it->figure = true;
   }
-
   // Reference skeleton and joint selections.
-  const motion::Skeleton skeleton = motion::read_bvh_skeleton(clips.front().real_bvh);
-  const auto fd_joints = resolve_joint_set(fd_set, fd_listed, skeleton, "evaluate.fd");
-  std::vector<int64_t> fd_index;
-  for (const auto& j : fd_joints) fd_index.push_back(skeleton.find(j));
-  const auto beat_index = joint_indices(skeleton, beat.joints, "evaluate.beat.joints");
-  std::vector<int64_t> fig_index;
-  if (!opt.figures.empty()) fig_index = joint_indices(skeleton, {fig_joint}, "evaluate.figure.joint");
-  std::vector<int64_t> fgd_index;
-  if (fgd_model) fgd_index = fgd_model->joint_index(skeleton);
-  if (manifest) GestureDetector(torch::zeros({2, skeleton.num_joints(), 3}, torch::kFloat64), skeleton, 30.0, sem);
+  p.skeleton = motion::read_bvh_skeleton(clips.front().real_bvh);
+  const motion::Skeleton& skeleton = p.skeleton;
+  p.fd_joints = resolve_joint_set(p.fd_set, fd_listed, skeleton, "evaluate.fd");
+  for (const auto& j : p.fd_joints) p.fd_index.push_back(skeleton.find(j));
+  p.beat_index = joint_indices(skeleton, p.beat.joints, "evaluate.beat.joints");
+  if (!opt.figures.empty()) p.fig_index = joint_indices(skeleton, {p.fig_joint}, "evaluate.figure.joint");
+  if (p.fgd_model) p.fgd_index = p.fgd_model->joint_index(skeleton);
+  if (manifest) GestureDetector(torch::zeros({2, skeleton.num_joints(), 3}, torch::kFloat64), skeleton, 30.0, p.sem);
+  return p;
+}
 
+// The per-clip pass; returns its wall time. Every motion feature of a clip is computed here and
+// the clip's world positions are dropped after.
+double run_clip_pass(Plan& p) {
+  auto& clips = p.clips;
+  const auto& fgd_model = p.fgd_model;
+  const auto& skeleton = p.skeleton;
+  const auto& beat = p.beat;
+  const auto& sem = p.sem;
+  const auto& fd_index = p.fd_index;
+  const auto& beat_index = p.beat_index;
+  const auto& fig_index = p.fig_index;
+  const auto& fgd_index = p.fgd_index;
+  const int64_t chunk_frames = p.chunk_frames;
   // Per-clip pass. LibTorch work stays on this thread (its operations use the intra-op thread
   // pool); the torch-free work (BVH parsing, audio reading, resampling, onset detection) runs on
   // worker threads, a batch of clips at a time, so that no OpenMP region is ever nested in another
@@ -233,47 +245,36 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
   for (size_t b0 = 0; b0 < clips.size(); b0 += batch) {
     const size_t b1 = std::min(clips.size(), b0 + batch);
     std::vector<motion::BvhMotion> gen(b1 - b0), rea(b1 - b0);
-    std::vector<std::exception_ptr> errors(b1 - b0);
-    std::atomic<size_t> next{b0};
-    const auto work = [&] {
-      for (size_t i = next++; i < b1; i = next++) {
-        ClipWork& w = clips[i];
-        try {
-          for (const bool generated : {true, false}) {
-            const fs::path& file = generated ? w.gen_bvh : w.real_bvh;
-            const auto t = clock_type::now();
-            motion::BvhMotion m = motion::read_bvh(file);
-            w.t_parse += since(t);
-            if (!m.skeleton.same_as(skeleton))
-              fail(file, "has another skeleton than " + clips.front().real_bvh.string() + ": " +
-                             skeleton_difference(m.skeleton, skeleton));
-            if (m.num_frames <= chunk_frames)
-              fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(chunk_frames) +
-                             "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
-            (generated ? gen : rea)[i - b0] = std::move(m);
-          }
-          // Per-clip metrics (BA, semantic triggers, the report's side-by-side player) pair frame t
-          // of the generated clip with frame t of the real one and of the speech.
-          if (gen[i - b0].num_frames != rea[i - b0].num_frames)
-            fail(w.gen_bvh, std::to_string(gen[i - b0].num_frames) + " frames, the real clip " + w.real_bvh.string() +
-                                " has " + std::to_string(rea[i - b0].num_frames));
-          if (!w.wav.empty()) {
-            const auto t = clock_type::now();
-            w.audio = audio_beats(w.wav, beat, w.figure);
-            w.audio_times = w.audio.onset_times();
-            w.has_audio = true;
-            w.t_audio += since(t);
-          }
-        } catch (...) {
-          errors[i - b0] = std::current_exception();
-        }
+    // The first failing clip in name order is the error reported.
+    run_indexed(b1 - b0, static_cast<int>(workers), [&](size_t j) {
+      const size_t i = b0 + j;
+      ClipWork& w = clips[i];
+      for (const bool generated : {true, false}) {
+        const fs::path& file = generated ? w.gen_bvh : w.real_bvh;
+        const auto t = clock_type::now();
+        motion::BvhMotion m = motion::read_bvh(file);
+        w.t_parse += since(t);
+        if (!m.skeleton.same_as(skeleton))
+          fail(file, "has another skeleton than " + clips.front().real_bvh.string() + ": " +
+                         skeleton_difference(m.skeleton, skeleton));
+        if (m.num_frames <= chunk_frames)
+          fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(chunk_frames) +
+                         "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
+        (generated ? gen : rea)[i - b0] = std::move(m);
       }
-    };
-    std::vector<std::thread> pool;
-    for (size_t k = 0; k < std::min(workers, b1 - b0); ++k) pool.emplace_back(work);
-    for (auto& t : pool) t.join();
-    for (const auto& e : errors)
-      if (e) std::rethrow_exception(e);  // the first failing clip in name order
+      // Per-clip metrics (BA, semantic triggers, the report's side-by-side player) pair frame t
+      // of the generated clip with frame t of the real one and of the speech.
+      if (gen[i - b0].num_frames != rea[i - b0].num_frames)
+        fail(w.gen_bvh, std::to_string(gen[i - b0].num_frames) + " frames, the real clip " + w.real_bvh.string() +
+                            " has " + std::to_string(rea[i - b0].num_frames));
+      if (!w.wav.empty()) {
+        const auto t = clock_type::now();
+        w.audio = audio_beats(w.wav, beat, w.figure);
+        w.audio_times = w.audio.onset_times();
+        w.has_audio = true;
+        w.t_audio += since(t);
+      }
+    });
     for (size_t i = b0; i < b1; ++i) {
       ClipWork& w = clips[i];
       for (const bool generated : {true, false}) {
@@ -309,8 +310,12 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
       }
     }
   }
-  const double pass_seconds = since(t_pass);
+  return since(t_pass);
+}
 
+// The frame rate every clip must share (Frame Time of the first real clip).
+double common_frame_rate(const Plan& p) {
+  const auto& clips = p.clips;
   const double frame_time = clips.front().real_frame_time;
   for (const auto& w : clips) {
     if (std::abs(w.real_frame_time - frame_time) > 1e-6 * frame_time)
@@ -320,10 +325,16 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
       fail(w.gen_bvh, "Frame Time " + std::to_string(w.frame_time) + " differs from the real clips' " +
                           std::to_string(frame_time));
   }
-  const double fps = 1.0 / frame_time;
+  return 1.0 / frame_time;
+}
 
+// Motion beats and BA per clip, and the beat figures' speed curves.
+void score_motion_beats(Plan& p, double fps) {
+  auto& clips = p.clips;
+  const auto& beat = p.beat;
+  const auto& beat_index = p.beat_index;
+  const auto& fig_index = p.fig_index;
   // Motion beats and BA per clip (emage2024 normalises by the real clips' mean joint speed).
-  const auto t_agg = clock_type::now();
   std::vector<double> mean_speed(beat_index.size(), 0.0);
   if (beat.variant == BeatVariant::Emage2024) {
     std::vector<double> count(beat_index.size(), 0.0);
@@ -359,10 +370,15 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
       w.fig_beats_real = fr.times[0];
     }
   }
+}
 
-  // Per-clip reports.
-  int64_t chunks_gen = 0, chunks_real = 0, frames_gen = 0, frames_real = 0;
-  for (auto& w : clips) {
+// One ClipReport per clip, in name order.
+Totals clip_reports(const Plan& p, EvaluationReport& rep) {
+  const auto& fgd_model = p.fgd_model;
+  Totals t;
+  int64_t &chunks_gen = t.chunks_gen, &chunks_real = t.chunks_real, &frames_gen = t.frames_gen,
+          &frames_real = t.frames_real;
+  for (const auto& w : p.clips) {
     ClipReport c;
     c.name = w.stem;
     c.frames = w.frames;
@@ -406,10 +422,15 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     }
     rep.clips.push_back(std::move(c));
   }
-  rep.frames_total = frames_gen + frames_real;
+  return t;
+}
 
-  // Set metrics, as functions of a multiset of clip indices (the bootstrap reuses them).
-  const auto set_fgd = [&](const std::vector<int64_t>& idx) -> std::optional<double> {
+// Set metrics as functions of a multiset of clip indices: the whole set, or one bootstrap resample.
+class SetMetrics {
+ public:
+  SetMetrics(const Plan& p, const EvaluationReport& rep) : clips(p.clips), rep(rep), movement_min_std(p.movement_min_std) {}
+
+  std::optional<double> fgd(const std::vector<int64_t>& idx) const {
     std::vector<torch::Tensor> g, r;
     for (const int64_t i : idx) {
       g.push_back(clips[static_cast<size_t>(i)].lat_gen);
@@ -418,8 +439,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     const auto G = torch::cat(g), R = torch::cat(r);
     if (G.size(0) < 2 || R.size(0) < 2) return std::nullopt;
     return frechet_distance(G, R);
-  };
-  const auto set_fd = [&](const std::vector<int64_t>& idx, bool velocity) -> std::optional<double> {
+  }
+  std::optional<double> fd(const std::vector<int64_t>& idx, bool velocity) const {
     std::vector<const Moments*> g, r;
     for (const int64_t i : idx) {
       const auto& w = clips[static_cast<size_t>(i)];
@@ -429,8 +450,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     const Moments G = pool(g), R = pool(r);
     if (G.n < 2 || R.n < 2) return std::nullopt;
     return frechet_distance(G, R);
-  };
-  const auto set_ba = [&](const std::vector<int64_t>& idx, bool real) -> std::optional<double> {
+  }
+  std::optional<double> ba(const std::vector<int64_t>& idx, bool real) const {
     double s = 0;
     int64_t k = 0;
     for (const int64_t i : idx) {
@@ -439,9 +460,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     }
     if (k == 0) return std::nullopt;
     return s / double(k);
-  };
-  const double movement_min_std = cfg.get_double("evaluate.movement.min_std");
-  const auto set_movement = [&](const std::vector<int64_t>& idx) -> std::optional<double> {
+  }
+  std::optional<double> movement(const std::vector<int64_t>& idx) const {
     const size_t C = clips.front().rot_std_real.size();
     std::vector<double> g(C, 0.0), r(C, 0.0);
     for (const int64_t i : idx)
@@ -454,8 +474,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
       if (r[c] > movement_min_std) sg += g[c], sr += r[c];
     if (sr <= 0) return std::nullopt;
     return sg / sr;
-  };
-  const auto set_recall = [&](const std::vector<int64_t>& idx, bool real) -> std::optional<double> {
+  }
+  std::optional<double> recall(const std::vector<int64_t>& idx, bool real) const {
     int64_t t = 0, d = 0;
     for (const int64_t i : idx) {
       const auto& c = rep.clips[static_cast<size_t>(i)];
@@ -465,8 +485,23 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     }
     if (t == 0) return std::nullopt;
     return double(d) / double(t);
-  };
+  }
 
+ private:
+  const std::vector<ClipWork>& clips;
+  const EvaluationReport& rep;
+  const double movement_min_std;
+};
+
+// The set metrics over all clips, with a reason for each that cannot be computed, and semantic
+// recall per gesture with false alarms.
+void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals, const EvaluateOptions& opt,
+                       EvaluationReport& rep) {
+  const int64_t n = p.n();
+  const auto& fgd_model = p.fgd_model;
+  const auto& manifest = p.manifest;
+  const auto& clips = p.clips;
+  const int64_t chunks_gen = totals.chunks_gen, chunks_real = totals.chunks_real;
   std::vector<int64_t> all(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) all[static_cast<size_t>(i)] = i;
   int64_t ba_clips = 0, triggers = 0;
@@ -479,25 +514,25 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     if (chunks_gen < 2 || chunks_real < 2)
       throw Error("FGD: " + std::to_string(chunks_gen) + " generated and " + std::to_string(chunks_real) +
                   " real chunks; at least 2 per side are needed");
-    rep.fgd.value = set_fgd(all);
+    rep.fgd.value = m.fgd(all);
     rep.fgd.n = n;
   } else {
     rep.fgd = null_metric("no FGD checkpoint (give --fgd-checkpoint or set evaluate.fgd_checkpoint)");
   }
-  rep.fd_k.value = set_fd(all, true);
+  rep.fd_k.value = m.fd(all, true);
   rep.fd_k.n = n;
-  rep.movement.value = set_movement(all);
+  rep.movement.value = m.movement(all);
   rep.movement.n = n;
   if (!rep.movement.value)
     rep.movement.reason = "no rotation channel of the real motion moves more than evaluate.movement.min_std";
-  rep.fd_g.value = set_fd(all, false);
+  rep.fd_g.value = m.fd(all, false);
   rep.fd_g.n = n;
   if (opt.audio_dir.empty()) {
     rep.ba = null_metric("no audio (give --audio DIR with <clip>.wav files)");
     rep.ba_real = rep.ba;
   } else {
-    rep.ba.value = set_ba(all, false);
-    rep.ba_real.value = set_ba(all, true);
+    rep.ba.value = m.ba(all, false);
+    rep.ba_real.value = m.ba(all, true);
     rep.ba.n = rep.ba_real.n = ba_clips;
     if (!rep.ba.value) rep.ba.reason = rep.ba_real.reason = "no audio onsets were detected in any clip";
   }
@@ -505,8 +540,8 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     rep.semantic_recall = null_metric("no synthetic-corpus manifest (give --manifest or set evaluate.manifest)");
     rep.semantic_recall_real = rep.semantic_recall;
   } else {
-    rep.semantic_recall.value = set_recall(all, false);
-    rep.semantic_recall_real.value = set_recall(all, true);
+    rep.semantic_recall.value = m.recall(all, false);
+    rep.semantic_recall_real.value = m.recall(all, true);
     rep.semantic_recall.n = rep.semantic_recall_real.n = triggers;
     if (!rep.semantic_recall.value)
       rep.semantic_recall.reason = rep.semantic_recall_real.reason = "the manifest lists no trigger word for these clips";
@@ -544,13 +579,17 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     }
     rep.info["semantic_real"] = real_info;
   }
-  const double agg_seconds = since(t_agg);
+}
 
+void bootstrap_intervals(const Plan& p, const SetMetrics& m, EvaluationReport& rep) {
+  const int64_t n = p.n(), boot_samples = p.boot_samples;
+  const uint64_t boot_seed = p.boot_seed;
+  const auto& clips = p.clips;
+  const auto& fgd_model = p.fgd_model;
   // Bootstrap: resampled clip multisets drawn serially (deterministic), evaluated in parallel.
   // A resample is a count per clip, so pooled moments are count-weighted sums of per-clip raw
   // moments (n, sum x, sum x x^T): one matrix-vector product each, and the distance comes from
   // frechet_distance_fast (eval/fd_stats.h).
-  const auto t_boot = clock_type::now();
   if (boot_samples > 0 && n >= 2) {
     std::mt19937_64 rng(boot_seed);
     std::uniform_int_distribution<int64_t> pick(0, n - 1);
@@ -611,10 +650,10 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
         r[kFgd] = fgd_model ? boot_fd(raw[4], raw[5], counts) : NAN;
         r[kFdk] = boot_fd(raw[0], raw[1], counts);
         r[kFdg] = boot_fd(raw[2], raw[3], counts);
-        r[kBa] = v(set_ba(d, false));
-        r[kBaReal] = v(set_ba(d, true));
-        r[kRec] = v(set_recall(d, false));
-        r[kRecReal] = v(set_recall(d, true));
+        r[kBa] = v(m.ba(d, false));
+        r[kBaReal] = v(m.ba(d, true));
+        r[kRec] = v(m.recall(d, false));
+        r[kRecReal] = v(m.recall(d, true));
       }
     }
     const auto ci = [&](Metric& m, int k) {
@@ -634,14 +673,16 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     ci(rep.semantic_recall, kRec);
     ci(rep.semantic_recall_real, kRecReal);
   }
-  const double boot_seconds = since(t_boot);
+}
 
+void beat_figures(const Plan& p, double fps, EvaluationReport& rep) {
+  const auto& beat = p.beat;
   // Figures.
-  for (const auto& w : clips) {
+  for (const auto& w : p.clips) {
     if (!w.figure) continue;
     BeatFigureData f;
     f.clip = w.stem;
-    f.joint = fig_joint;
+    f.joint = p.fig_joint;
     f.variant = beat_variant_name(beat.variant);
     f.audio = w.audio;
     f.fps = fps;
@@ -650,28 +691,36 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
     f.beats_generated = w.fig_beats_gen;
     f.beats_real = w.fig_beats_real;
     f.speed_unit = beat.variant == BeatVariant::Beat2022 ? "cm/frame" : "x mean speed";
-    f.start = fig_start;
-    f.seconds = fig_seconds;
+    f.start = p.fig_start;
+    f.seconds = p.fig_seconds;
     rep.figures["beat_" + w.stem + ".svg"] = beat_figure_svg(f);
   }
+}
 
+void describe_evaluation(const Plan& p, const EvaluateOptions& opt, double fps, const Totals& totals,
+                         const Timings& timings, EvaluationReport& rep) {
+  const int64_t n = p.n();
+  const auto& fgd_model = p.fgd_model;
+  const auto& manifest = p.manifest;
+  const auto& beat = p.beat;
+  const auto& clips = p.clips;
   // What was computed, and how.
   json& info = rep.info;
   info["real_dir"] = fs::absolute(opt.real_dir).string();
   info["generated_dir"] = fs::absolute(opt.generated_dir).string();
   info["audio_dir"] = opt.audio_dir.empty() ? json(nullptr) : json(fs::absolute(opt.audio_dir).string());
   info["clips"] = n;
-  info["real_clips_unused"] = static_cast<int64_t>(real_files.size()) - n;
+  info["real_clips_unused"] = p.real_clips - n;
   info["fps"] = fps;
-  info["frames"] = {{"generated", frames_gen}, {"real", frames_real}};
+  info["frames"] = {{"generated", totals.frames_gen}, {"real", totals.frames_real}};
   if (fgd_model)
     info["fgd"] = {{"checkpoint", fs::absolute(fgd_model->path()).string()},
                    {"kind", fgd_model->kind_name()},
                    {"joints", fgd_model->joints().size()},
                    {"n_frames", fgd_model->n_frames()},
                    {"stride", fgd_model->stride()},
-                   {"chunks", {{"generated", chunks_gen}, {"real", chunks_real}}}};
-  info["fd"] = {{"joint_set", fd_set}, {"joints", fd_joints},
+                   {"chunks", {{"generated", totals.chunks_gen}, {"real", totals.chunks_real}}}};
+  info["fd"] = {{"joint_set", p.fd_set}, {"joints", p.fd_joints},
                 {"fd_k", "Frechet distance of per-frame joint velocities p[t+1]-p[t] (cm/frame), pooled over all frames"},
                 {"fd_g", "Frechet distance of per-frame joint positions (cm), pooled over all frames"}};
   const PeakPickFrames pp = peak_pick_frames(beat.onset, beat.sample_rate > 0 ? beat.sample_rate : 22050,
@@ -690,192 +739,47 @@ EvaluationReport evaluate(const EvaluateOptions& opt) {
                    {{"pre_max", pp.pre_max}, {"post_max", pp.post_max}, {"pre_avg", pp.pre_avg},
                     {"post_avg", pp.post_avg}, {"wait", pp.wait}, {"delta", beat.onset.delta}}}};
   if (manifest) info["manifest"] = fs::absolute(manifest->path()).string();
-  info["bootstrap"] = {{"samples", boot_samples}, {"seed", boot_seed}};
+  info["bootstrap"] = {{"samples", p.boot_samples}, {"seed", p.boot_seed}};
   double tp = 0, tk = 0, tf = 0, td = 0, ta = 0, ts = 0;
   for (const auto& w : clips) tp += w.t_parse, tk += w.t_fk, tf += w.t_fgd, td += w.t_fd, ta += w.t_audio, ts += w.t_sem;
   info["timings"] = {{"threads", at::get_num_threads()},
-                     {"clip_pass_wall_s", pass_seconds},
-                     {"aggregate_wall_s", agg_seconds},
-                     {"bootstrap_wall_s", boot_seconds},
+                     {"clip_pass_wall_s", timings.pass},
+                     {"aggregate_wall_s", timings.aggregate},
+                     {"bootstrap_wall_s", timings.bootstrap},
                      {"cpu_s", {{"bvh_parse", tp}, {"kinematics", tk}, {"fgd", tf}, {"fd", td}, {"beat", ta},
                                 {"semantic", ts}}}};
+}
+
+}  // namespace
+
+// The pipeline: plan, one pass over the clips, per-clip beats and reports, set metrics,
+// bootstrap intervals, figures, and a record of what was computed and how.
+EvaluationReport evaluate(const EvaluateOptions& opt) {
+  const auto t_start = clock_type::now();
+  EvaluationReport rep;
+  rep.name = report_name(opt);
+  Plan plan = plan_evaluation(opt);
+  Timings timings;
+  timings.pass = run_clip_pass(plan);
+  const double fps = common_frame_rate(plan);
+
+  auto t = clock_type::now();
+  score_motion_beats(plan, fps);
+  const Totals totals = clip_reports(plan, rep);
+  rep.frames_total = totals.frames_gen + totals.frames_real;
+  const SetMetrics metrics(plan, rep);
+  aggregate_metrics(plan, metrics, totals, opt, rep);
+  timings.aggregate = since(t);
+
+  t = clock_type::now();
+  bootstrap_intervals(plan, metrics, rep);
+  timings.bootstrap = since(t);
+
+  beat_figures(plan, fps, rep);
+  describe_evaluation(plan, opt, fps, totals, timings, rep);
   rep.seconds = since(t_start);
-  info["timings"]["total_wall_s"] = rep.seconds;
+  rep.info["timings"]["total_wall_s"] = rep.seconds;
   return rep;
-}
-
-json EvaluationReport::to_json() const {
-  json j;
-  j["name"] = name;
-  const std::vector<std::pair<const char*, const Metric*>> metrics = {
-      {"fgd", &fgd}, {"fd_k", &fd_k}, {"fd_g", &fd_g}, {"ba", &ba}, {"ba_real", &ba_real},
-      {"semantic_recall", &semantic_recall}, {"semantic_recall_real", &semantic_recall_real},
-      {"movement", &movement}};
-  json ci = json::object(), reasons = json::object(), counts = json::object();
-  for (const auto& [k, m] : metrics) {
-    j[k] = m->to_json();
-    if (m->ci_low && m->ci_high) ci[k] = {*m->ci_low, *m->ci_high};
-    if (!m->value) reasons[k] = m->reason;
-    counts[k] = m->n;
-  }
-  j["ci95"] = ci;
-  j["reasons"] = reasons;
-  j["n"] = counts;
-  if (!recall_by_gesture.empty()) {
-    json s;
-    for (const auto& [g, m] : recall_by_gesture) s["recall_by_gesture"][g] = {{"recall", m.to_json()}, {"n", m.n}};
-    for (const auto& [g, m] : false_alarm_by_gesture) s["false_alarm_by_gesture"][g] = {{"rate", m.to_json()}, {"n", m.n}};
-    j["semantic"] = s;
-  }
-  json cl = json::object();
-  for (const auto& c : clips) {
-    json x;
-    x["frames"] = c.frames;
-    x["real_frames"] = c.real_frames;
-    x["chunks"] = c.chunks;
-    x["real_chunks"] = c.real_chunks;
-    x["fgd"] = opt_json(c.fgd);
-    x["fd_k"] = opt_json(c.fd_k);
-    x["fd_g"] = opt_json(c.fd_g);
-    x["ba"] = opt_json(c.ba);
-    x["ba_real"] = opt_json(c.ba_real);
-    x["audio_beats"] = c.audio_beats >= 0 ? json(c.audio_beats) : json(nullptr);
-    if (c.triggers >= 0)
-      x["semantic"] = {{"triggers", c.triggers},
-                       {"detected", c.detected},
-                       {"detected_real", c.detected_real},
-                       {"recall", c.triggers > 0 ? json(double(c.detected) / double(c.triggers)) : json(nullptr)},
-                       {"items", c.semantic}};
-    cl[c.name] = std::move(x);
-  }
-  j["clips"] = std::move(cl);
-  j["frames_total"] = frames_total;
-  j["seconds"] = seconds;
-  j["info"] = info;
-  return j;
-}
-
-std::string EvaluationReport::to_markdown() const {
-  std::ostringstream o;
-  o << "# Evaluation: " << name << "\n\n";
-  o << "| metric | value | 95% CI | n |\n|---|---:|---|---:|\n";
-  const auto row = [&](const char* label, const Metric& m, int dec, const char* unit) {
-    o << "| " << label << " | " << fmt(m.value, dec) << " | " << fmt_ci(m, dec) << " | " << m.n << " " << unit << " |\n";
-  };
-  row("FGD", fgd, 2, "clips");
-  row("FD_k", fd_k, 2, "clips");
-  row("FD_g", fd_g, 2, "clips");
-  row("BA (generated)", ba, 3, "clips");
-  row("BA (real)", ba_real, 3, "clips");
-  row("semantic recall (generated)", semantic_recall, 3, "triggers");
-  row("semantic recall (real)", semantic_recall_real, 3, "triggers");
-  row("movement (generated / real)", movement, 3, "clips");
-  bool any_null = false;
-  for (const Metric* m : {&fgd, &fd_k, &fd_g, &ba, &semantic_recall}) any_null |= !m->value;
-  if (any_null) {
-    o << "\nNot computed:\n";
-    const std::vector<std::pair<const char*, const Metric*>> ms = {
-        {"FGD", &fgd}, {"FD_k", &fd_k}, {"FD_g", &fd_g}, {"BA", &ba}, {"semantic recall", &semantic_recall}};
-    for (const auto& [k, m] : ms)
-      if (!m->value) o << "- " << k << ": " << m->reason << "\n";
-  }
-  if (!recall_by_gesture.empty()) {
-    o << "\n| gesture | recall | triggers | false alarms | control windows |\n|---|---:|---:|---:|---:|\n";
-    for (const auto& [g, m] : recall_by_gesture) {
-      const auto fa = false_alarm_by_gesture.find(g);
-      o << "| " << g << " | " << fmt(m.value, 3) << " | " << m.n << " | "
-        << (fa != false_alarm_by_gesture.end() ? fmt(fa->second.value, 3) : "n/a") << " | "
-        << (fa != false_alarm_by_gesture.end() ? fa->second.n : 0) << " |\n";
-    }
-  }
-  o << "\n| clip | frames | FGD | FD_k | FD_g | BA | BA real | semantic |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
-  for (const auto& c : clips)
-    o << "| " << c.name << " | " << c.frames << " | " << fmt(c.fgd, 2) << " | " << fmt(c.fd_k, 2) << " | "
-      << fmt(c.fd_g, 2) << " | " << fmt(c.ba, 3) << " | " << fmt(c.ba_real, 3) << " | "
-      << (c.triggers >= 0 ? std::to_string(c.detected) + "/" + std::to_string(c.triggers) : std::string("n/a"))
-      << " |\n";
-  return o.str();
-}
-
-std::string EvaluationReport::to_latex() const { return metrics_table_latex({this}); }
-
-std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& reports) {
-  std::ostringstream o;
-  o << "| system | FGD | FD_k | FD_g | BA | semantic recall | movement |\n|---|---:|---:|---:|---:|---:|---:|\n";
-  for (const auto* r : reports) {
-    const auto cell = [&](const Metric& m, int d) {
-      std::string s = fmt(m.value, d);
-      if (m.ci_low) s += " " + fmt_ci(m, d);
-      return s;
-    };
-    o << "| " << r->name << " | " << cell(r->fgd, 2) << " | " << cell(r->fd_k, 2) << " | " << cell(r->fd_g, 2)
-      << " | " << cell(r->ba, 3) << " | " << cell(r->semantic_recall, 3) << " | " << cell(r->movement, 2) << " |\n";
-  }
-  return o.str();
-}
-
-std::string recall_table_markdown(const std::vector<const EvaluationReport*>& reports) {
-  std::set<std::string> gestures;
-  for (const auto* r : reports)
-    for (const auto& [g, m] : r->recall_by_gesture) gestures.insert(g);
-  if (gestures.empty()) return "";
-  std::ostringstream o;
-  o << "| system |";
-  for (const auto& g : gestures) o << " " << g << " |";
-  o << "\n|---|";
-  for (size_t i = 0; i < gestures.size(); ++i) o << "---:|";
-  o << "\n";
-  const auto row = [&](const std::string& name, const std::function<std::string(const std::string&)>& value) {
-    o << "| " << name << " |";
-    for (const auto& g : gestures) o << " " << value(g) << " |";
-    o << "\n";
-  };
-  for (const auto* r : reports)
-    row(r->name, [&](const std::string& g) {
-      const auto it = r->recall_by_gesture.find(g);
-      return it == r->recall_by_gesture.end() ? std::string("n/a") : fmt(it->second.value, 2);
-    });
-  const auto& real = reports.front()->info;
-  if (real.contains("semantic_real") && real["semantic_real"].contains("recall_real"))
-    row("real motion", [&](const std::string& g) {
-      const auto& rr = real["semantic_real"]["recall_real"];
-      return rr.contains(g) ? fmt(std::optional<double>(rr[g].get<double>()), 2) : std::string("n/a");
-    });
-  o << "| triggers |";
-  for (const auto& g : gestures) {
-    const auto it = reports.front()->recall_by_gesture.find(g);
-    o << " " << (it == reports.front()->recall_by_gesture.end() ? 0 : it->second.n) << " |";
-  }
-  o << "\n";
-  return o.str();
-}
-
-std::string metrics_table_latex(const std::vector<const EvaluationReport*>& reports) {
-  std::ostringstream o;
-  o << "% llanim evaluate: FGD (lower is better), FD_k, FD_g, BA (beat alignment, higher is better),\n"
-       "% semantic-gesture recall; [95% bootstrap interval over clips] where computed, -- where not.\n";
-  o << "\\begin{tabular}{lccccc}\n\\hline\n";
-  o << "System & FGD $\\downarrow$ & FD$_k$ $\\downarrow$ & FD$_g$ $\\downarrow$ & BA $\\uparrow$ & Recall $\\uparrow$ \\\\\n\\hline\n";
-  for (const auto* r : reports) {
-    const auto cell = [&](const Metric& m, int d) {
-      if (!m.value) return std::string("--");
-      std::string s = fmt(m.value, d);
-      if (m.ci_low) s += " {\\scriptsize [" + fmt(m.ci_low, d) + ", " + fmt(m.ci_high, d) + "]}";
-      return s;
-    };
-    o << latex_escape(r->name) << " & " << cell(r->fgd, 2) << " & " << cell(r->fd_k, 2) << " & " << cell(r->fd_g, 2)
-      << " & " << cell(r->ba, 3) << " & " << cell(r->semantic_recall, 3) << " \\\\\n";
-  }
-  o << "\\hline\n\\end{tabular}\n";
-  return o.str();
-}
-
-void write_reports(const EvaluationReport& report, const fs::path& out_dir) {
-  fs::create_directories(out_dir);
-  fs_util::write_file_atomic(out_dir / "metrics.json", report.to_json().dump(1) + "\n");
-  fs_util::write_file_atomic(out_dir / "metrics.md", report.to_markdown());
-  fs_util::write_file_atomic(out_dir / "metrics.tex", report.to_latex());
-  for (const auto& [name, svg] : report.figures) fs_util::write_file_atomic(out_dir / name, svg);
 }
 
 }  // namespace llanim::eval

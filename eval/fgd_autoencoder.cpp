@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "core/util/error.h"
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 
 namespace llanim::eval {
 
@@ -102,9 +102,9 @@ void check_fgd_dimensions(const std::map<std::string, torch::Tensor>& state, int
 }
 
 FgdAutoencoder load_fgd_autoencoder(const std::filesystem::path& checkpoint) {
-  const CheckpointValue root = read_checkpoint(checkpoint);
+  const PickleValue root = read_torch_pickle(checkpoint);
   int64_t pose_dim = 0, n_frames = 0;
-  const CheckpointValue* gen_dict = nullptr;
+  const PickleValue* gen_dict = nullptr;
   try {
     pose_dim = root.at("pose_dim").as_int();
     n_frames = root.at("n_frames").as_int();

@@ -6,26 +6,26 @@
 
 #include "core/util/error.h"
 #include "eval/fgd.h"
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 
 namespace llanim::eval {
 
 FgdModel FgdModel::load(const std::filesystem::path& checkpoint) {
-  const CheckpointValue root = read_checkpoint(checkpoint);
+  const PickleValue root = read_torch_pickle(checkpoint);
   FgdModel m;
   m.path_ = checkpoint;
   int64_t pose_dim = 0;
-  const CheckpointValue* gen_dict = nullptr;
+  const PickleValue* gen_dict = nullptr;
   try {
     pose_dim = root.at("pose_dim").as_int();
     m.n_frames_ = root.at("n_frames").as_int();
     gen_dict = &root.at("gen_dict");
-    if (const CheckpointValue* meta = root.find("llanim_fgd")) {
+    if (const PickleValue* meta = root.find("llanim_fgd")) {
       m.kind_ = Kind::Llanim;
       if (meta->at("format").as_int() != 1)
         throw Error("llanim_fgd format " + std::to_string(meta->at("format").as_int()) + " is not supported");
-      const CheckpointValue& joints = meta->at("joints");
-      if (joints.kind != CheckpointValue::Kind::List && joints.kind != CheckpointValue::Kind::Tuple)
+      const PickleValue& joints = meta->at("joints");
+      if (joints.kind != PickleValue::Kind::List && joints.kind != PickleValue::Kind::Tuple)
         throw Error("llanim_fgd.joints is not a list");
       for (const auto& j : joints.items) m.joints_.push_back(j->as_string());
       m.mean_ = meta->at("mean").as_tensor().to(torch::kFloat64).flatten().clone();

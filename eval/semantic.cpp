@@ -10,6 +10,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/median.h"
 #include "eval/beat_alignment.h"
 
 namespace llanim::eval {
@@ -48,15 +49,6 @@ std::vector<double> oscillation(const std::vector<double>& x, int w) {
   auto r = moving_average(sq, w);
   for (double& v : r) v = std::sqrt(v);
   return r;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return kNaN;
-  const size_t k = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k), v.end());
-  const double hi = v[k];
-  if (v.size() % 2) return hi;
-  return 0.5 * (hi + *std::max_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(k)));
 }
 
 std::vector<std::string> pair_of(const config::Config& cfg, const std::string& key) {

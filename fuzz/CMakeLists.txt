@@ -40,10 +40,10 @@ add_library(llanim_readers STATIC
   ${ROOT}/core/motion/bvh.cpp ${ROOT}/core/motion/skeleton.cpp ${ROOT}/core/motion/rotations.cpp
   ${ROOT}/core/motion/forward_kinematics.cpp
   ${ROOT}/core/audio/audio_io.cpp
-  ${ROOT}/core/llm/checkpoint.cpp ${ROOT}/core/llm/checkpoint_gguf.cpp ${ROOT}/core/llm/checkpoint_llama2c.cpp
-  ${ROOT}/core/llm/checkpoint_safetensors.cpp
+  ${ROOT}/core/llm/llama_weights.cpp ${ROOT}/core/llm/llama_weights_gguf.cpp ${ROOT}/core/llm/llama_weights_llama2c.cpp
+  ${ROOT}/core/llm/llama_weights_safetensors.cpp
   ${ROOT}/data/genea.cpp ${ROOT}/data/tsv.cpp ${ROOT}/data/word_transcript.cpp
-  ${ROOT}/eval/torch_checkpoint.cpp ${ROOT}/eval/study.cpp ${ROOT}/eval/statistics.cpp)
+  ${ROOT}/eval/torch_pickle.cpp ${ROOT}/eval/study.cpp ${ROOT}/eval/statistics.cpp)
 target_include_directories(llanim_readers PUBLIC ${ROOT})
 target_compile_options(llanim_readers PUBLIC ${TORCH_CXX_FLAGS} ${SANITIZE} PRIVATE -fsanitize=fuzzer-no-link)
 target_precompile_headers(llanim_readers PRIVATE ${ROOT}/core/pch.h)

@@ -1,4 +1,4 @@
-// Fuzz target: GGUF checkpoints (core/llm/checkpoint_gguf.cpp).
+// Fuzz target: GGUF checkpoints (core/llm/llama_weights_gguf.cpp).
 #include "fuzz/fuzz_llm_checkpoint.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

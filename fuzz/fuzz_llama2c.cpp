@@ -1,4 +1,4 @@
-// Fuzz target: llama2.c checkpoints (core/llm/checkpoint_llama2c.cpp).
+// Fuzz target: llama2.c checkpoints (core/llm/llama_weights_llama2c.cpp).
 #include "fuzz/fuzz_llm_checkpoint.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {

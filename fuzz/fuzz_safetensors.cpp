@@ -1,4 +1,4 @@
-// Fuzz target: a safetensors file (core/llm/checkpoint_safetensors.cpp) beside a fixed, valid
+// Fuzz target: a safetensors file (core/llm/llama_weights_safetensors.cpp) beside a fixed, valid
 // Hugging Face config.json, so that the header and offsets are what is fuzzed.
 #include <fstream>
 

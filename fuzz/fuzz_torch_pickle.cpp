@@ -1,9 +1,9 @@
-// Fuzz target: the torch checkpoint reader (eval/torch_checkpoint.h). The input is data.pkl of a
+// Fuzz target: the torch checkpoint reader (eval/torch_pickle.h). The input is data.pkl of a
 // torch zip archive whose record data/0 holds 64 bytes, so the pickle interpreter, the storage
 // and the tensor view checks are what is fuzzed (the zip container is LibTorch's own reader).
 #include <caffe2/serialize/inline_container.h>
 
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 #include "fuzz/fuzz_util.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
@@ -16,7 +16,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     writer.writeEndOfFile();
   }
   llanim::fuzz::expect_only_llanim_errors([&] {
-    const auto v = llanim::eval::read_checkpoint(path);
+    const auto v = llanim::eval::read_torch_pickle(path);
     v.repr();
     llanim::fuzz::expect_only_llanim_errors([&] { llanim::eval::state_dict(v); });
   });

@@ -13,8 +13,7 @@ PACKAGES=(
   libsamplerate0-dev      # resampling audio to 16 kHz
   libyaml-cpp-dev         # YAML configs
   libspdlog-dev           # logging
-  libgtest-dev libgmock-dev  # unit tests
-  libbenchmark-dev        # micro benchmarks
+  libgtest-dev            # unit tests (one GoogleTest binary; GMock is not used)
   libcli11-dev            # command-line parsing
   nlohmann-json3-dev      # JSON (indexes, metrics, manifests)
   espeak-ng               # optional: speech-like audio for the synthetic corpus

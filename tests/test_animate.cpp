@@ -1,4 +1,4 @@
-// `llanim animate` (train/animate.h) and its transcript reader (data/word_transcript.h): a tiny
+// `llanim animate` (infer/animate.h) and its transcript reader (data/word_transcript.h): a tiny
 // cross-variant run (audio + text) animates a WAV of the corpus from its TSV and from the same
 // words as Whisper-style JSON; the output BVH's header is the training skeleton's, byte for byte,
 // it reads back with the right frame count, and bad inputs are clear errors.

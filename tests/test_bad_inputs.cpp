@@ -11,7 +11,7 @@
 #include <sstream>
 
 #include "core/audio/audio_io.h"
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 #include "core/util/fs.h"
 #include "test_util.h"
 

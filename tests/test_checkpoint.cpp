@@ -7,7 +7,7 @@
 
 #include "core/util/error.h"
 #include "core/util/fs.h"
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
 
@@ -72,7 +72,7 @@ TEST(Checkpoint, WeightsArePythonReadableNamedTensors) {
   testing::ScratchDir tmp;
   Tiny a(4, 3);
   save_checkpoint(tmp / "ck", *a, nullptr, TrainingState{});
-  const auto sd = eval::state_dict(eval::read_checkpoint(tmp / "ck" / "model.pt"));
+  const auto sd = eval::state_dict(eval::read_torch_pickle(tmp / "ck" / "model.pt"));
   for (const char* key : {"fc.weight", "fc.bias", "norm.weight", "norm.bias", "norm.running_mean",
                           "norm.running_var", "norm.num_batches_tracked"})
     ASSERT_TRUE(sd.count(key)) << key;

@@ -1,4 +1,4 @@
-// The official GENEA 2023 FGD: the torch checkpoint reader (eval/torch_checkpoint.h), the
+// The official GENEA 2023 FGD: the torch checkpoint reader (eval/torch_pickle.h), the
 // Frechet distance (eval/frechet.h), the encoder and the positions -> FGD pipeline (eval/fgd.h).
 #include <caffe2/serialize/inline_container.h>
 #include <torch/csrc/jit/serialization/pickle.h>
@@ -12,13 +12,13 @@
 #include "eval/fgd.h"
 #include "eval/fgd_autoencoder.h"
 #include "eval/frechet.h"
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 #include "tests/test_util.h"
 
 namespace llanim {
 namespace {
 
-using eval::CheckpointValue;
+using eval::PickleValue;
 namespace fs = std::filesystem;
 
 // ---------------------------------------------------------------------------------------------
@@ -72,12 +72,12 @@ TEST(TorchCheckpoint, ReadsHandWrittenStateDictLikeTheOfficialOne) {
   testing::ScratchDir dir;
   const auto path = dir / "fixture.bin";
   write_archive(path, {{"data.pkl", fixture_pickle()}, {"data/0", floats_bytes({1, 2, 3, 4, 5, 6})}});
-  const CheckpointValue v = eval::read_checkpoint(path);
+  const PickleValue v = eval::read_torch_pickle(path);
   ASSERT_TRUE(v.is_dict());
   EXPECT_EQ(v.at("n").as_int(), 30);
-  EXPECT_EQ(v.at("flag").kind, CheckpointValue::Kind::Bool);
+  EXPECT_EQ(v.at("flag").kind, PickleValue::Kind::Bool);
   EXPECT_TRUE(v.at("flag").boolean);
-  EXPECT_EQ(v.at("none").kind, CheckpointValue::Kind::None);
+  EXPECT_EQ(v.at("none").kind, PickleValue::Kind::None);
   ASSERT_EQ(v.at("items").items.size(), 3u);
   EXPECT_EQ(v.at("items").items[1]->integer, -2);
   EXPECT_EQ(v.at("items").items[2]->integer, 70000);
@@ -107,7 +107,7 @@ TEST(TorchCheckpoint, ReadsLibTorchPickleSave) {
   const auto bytes = torch::pickle_save(d);
   const auto path = dir / "saved.pt";
   fs_util::write_file_atomic(path, std::string(bytes.begin(), bytes.end()));
-  const auto sd = eval::state_dict(eval::read_checkpoint(path));
+  const auto sd = eval::state_dict(eval::read_torch_pickle(path));
   ASSERT_EQ(sd.size(), 4u);
   EXPECT_TRUE(torch::equal(sd.at("a"), a));
   EXPECT_TRUE(torch::equal(sd.at("b"), b));
@@ -118,7 +118,7 @@ TEST(TorchCheckpoint, ReadsLibTorchPickleSave) {
 
 TEST(TorchCheckpoint, ReadsOfficialFgdCheckpoint) {
   LLANIM_ASSET_OR_SKIP(path, "genea2023/fgd_autoencoder_30.bin");
-  const CheckpointValue v = eval::read_checkpoint(path);
+  const PickleValue v = eval::read_torch_pickle(path);
   EXPECT_EQ(v.at("pose_dim").as_int(), 168);
   EXPECT_EQ(v.at("n_frames").as_int(), 30);
   const auto sd = eval::state_dict(v.at("gen_dict"));
@@ -139,7 +139,7 @@ TEST(TorchCheckpoint, ReadsOfficialFgdCheckpoint) {
 
 void expect_error(const fs::path& path, const std::string& needle) {
   try {
-    eval::read_checkpoint(path);
+    eval::read_torch_pickle(path);
     ADD_FAILURE() << "no error for " << path;
   } catch (const Error& e) {
     const std::string msg = e.what();
@@ -206,7 +206,7 @@ TEST(TorchCheckpoint, CraftedStructuresAreBoundedErrors) {
   big += "eQ.";
   write_archive(dir / "bigrepr.bin", {{"data.pkl", big}});
   try {
-    eval::read_checkpoint(dir / "bigrepr.bin");
+    eval::read_torch_pickle(dir / "bigrepr.bin");
     ADD_FAILURE() << "no error";
   } catch (const Error& e) {
     EXPECT_LT(std::string(e.what()).size(), 600u) << e.what();

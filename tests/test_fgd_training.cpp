@@ -18,7 +18,7 @@
 #include "eval/fgd_model.h"
 #include "eval/fgd_training.h"
 #include "eval/frechet.h"
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 #include "tests/test_util.h"
 
 namespace llanim {
@@ -41,7 +41,7 @@ TEST(FgdTraining, ReconstructionLossIsTheOfficialOne) {
 TEST(FgdTraining, DecoderMatchesTheOfficialCheckpoint) {
   LLANIM_ASSET_OR_SKIP(ckpt, "genea2023/fgd_autoencoder_30.bin");
   eval::FgdEmbeddingNet net(168, 30);
-  const auto sd = eval::state_dict(eval::read_checkpoint(ckpt).at("gen_dict"));
+  const auto sd = eval::state_dict(eval::read_torch_pickle(ckpt).at("gen_dict"));
   EXPECT_NO_THROW(eval::load_state_dict(*net, sd, "gen_dict"));  // every key, no prefix ignored
   net->eval();
   torch::NoGradGuard ng;
@@ -129,7 +129,7 @@ TEST_F(TinyFgd, CheckpointRoundTrips) {
   EXPECT_GE(m.std().min().item<double>(), 0.1);
   // The checkpoint's full gen_dict (encoder and decoder) loads into the training network, and the
   // evaluator's latents are that network's encoder output.
-  const auto root = eval::read_checkpoint(path);
+  const auto root = eval::read_torch_pickle(path);
   eval::FgdEmbeddingNet net(330, 30);
   eval::load_state_dict(*net, eval::state_dict(root.at("gen_dict")), "gen_dict");
   net->eval();

@@ -1,4 +1,4 @@
-// Tests of the checkpoint readers (core/llm/checkpoint.h) on files written here from the real
+// Tests of the checkpoint readers (core/llm/llama_weights.h) on files written here from the real
 // stories260K weights: llama2.c v1, sharded and bfloat16 safetensors, GGUF with F32 and Q8_0
 // tensors, and every bad input the readers must reject with a one-line error naming the file.
 #include <cstring>
@@ -48,7 +48,7 @@ void append(std::string& out, const torch::Tensor& t) {
 }
 
 // A llama2.c v1 file of the checkpoint's weights.
-std::string llama2c_v1(const Checkpoint& ck) {
+std::string llama2c_v1(const LlamaWeights& ck) {
   const LlamaConfig& c = ck.config();
   std::string out(256, '\0');
   const uint32_t magic = 0x616b3432u;
@@ -149,7 +149,7 @@ std::string gguf_file(const LlamaConfig& c, const std::vector<GgufTensor>& tenso
   for (const auto& b : blobs) s += b;
   return s;
 }
-std::vector<GgufTensor> gguf_tensors(const Checkpoint& ck, bool q8) {
+std::vector<GgufTensor> gguf_tensors(const LlamaWeights& ck, bool q8) {
   const LlamaConfig& c = ck.config();
   std::vector<GgufTensor> v = {{"token_embd.weight", ck.get("model.embed_tokens.weight"), q8},
                                {"output_norm.weight", ck.get("model.norm.weight")}};
@@ -174,19 +174,19 @@ class LlmFormats : public ::testing::Test {
     const auto assets = ::llanim::testing::assets_dir();
     bin_ = assets / "stories260K" / "stories260K.bin";
     if (assets.empty() || !fs::exists(bin_)) GTEST_SKIP() << "test asset stories260K/stories260K.bin not found";
-    ref_ = Checkpoint::open(bin_);
+    ref_ = LlamaWeights::open(bin_);
     ref_states_ = LlamaModel(ref_).hidden_states({kIds}).front();
   }
   torch::Tensor states(const fs::path& p) { return LlamaModel::open(p)->hidden_states({kIds}).front(); }
   fs::path bin_;
-  std::shared_ptr<Checkpoint> ref_;
+  std::shared_ptr<LlamaWeights> ref_;
   torch::Tensor ref_states_;
   ScratchDir dir_;
 };
 
 TEST_F(LlmFormats, Llama2cV1MatchesV0) {
   fs_util::write_file_atomic(dir_ / "v1.bin", llama2c_v1(*ref_));
-  const auto ck = Checkpoint::open(dir_ / "v1.bin");
+  const auto ck = LlamaWeights::open(dir_ / "v1.bin");
   EXPECT_EQ(ck->format(), Format::Llama2c);
   EXPECT_LE(max_abs_diff(states(dir_ / "v1.bin"), ref_states_), 1e-6);
 }
@@ -228,7 +228,7 @@ TEST_F(LlmFormats, ShardedAndBf16Safetensors) {
 
   // Missing shard.
   fs::remove(dir_ / "sharded" / "model-00002-of-00002.safetensors");
-  expect_error([&] { Checkpoint::open(dir_ / "sharded"); }, {"model.safetensors.index.json", "model-00002-of-00002.safetensors", "missing"});
+  expect_error([&] { LlamaWeights::open(dir_ / "sharded"); }, {"model.safetensors.index.json", "model-00002-of-00002.safetensors", "missing"});
 }
 
 TEST_F(LlmFormats, GgufF32AndQ8_0) {
@@ -238,7 +238,7 @@ TEST_F(LlmFormats, GgufF32AndQ8_0) {
 
   std::map<std::string, torch::Tensor> dq;
   fs_util::write_file_atomic(dir_ / "q8.gguf", gguf_file(c, gguf_tensors(*ref_, true), &dq));
-  const auto ck = Checkpoint::open(dir_ / "q8.gguf");
+  const auto ck = LlamaWeights::open(dir_ / "q8.gguf");
   ASSERT_TRUE(dq.count("token_embd.weight"));
   EXPECT_EQ(ck->entry("model.embed_tokens.weight").type, StoredType::Q8_0);
   EXPECT_LE(max_abs_diff(ck->get("model.embed_tokens.weight"), dq["token_embd.weight"]), 1e-7);
@@ -254,32 +254,32 @@ TEST_F(LlmFormats, BadInputsAreClearErrors) {
   const std::string bin = fs_util::read_file(bin_);
   // Truncated llama2.c.
   fs_util::write_file_atomic(dir_ / "cut.bin", bin.substr(0, bin.size() - 1000));
-  expect_error([&] { Checkpoint::open(dir_ / "cut.bin"); }, {"cut.bin", "truncated"});
+  expect_error([&] { LlamaWeights::open(dir_ / "cut.bin"); }, {"cut.bin", "truncated"});
   // Trailing garbage does not match the header either.
   fs_util::write_file_atomic(dir_ / "long.bin", bin + std::string(64, '\0'));
-  expect_error([&] { Checkpoint::open(dir_ / "long.bin"); }, {"long.bin", "after the last tensor"});
+  expect_error([&] { LlamaWeights::open(dir_ / "long.bin"); }, {"long.bin", "after the last tensor"});
   // Garbage header.
   fs_util::write_file_atomic(dir_ / "noise.bin", std::string(4096, '\xff'));
-  expect_error([&] { Checkpoint::open(dir_ / "noise.bin"); }, {"noise.bin", "not a llama2.c checkpoint"});
+  expect_error([&] { LlamaWeights::open(dir_ / "noise.bin"); }, {"noise.bin", "not a llama2.c checkpoint"});
   // Wrong magic on a GGUF file.
   std::string gguf = gguf_file(ref_->config(), gguf_tensors(*ref_, false));
   std::string bad = gguf;
   bad[3] = 'X';
   fs_util::write_file_atomic(dir_ / "bad.gguf", bad);
-  expect_error([&] { Checkpoint::open(dir_ / "bad.gguf"); }, {"bad.gguf", "magic"});
+  expect_error([&] { LlamaWeights::open(dir_ / "bad.gguf"); }, {"bad.gguf", "magic"});
   // A layer "number" that is not one (std::stoll's raw "stoll" escaped before).
   std::string named = gguf;
   named.replace(named.find("blk.0.attn_norm"), 15, "blk.Q.attn_norm");
   fs_util::write_file_atomic(dir_ / "name.gguf", named);
-  expect_error([&] { Checkpoint::open(dir_ / "name.gguf"); }, {"name.gguf", "tensor 'blk.Q.attn_norm.weight' has no layer number"});
+  expect_error([&] { LlamaWeights::open(dir_ / "name.gguf"); }, {"name.gguf", "tensor 'blk.Q.attn_norm.weight' has no layer number"});
   fs_util::write_file_atomic(dir_ / "cut.gguf", gguf.substr(0, gguf.size() / 2));
-  expect_error([&] { Checkpoint::open(dir_ / "cut.gguf"); }, {"cut.gguf", "past the end"});
+  expect_error([&] { LlamaWeights::open(dir_ / "cut.gguf"); }, {"cut.gguf", "past the end"});
   fs_util::write_file_atomic(dir_ / "header.gguf", gguf.substr(0, 100));
-  expect_error([&] { Checkpoint::open(dir_ / "header.gguf"); }, {"header.gguf", "truncated"});
+  expect_error([&] { LlamaWeights::open(dir_ / "header.gguf"); }, {"header.gguf", "truncated"});
   // Unknown format.
   fs_util::write_file_atomic(dir_ / "x.weights", std::string(64, 'a'));
-  expect_error([&] { Checkpoint::open(dir_ / "x.weights"); }, {"x.weights", "unknown checkpoint format"});
-  expect_error([&] { Checkpoint::open(dir_ / "none.bin"); }, {"none.bin", "not found"});
+  expect_error([&] { LlamaWeights::open(dir_ / "x.weights"); }, {"x.weights", "unknown checkpoint format"});
+  expect_error([&] { LlamaWeights::open(dir_ / "none.bin"); }, {"none.bin", "not found"});
 
   // safetensors whose offsets run past the file.
   fs::create_directories(dir_ / "st");
@@ -291,21 +291,21 @@ TEST_F(LlmFormats, BadInputsAreClearErrors) {
   std::memcpy(st.data(), &n, 8);
   st += header + std::string(1024, '\0');
   fs_util::write_file_atomic(dir_ / "st" / "model.safetensors", st);
-  expect_error([&] { Checkpoint::open(dir_ / "st"); }, {"model.safetensors", "model.embed_tokens.weight", "past the end"});
+  expect_error([&] { LlamaWeights::open(dir_ / "st"); }, {"model.safetensors", "model.embed_tokens.weight", "past the end"});
   // Header length beyond the file; header not JSON; offsets inconsistent with the shape.
   std::string huge(8, '\0');
   const uint64_t big = 1ull << 40;
   std::memcpy(huge.data(), &big, 8);
   fs_util::write_file_atomic(dir_ / "st" / "model.safetensors", huge + "{}");
-  expect_error([&] { Checkpoint::open(dir_ / "st"); }, {"model.safetensors", "header"});
+  expect_error([&] { LlamaWeights::open(dir_ / "st"); }, {"model.safetensors", "header"});
   std::string junk(8, '\0');
   const uint64_t four = 4;
   std::memcpy(junk.data(), &four, 8);
   fs_util::write_file_atomic(dir_ / "st" / "model.safetensors", junk + "{abc" + std::string(16, '\0'));
-  expect_error([&] { Checkpoint::open(dir_ / "st"); }, {"model.safetensors", "JSON"});
+  expect_error([&] { LlamaWeights::open(dir_ / "st"); }, {"model.safetensors", "JSON"});
   // Missing config.json.
   fs::remove(dir_ / "st" / "config.json");
-  expect_error([&] { Checkpoint::open(dir_ / "st"); }, {"config.json", "not found"});
+  expect_error([&] { LlamaWeights::open(dir_ / "st"); }, {"config.json", "not found"});
 }
 
 TEST_F(LlmFormats, TokenizerVocabularyMismatch) {
@@ -316,7 +316,7 @@ TEST_F(LlmFormats, TokenizerVocabularyMismatch) {
   if (!fs::exists(llama_tok) || !fs::exists(tok512) || !fs::exists(gguf)) GTEST_SKIP() << "tokenizer assets not found";
   expect_error([&] { TextEmbedder(std::make_shared<LlamaModel>(ref_), Tokenizer::load(llama_tok)); },
                {"tokenizer.model", "32000", "512", "does not match"});
-  expect_error([&] { check_tokenizer_matches(Tokenizer::load(tok512), *Checkpoint::open(gguf)); },
+  expect_error([&] { check_tokenizer_matches(Tokenizer::load(tok512), *LlamaWeights::open(gguf)); },
                {"tok512.model", "does not match"});
   EXPECT_NO_THROW(TextEmbedder(std::make_shared<LlamaModel>(ref_), Tokenizer::load(tok512)));
 }

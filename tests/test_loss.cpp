@@ -292,7 +292,7 @@ TEST(GestureLoss, TinyModelLossFallsUnderAdamW) {
   const auto norm = motion::Normalizer::fit(motion::Normalizer::Kind::Standard, pose.to(torch::kFloat64));
   const auto target = norm.normalize(pose).view({B, W, layout.dim()});
   model::ModelConfig c;
-  c.variant = "concat";
+  c.variant = model::Variant::Concat;
   c.text_dim = 16;
   c.audio_dim = 12;
   c.pose_dim = layout.dim();

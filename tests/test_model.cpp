@@ -200,7 +200,7 @@ TEST(Dropout, ReproducibleRateAndGradient) {
 
 ModelConfig tiny_config(const std::string& variant) {
   ModelConfig c;
-  c.variant = variant;
+  c.variant = parse_variant(variant);
   c.text_dim = 12;
   c.audio_dim = 10;
   c.pose_dim = 9;
@@ -359,7 +359,7 @@ TEST(GestureModel, SegmentsWithMemoryEqualOneLongSegment) {
   // With the interlocutor's own history as the cross memory, memory carries exactly the context
   // a longer segment would see (mem_len >= W).
   auto c = tiny_config("concat");
-  c.cross_memory = "interlocutor";
+  c.cross_memory = ModelConfig::CrossMemory::Interlocutor;
   torch::manual_seed(14);
   GestureModel model(c);
   model->eval();
@@ -378,8 +378,8 @@ TEST(GestureModel, SegmentsWithMemoryEqualOneLongSegment) {
 }
 
 TEST(GestureModel, KeyValueCacheGivesTheSameOutputs) {
-  for (const std::string mode : {"main", "interlocutor"}) {
-    SCOPED_TRACE(mode);
+  for (const auto mode : {ModelConfig::CrossMemory::Main, ModelConfig::CrossMemory::Interlocutor}) {
+    SCOPED_TRACE(mode == ModelConfig::CrossMemory::Main ? "main" : "interlocutor");
     auto c = tiny_config("cross");
     c.cross_memory = mode;
     torch::manual_seed(15);
@@ -452,7 +452,7 @@ TEST(ModelConfig, DefaultsAndShippedConfigs) {
   for (const std::string v : {"audio", "text", "concat", "cross"}) {
     const auto cfg = config::Config::load(dir / ("llanimation_" + v + ".yaml"));
     const auto m = ModelConfig::from_config(cfg);
-    EXPECT_EQ(m.variant, v);
+    EXPECT_STREQ(variant_name(m.variant), v.c_str());
     EXPECT_EQ(m.d_model, 1024);
     EXPECT_EQ(m.n_head * m.d_head, 1024);
     EXPECT_EQ(m.d_inner, 4096);
@@ -464,7 +464,7 @@ TEST(ModelConfig, DefaultsAndShippedConfigs) {
     EXPECT_DOUBLE_EQ(cfg.get_double("train.lr"), 1e-5);
     EXPECT_EQ(cfg.get_int("train.epochs"), 1300);
     const auto demo = ModelConfig::from_config(config::Config::load(dir / ("demo_" + v + ".yaml")));
-    EXPECT_EQ(demo.variant, v);
+    EXPECT_STREQ(variant_name(demo.variant), v.c_str());
     EXPECT_EQ(demo.d_model, 128);
     EXPECT_EQ(demo.seg_len, 30);
   }
@@ -475,7 +475,7 @@ TEST(ModelConfig, DefaultsAndShippedConfigs) {
 TEST(ModelConfig, FlopsPerFrameAtThePaperSize) {
   // docs/performance.md: about 0.8 GFLOP per training frame at the LLAnimation shape.
   ModelConfig c;
-  c.variant = "text";
+  c.variant = Variant::Text;
   const double train = flops_per_frame(c, true, 4), infer = flops_per_frame(c, false, 4);
   EXPECT_GT(train, 0.7e9);
   EXPECT_LT(train, 0.95e9);

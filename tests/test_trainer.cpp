@@ -24,7 +24,7 @@ struct Tiny {
   static constexpr int64_t B = 2, W = 6;
 
   Tiny() {
-    mc.variant = "concat";
+    mc.variant = model::Variant::Concat;
     mc.text_dim = 8;
     mc.audio_dim = 6;
     mc.pose_dim = layout.dim();

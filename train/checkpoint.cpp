@@ -121,8 +121,7 @@ void assign_weights(torch::nn::Module& module, const std::map<std::string, torch
       throw Error(source + ": unexpected tensor '" + kv.first + "' (a different model configuration?)");
 }
 
-TrainingState load_checkpoint(const fs::path& dir, torch::nn::Module& module,
-                              torch::optim::Optimizer* optimizer) {
+TrainingState read_training_state(const fs::path& dir) {
   const fs::path state_file = dir / "state.json";
   if (!fs::exists(state_file)) fail(dir, "not a complete checkpoint (no state.json)");
   nlohmann::json j;
@@ -143,6 +142,12 @@ TrainingState load_checkpoint(const fs::path& dir, torch::nn::Module& module,
   } catch (const nlohmann::json::exception& e) {
     fail(state_file, std::string("missing or malformed field: ") + e.what());
   }
+  return s;
+}
+
+TrainingState load_checkpoint(const fs::path& dir, torch::nn::Module& module,
+                              torch::optim::Optimizer* optimizer) {
+  TrainingState s = read_training_state(dir);
   assign_weights(module, load_weights(dir / "model.pt"), (dir / "model.pt").string());
   if (optimizer) {
     const fs::path f = dir / "optimizer.pt";

@@ -49,6 +49,9 @@ void save_checkpoint(const fs::path& dir, const torch::nn::Module& module,
 // `optimizer` (when given). Errors name the file: missing, truncated or foreign.
 TrainingState load_checkpoint(const fs::path& dir, torch::nn::Module& module,
                               torch::optim::Optimizer* optimizer);
+// The checkpoint's state.json alone (no tensors): where the run was and its validation record.
+// Errors name the file (missing, malformed JSON, a missing or mistyped field).
+TrainingState read_training_state(const fs::path& dir);
 
 // The weights file alone: {name: tensor}. Accepts a checkpoint directory or its model.pt.
 std::map<std::string, torch::Tensor> load_weights(const fs::path& path);

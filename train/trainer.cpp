@@ -156,9 +156,10 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.beta2 = betas[1];
   o.eps = cfg.get_double("train.eps");
   o.grad_clip = cfg.get_double("train.grad_clip");
-  o.schedule = cfg.get_string("train.schedule");
-  if (o.schedule != "constant" && o.schedule != "cosine")
-    throw Error("config: train.schedule must be constant or cosine, not '" + o.schedule + "'");
+  const std::string schedule = cfg.get_string("train.schedule");
+  if (schedule == "constant") o.schedule = Schedule::Constant;
+  else if (schedule == "cosine") o.schedule = Schedule::Cosine;
+  else throw Error("config key 'train.schedule': expected constant or cosine, got '" + schedule + "'");
   o.warmup_steps = cfg.get_int("train.warmup");
   o.val_every = cfg.get_int("train.val_every");
   o.checkpoint_every = cfg.get_int("train.checkpoint_every");
@@ -196,7 +197,7 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
 
 double TrainOptions::lr_at(int64_t step, int64_t total_steps) const {
   if (warmup_steps > 0 && step < warmup_steps) return lr * static_cast<double>(step + 1) / static_cast<double>(warmup_steps);
-  if (schedule == "constant") return lr;
+  if (schedule == Schedule::Constant) return lr;
   const double span = std::max<int64_t>(1, total_steps - warmup_steps);
   const double t = std::min(1.0, static_cast<double>(step - warmup_steps) / span);
   return 0.5 * lr * (1.0 + std::cos(M_PI * t));

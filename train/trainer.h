@@ -41,7 +41,8 @@ struct TrainOptions {
   double beta1 = 0.9, beta2 = 0.999;  // train.betas
   double eps = 1e-8;             // train.eps
   double grad_clip = 0.0;        // train.grad_clip: max global L2 norm, 0 = off
-  std::string schedule = "constant";  // train.schedule: constant | cosine (after warm-up)
+  enum class Schedule { Constant, Cosine };  // train.schedule: constant | cosine (after warm-up)
+  Schedule schedule = Schedule::Constant;
   int64_t warmup_steps = 0;      // train.warmup: linear warm-up steps from 0
   int64_t val_every = 10;        // train.val_every: validation loss every N epochs (0 = never)
   int64_t checkpoint_every = 10; // train.checkpoint_every: periodic checkpoint every N epochs

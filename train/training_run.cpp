@@ -16,6 +16,7 @@
 #include "core/model/gesture_model.h"
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
+#include "core/util/duration.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "data/audio_cache.h"
@@ -23,6 +24,7 @@
 #include "train/checkpoint.h"
 #include "train/distributed.h"
 #include "train/loss.h"
+#include "train/metrics_log.h"
 #include "train/stream_iterator.h"
 #include "train/training_data.h"
 
@@ -34,15 +36,6 @@ using Clock = std::chrono::steady_clock;
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-std::string format_duration(double s) {
-  if (!std::isfinite(s) || s < 0) return "?";
-  char buf[32];
-  const auto total = static_cast<int64_t>(s + 0.5);
-  if (total >= 3600) std::snprintf(buf, sizeof buf, "%lldh%02lldm", (long long)(total / 3600), (long long)(total / 60 % 60));
-  else std::snprintf(buf, sizeof buf, "%lldm%02llds", (long long)(total / 60), (long long)(total % 60));
-  return buf;
 }
 
 // Adds run_dir/train.log to the default logger for the lifetime of the object.
@@ -95,24 +88,6 @@ uint64_t rank_seed(uint64_t seed, int64_t rank, int64_t global_step) {
   x *= 0xBF58476D1CE4E5B9ULL;
   x ^= x >> 27;
   return x & 0x7FFFFFFFFFFFFFFFULL;
-}
-
-// Keeps metrics.jsonl lines up to `global_step` (a resumed run rewrites what came after).
-void truncate_metrics(const fs::path& file, int64_t global_step) {
-  if (!fs::exists(file)) return;
-  std::istringstream in(fs_util::read_file(file));
-  std::string line, kept;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    try {
-      const auto j = nlohmann::json::parse(line);
-      if (j.value("step", int64_t{0}) > global_step) continue;
-    } catch (const nlohmann::json::exception&) {
-      continue;  // a line cut by the interruption
-    }
-    kept += line + "\n";
-  }
-  fs_util::write_file_atomic(file, kept);
 }
 
 // `last` (docs/training.md "Checkpoint selection").
@@ -208,8 +183,8 @@ config::Config load_run_config(const fs::path& run_dir, const std::vector<std::s
 TrainReport train(config::Config cfg, const TrainRequest& req) {
   model::tune_cpu_runtime();  // caching allocator + flush-to-zero (core/model/cpu_runtime.h)
   const TrainOptions opt = TrainOptions::from_config(cfg);
-  const std::string variant = cfg.get_string("model.variant");
-  const bool use_audio = variant != "text", use_text = variant != "audio";
+  const model::Variant variant = model::parse_variant(cfg.get_string("model.variant"));
+  const bool use_audio = variant != model::Variant::Text, use_text = variant != model::Variant::Audio;
   DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
   const fs::path& run_dir = req.run_dir;
   if (!req.resume) {
@@ -393,12 +368,12 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     st.config_hash = config_hash;
     if (st.epoch < opt.epochs) it.seek(st.epoch, st.step);
     else already_finished = true;   // nothing left to train: the iterator stays where it is
-    if (main_rank) truncate_metrics(run_dir / "metrics.jsonl", st.global_step);
+    if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
     spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(),
                  st.epoch, st.step, st.global_step);
   } else {
     spdlog::info("training {} ({} variant, {} parameters) on {} examples, {} frames per epoch, {} steps per epoch",
-                 run_dir.string(), mcfg.variant, [&] {
+                 run_dir.string(), model::variant_name(mcfg.variant), [&] {
                    int64_t n = 0;
                    for (const auto& p : net->parameters()) n += p.numel();
                    return n;

@@ -20,19 +20,19 @@ LlamaOptions LlamaOptions::from_config(const config::Config& cfg) {
   return o;
 }
 
-LlamaModel::LlamaModel(std::shared_ptr<Checkpoint> checkpoint, LlamaOptions options)
+LlamaModel::LlamaModel(std::shared_ptr<LlamaWeights> checkpoint, LlamaOptions options)
     : ckpt_(std::move(checkpoint)), options_(options) {
   const double fp32_mb = static_cast<double>(config().parameters()) * 4.0 / (1024.0 * 1024.0);
   resident_ = fp32_mb <= static_cast<double>(options_.resident_mb);
 }
 
 std::shared_ptr<LlamaModel> LlamaModel::open(const fs::path& path, LlamaOptions options) {
-  return std::make_shared<LlamaModel>(Checkpoint::open(path), options);
+  return std::make_shared<LlamaModel>(LlamaWeights::open(path), options);
 }
 
 LlamaModel::LayerWeights LlamaModel::load_layer(int64_t l) const {
   const auto t0 = std::chrono::steady_clock::now();
-  const Checkpoint& c = *ckpt_;
+  const LlamaWeights& c = *ckpt_;
   auto g = [&](const char* s) {
     torch::Tensor t = c.get(layer_tensor(l, s));
     // Resident weights must not stay views of the mapping (its pages would count twice).

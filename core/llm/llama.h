@@ -1,4 +1,4 @@
-// The Llama-2 forward pass in LibTorch (fp32 compute on CPU) over any Checkpoint: RMSNorm,
+// The Llama-2 forward pass in LibTorch (fp32 compute on CPU) over any LlamaWeights: RMSNorm,
 // grouped-query attention with rotate-half RoPE (rope theta and rms eps from the checkpoint),
 // SwiGLU feed-forward, tied or separate classifier.
 //
@@ -16,7 +16,7 @@
 
 #include <torch/torch.h>
 
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 
 namespace llanim::config {
 class Config;
@@ -33,11 +33,11 @@ struct LlamaOptions {
 
 class LlamaModel {
  public:
-  explicit LlamaModel(std::shared_ptr<Checkpoint> checkpoint, LlamaOptions options = {});
+  explicit LlamaModel(std::shared_ptr<LlamaWeights> checkpoint, LlamaOptions options = {});
   static std::shared_ptr<LlamaModel> open(const fs::path& path, LlamaOptions options = {});
 
   const LlamaConfig& config() const { return ckpt_->config(); }
-  const Checkpoint& checkpoint() const { return *ckpt_; }
+  const LlamaWeights& checkpoint() const { return *ckpt_; }
   bool resident() const { return resident_; }
 
   // Hidden states of a batch of token sequences (ids include BOS where wanted; positions start
@@ -66,7 +66,7 @@ class LlamaModel {
   const LayerWeights& layer_weights(int64_t l, LayerWeights& scratch) const;
   torch::Tensor final_norm_weight() const;
 
-  std::shared_ptr<Checkpoint> ckpt_;
+  std::shared_ptr<LlamaWeights> ckpt_;
   LlamaOptions options_;
   bool resident_ = false;
   mutable std::mutex mutex_;

@@ -101,7 +101,7 @@ fs::path default_tokenizer_for(const fs::path& model) {
   return fs::is_regular_file(p, ec) ? p : fs::path();
 }
 
-void check_tokenizer_matches(const Tokenizer& tokenizer, const Checkpoint& checkpoint) {
+void check_tokenizer_matches(const Tokenizer& tokenizer, const LlamaWeights& checkpoint) {
   const int64_t mv = checkpoint.config().vocab_size, tv = tokenizer.vocab_size();
   if (mv != tv)
     fail(tokenizer.path(), "tokenizer vocabulary (" + std::to_string(tv) + " pieces) does not match the model " +

@@ -62,7 +62,7 @@ fs::path default_tokenizer_for(const fs::path& model);
 
 // Errors naming both files when the tokenizer's vocabulary does not match the model's (size, or
 // the pieces a GGUF file carries).
-void check_tokenizer_matches(const Tokenizer& tokenizer, const Checkpoint& checkpoint);
+void check_tokenizer_matches(const Tokenizer& tokenizer, const LlamaWeights& checkpoint);
 
 class TextEmbedder {
  public:

@@ -64,7 +64,15 @@ const Shim& shim() {
         tried += (tried.empty() ? "" : ", ") + p.string();
         continue;
       }
+#if defined(__SANITIZE_ADDRESS__)
+      // AddressSanitizer refuses RTLD_DEEPBIND; the sanitizer build (README "Sanitizer build")
+      // gives the uninstrumented shim a link namespace of its own instead, which keeps its
+      // protobuf away from LibTorch's just as well (docs/platform.md). Buffers cross the C
+      // interface caller-owned, so the namespace's separate C library never frees ours.
+      void* lib = ::dlmopen(LM_ID_NEWLM, p.c_str(), RTLD_NOW | RTLD_LOCAL);
+#else
       void* lib = ::dlopen(p.c_str(), RTLD_NOW | RTLD_LOCAL | RTLD_DEEPBIND);
+#endif
       if (!lib) {
         const char* e = ::dlerror();
         error = p.string() + ": cannot load the sentencepiece shim: " + (e ? e : "unknown dlopen error");

@@ -12,19 +12,19 @@ FeatureFusionImpl::FeatureFusionImpl(const ModelConfig& cfg)
     : variant_(cfg.variant), d_model_(cfg.d_model), causal_(cfg.fusion_causal) {
   cfg.validate();
   const int64_t s = cfg.speaker_dim, d = cfg.d_model;
-  if (variant_ == "audio" || variant_ == "cross")
+  if (variant_ == Variant::Audio || variant_ == Variant::Cross)
     audio_projection = register_module("audio_projection", torch::nn::Linear(cfg.audio_dim + s, d));
-  if (variant_ == "text" || variant_ == "cross")
+  if (variant_ == Variant::Text || variant_ == Variant::Cross)
     text_projection = register_module("text_projection", torch::nn::Linear(cfg.text_dim + s, d));
-  if (variant_ == "concat")
+  if (variant_ == Variant::Concat)
     joint_projection = register_module("joint_projection", torch::nn::Linear(cfg.audio_dim + cfg.text_dim + s, d));
 }
 
 torch::Tensor FeatureFusionImpl::forward(const torch::Tensor& audio, const torch::Tensor& text,
                                          const torch::Tensor& speaker, const torch::Tensor& clip_ids) {
-  if (variant_ == "audio") return audio_projection(torch::cat({audio, speaker}, -1));
-  if (variant_ == "text") return text_projection(torch::cat({text, speaker}, -1));
-  if (variant_ == "concat") return joint_projection(torch::cat({audio, text, speaker}, -1));
+  if (variant_ == Variant::Audio) return audio_projection(torch::cat({audio, speaker}, -1));
+  if (variant_ == Variant::Text) return text_projection(torch::cat({text, speaker}, -1));
+  if (variant_ == Variant::Concat) return joint_projection(torch::cat({audio, text, speaker}, -1));
   // cross: one attention head over the segment's frames, audio as query, text as key and value.
   const auto xa = audio_projection(torch::cat({audio, speaker}, -1));   // (B, W, d)
   const auto xt = text_projection(torch::cat({text, speaker}, -1));     // (B, W, d)

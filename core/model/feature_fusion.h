@@ -32,7 +32,7 @@ class FeatureFusionImpl : public torch::nn::Module {
   torch::nn::Linear audio_projection{nullptr}, text_projection{nullptr}, joint_projection{nullptr};
 
  private:
-  std::string variant_;
+  Variant variant_;
   int64_t d_model_;
   bool causal_;
 };

@@ -21,7 +21,7 @@ torch::Tensor GestureModelImpl::embed(const SpeakerInputs& in, const torch::Tens
   const auto check = [&](const torch::Tensor& x, bool used, int64_t dim, const char* name) {
     if (!used) return;
     if (!x.defined())
-      throw Error(std::string("model (variant ") + cfg_.variant + "): the " + who + "'s " + name + " features are missing");
+      throw Error(std::string("model (variant ") + variant_name(cfg_.variant) + "): the " + who + "'s " + name + " features are missing");
     if (x.dim() != 3 || x.size(0) != B || x.size(1) != W || x.size(2) != dim)
       throw Error(std::string("model: the ") + who + "'s " + name + " features must be (" + std::to_string(B) + ", " +
                   std::to_string(W) + ", " + std::to_string(dim) + "), got " + c10::str(x.sizes()));
@@ -71,10 +71,10 @@ double flops_per_frame(const ModelConfig& cfg, bool training, int64_t batch) {
   // g: forward FLOPs of products with weight gradients only (backward = 1x forward).
   double f = 0, g = 0;
   const double speakers = cfg.n_cross_layers > 0 ? 2 : 1;
-  if (cfg.variant == "audio") g += speakers * 2 * (A + S) * d;
-  if (cfg.variant == "text") g += speakers * 2 * (T + S) * d;
-  if (cfg.variant == "concat") g += speakers * 2 * (A + T + S) * d;
-  if (cfg.variant == "cross") {
+  if (cfg.variant == Variant::Audio) g += speakers * 2 * (A + S) * d;
+  if (cfg.variant == Variant::Text) g += speakers * 2 * (T + S) * d;
+  if (cfg.variant == Variant::Concat) g += speakers * 2 * (A + T + S) * d;
+  if (cfg.variant == Variant::Cross) {
     g += speakers * 2 * (A + S + T + S) * d;
     f += speakers * 2 * (2 * W * d);   // scores and weighted sum over the segment, per frame
   }

@@ -5,9 +5,25 @@
 
 namespace llanim::model {
 
+const char* variant_name(Variant v) {
+  switch (v) {
+    case Variant::Audio: return "audio";
+    case Variant::Text: return "text";
+    case Variant::Concat: return "concat";
+    case Variant::Cross: return "cross";
+  }
+  return "?";
+}
+
+Variant parse_variant(const std::string& name) {
+  for (const Variant v : {Variant::Audio, Variant::Text, Variant::Concat, Variant::Cross})
+    if (name == variant_name(v)) return v;
+  throw Error("config key 'model.variant': expected audio, text, concat or cross, got '" + name + "'");
+}
+
 ModelConfig ModelConfig::from_config(const config::Config& cfg) {
   ModelConfig m;
-  m.variant = cfg.get_string("model.variant");
+  m.variant = parse_variant(cfg.get_string("model.variant"));
   m.text_dim = cfg.get_int("model.text_dim");
   m.audio_dim = cfg.get_int("model.audio_dim");
   m.pose_dim = cfg.get_int("model.pose_dim");
@@ -23,7 +39,10 @@ ModelConfig ModelConfig::from_config(const config::Config& cfg) {
   m.dropatt = cfg.get_double("model.dropatt");
   m.seg_len = cfg.get_int("model.seg_len");
   m.mem_len = cfg.get_int("model.mem_len");
-  m.cross_memory = cfg.get_string("model.cross_memory");
+  const std::string memory = cfg.get_string("model.cross_memory");
+  if (memory == "main") m.cross_memory = CrossMemory::Main;
+  else if (memory == "interlocutor") m.cross_memory = CrossMemory::Interlocutor;
+  else throw Error("config key 'model.cross_memory': expected main or interlocutor, got '" + memory + "'");
   const std::string span = cfg.get_string("model.attention_span");
   if (span == "xl") m.attention_span = AttentionSpan::TransformerXL;
   else if (span == "window") m.attention_span = AttentionSpan::SlidingWindow;
@@ -38,8 +57,6 @@ void ModelConfig::validate() const {
   const auto bad = [](const std::string& key, const std::string& what) {
     throw Error("config key 'model." + key + "': " + what);
   };
-  if (variant != "audio" && variant != "text" && variant != "concat" && variant != "cross")
-    bad("variant", "expected audio, text, concat or cross, got '" + variant + "'");
   const auto positive = [&](const char* key, int64_t v) {
     if (v <= 0) bad(key, "must be positive, got " + std::to_string(v));
   };
@@ -58,8 +75,6 @@ void ModelConfig::validate() const {
   if (mem_len < 0) bad("mem_len", "must be >= 0, got " + std::to_string(mem_len));
   if (!(dropout >= 0.0 && dropout < 1.0)) bad("dropout", "must be in [0, 1), got " + std::to_string(dropout));
   if (!(dropatt >= 0.0 && dropatt < 1.0)) bad("dropatt", "must be in [0, 1), got " + std::to_string(dropatt));
-  if (cross_memory != "main" && cross_memory != "interlocutor")
-    bad("cross_memory", "expected main or interlocutor, got '" + cross_memory + "'");
   if (!(init_std > 0.0)) bad("init_std", "must be positive, got " + std::to_string(init_std));
 }
 

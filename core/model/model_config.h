@@ -10,8 +10,15 @@
 
 namespace llanim::model {
 
+// The four input variants of the paper's Table 1 (docs/method.md): PASE+ alone, Llama-2 alone,
+// both concatenated, and audio queries cross-attending to text.
+enum class Variant { Audio, Text, Concat, Cross };
+const char* variant_name(Variant v);  // "audio" | "text" | "concat" | "cross", as in the config
+// Error naming model.variant for any other name.
+Variant parse_variant(const std::string& name);
+
 struct ModelConfig {
-  std::string variant = "text";   // "audio" | "text" | "concat" | "cross"
+  Variant variant = Variant::Text;  // model.variant
   int64_t text_dim = 4096;        // Llama-2 hidden size
   int64_t audio_dim = 768;        // 3 x 256 PASE+ vectors per frame (or the built-in audio dim)
   int64_t pose_dim = 501;         // root xyz + 6D per rotation joint
@@ -32,10 +39,12 @@ struct ModelConfig {
   // mem_len frames back, the behaviour of llanim before 2026-12).
   enum class AttentionSpan { TransformerXL, SlidingWindow };
   AttentionSpan attention_span = AttentionSpan::TransformerXL;
-  // Memory of the first cross layer: "main" (the UEA release: the main agent's encoder output,
-  // so memory keys come from the main agent and current keys from the interlocutor) or
-  // "interlocutor" (the interlocutor's own projected input, one timeline for keys and values).
-  std::string cross_memory = "main";
+  // Memory of the first cross layer (model.cross_memory): "main" (the UEA release: the main
+  // agent's encoder output, so memory keys come from the main agent and current keys from the
+  // interlocutor) or "interlocutor" (the interlocutor's own projected input, one timeline for
+  // keys and values).
+  enum class CrossMemory { Main, Interlocutor };
+  CrossMemory cross_memory = CrossMemory::Main;
   bool fusion_causal = true;      // cross variant: text frames after the audio query are masked
   double init_std = 0.02;         // std of the N(0, std) init of r_w_bias and r_r_bias
 
@@ -44,8 +53,8 @@ struct ModelConfig {
   // Error naming the field when sizes or options are invalid.
   void validate() const;
 
-  bool uses_text() const { return variant != "audio"; }
-  bool uses_audio() const { return variant != "text"; }
+  bool uses_text() const { return variant != Variant::Audio; }
+  bool uses_audio() const { return variant != Variant::Text; }
   int64_t n_layers() const { return n_self_layers + n_cross_layers; }
   // attention_mask's window: -1 for Transformer-XL's span, mem_len for the sliding window.
   int64_t attention_window() const { return attention_span == AttentionSpan::TransformerXL ? -1 : mem_len; }

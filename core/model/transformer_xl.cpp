@@ -22,7 +22,7 @@ TransformerXLImpl::TransformerXLImpl(const ModelConfig& cfg) : cfg_(cfg) {
   self_layers = register_module("self_layers", torch::nn::ModuleList());
   for (int64_t l = 0; l < cfg.n_self_layers; ++l)
     self_layers->push_back(
-        DecoderLayer(cfg.d_model, cfg.n_head, cfg.d_head, cfg.d_inner, cfg.dropout, cfg.dropatt));
+        SelfAttentionLayer(cfg.d_model, cfg.n_head, cfg.d_head, cfg.d_inner, cfg.dropout, cfg.dropatt));
   cross_layers = register_module("cross_layers", torch::nn::ModuleList());
   for (int64_t l = 0; l < cfg.n_cross_layers; ++l)
     cross_layers->push_back(
@@ -76,7 +76,7 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
   auto core = model::dropout(main, cfg_.dropout, train);
   for (int64_t l = 0; l < n_self; ++l) {
     inputs.push_back(core);
-    core = self_layers[l]->as<DecoderLayer>()->forward(core, r_emb, r_w_bias, r_r_bias, mask, mem_of(l), cache_of(l),
+    core = self_layers[l]->as<SelfAttentionLayer>()->forward(core, r_emb, r_w_bias, r_r_bias, mask, mem_of(l), cache_of(l),
                                                        inference ? &kvs[l] : nullptr);
   }
   torch::Tensor out = core;
@@ -85,7 +85,7 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
       throw Error("model: the interlocutor's inputs must have the main agent's shape " + c10::str(main.sizes()));
     const auto enc_out = core;
     auto stream = model::dropout(interlocutor, cfg_.dropout, train);
-    const bool main_memory = cfg_.cross_memory == "main";
+    const bool main_memory = cfg_.cross_memory == ModelConfig::CrossMemory::Main;
     for (int64_t c = 0; c < n_cross; ++c) {
       const int64_t l = n_self + c;
       // The first cross layer's memory is the encoder output (UEA) or the interlocutor's input.

@@ -11,7 +11,7 @@
 #include <torch/torch.h>
 
 #include "core/model/cross_attention_layer.h"
-#include "core/model/decoder_layer.h"
+#include "core/model/self_attention_layer.h"
 #include "core/model/model_config.h"
 
 namespace llanim::model {

@@ -4,16 +4,13 @@
 // in parallel and the output does not depend on the thread count.
 #include "data/synth/synth.h"
 
-#include <atomic>
 #include <cmath>
 #include <cstdio>
-#include <exception>
-#include <mutex>
-#include <thread>
 
 #include "core/motion/bvh.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/thread_pool.h"
 #include "data/synth/audio_synth.h"
 #include "data/synth/genea_skeleton.h"
 #include "data/synth/motion_synth.h"
@@ -211,29 +208,7 @@ CorpusSummary write_corpus(const fs::path& out_arg, const SynthOptions& opt, boo
     };
 
     // Workers take clips in order; the first error stops them and is rethrown here.
-    std::atomic<size_t> next{0};
-    std::atomic<bool> failed{false};
-    std::exception_ptr error;
-    std::mutex mu;
-    auto worker = [&] {
-      while (!failed) {
-        const size_t k = next++;
-        if (k >= jobs.size()) break;
-        try {
-          render(k);
-        } catch (...) {
-          std::lock_guard<std::mutex> lock(mu);
-          if (!error) error = std::current_exception();
-          failed = true;
-        }
-      }
-    };
-    const int nthreads = std::max(1, std::min<int>(opt.threads, static_cast<int>(jobs.size())));
-    std::vector<std::thread> pool;
-    for (int i = 1; i < nthreads; ++i) pool.emplace_back(worker);
-    worker();
-    for (auto& t : pool) t.join();
-    if (error) std::rethrow_exception(error);
+    run_indexed(jobs.size(), opt.threads, render);
 
     for (int s = 0; s < 3; ++s) {
       std::string csv = "prefix,main-agent_id,main-agent_has_fingers,interloctr_id,interloctr_has_fingers\n";

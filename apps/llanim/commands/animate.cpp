@@ -1,17 +1,17 @@
 // `llanim animate`: a trained run turned onto your own recording, a speech WAV and its word-timed
-// transcript (GENEA TSV or Whisper-style JSON), written as one BVH (train/animate.h).
+// transcript (GENEA TSV or Whisper-style JSON), written as one BVH (infer/animate.h).
 #include <cstdio>
 
 #include <spdlog/spdlog.h>
 
 #include "apps/llanim/command.h"
-#include "train/animate.h"
+#include "infer/animate.h"
 
 namespace llanim::cli {
 namespace {
 
 struct AnimateArgs {
-  train::AnimateRequest req;
+  infer::AnimateRequest req;
   std::string run, wav, transcript, iwav, itranscript, afeat, iafeat, model, tokenizer, out;
   int64_t speaker = -1, ispeaker = -1;
 };
@@ -37,7 +37,7 @@ Registrar reg("animate", "Animate your own recording (WAV + word-timed transcrip
   sub.add_option("--set", a->req.overrides, "key=value on top of the run's config (animate.*, llm.*), repeatable");
   sub.add_option("--out", a->out, "BVH file to write")->required();
   sub.callback([a] {
-    train::AnimateRequest req = a->req;
+    infer::AnimateRequest req = a->req;
     req.run_dir = a->run;
     req.wav = a->wav;
     req.transcript = a->transcript;
@@ -50,7 +50,7 @@ Registrar reg("animate", "Animate your own recording (WAV + word-timed transcrip
     req.out = a->out;
     if (a->speaker >= 0) req.speaker = a->speaker;
     if (a->ispeaker >= 0) req.interlocutor_speaker = a->ispeaker;
-    const auto r = train::animate(req, [](const std::string& s) { spdlog::info("{}", s); });
+    const auto r = infer::animate(req, [](const std::string& s) { spdlog::info("{}", s); });
     std::printf("animate: %s -> %s\n", r.summary().c_str(), req.out.string().c_str());
   });
 }, 42);

@@ -15,6 +15,7 @@
 #include "core/audio/audio_io.h"
 #include "core/audio/builtin_encoder.h"
 #include "core/audio/frames.h"
+#include "core/util/median.h"
 
 namespace llanim::cli::bench {
 namespace {
@@ -45,11 +46,6 @@ std::vector<float> speech_like(double seconds, int rate, uint32_t seed) {
   const int64_t c0 = n / 3, c1 = std::min(n, c0 + 3 * rate);  // censored
   std::fill(x.begin() + c0, x.begin() + c1, 0.0f);
   return x;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 BenchRegistrar reg("audio", "Built-in audio encoder speed (x real time, one thread) and WAV resampling cost", [](CLI::App& sub) {

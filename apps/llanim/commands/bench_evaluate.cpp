@@ -134,7 +134,7 @@ BenchRegistrar reg("evaluate", "the whole evaluation chain (parse, positions, FG
       o.audio_dir = wav;
       o.fgd_checkpoint = ckpt;
       o.name = "bench";
-      o.config.set("evaluate.bootstrap.samples=" + std::to_string(a->bootstrap));
+      o.config.set_int("evaluate.bootstrap.samples", a->bootstrap);
       const auto rep = eval::evaluate(o);
 
       const auto& t = rep.info["timings"];

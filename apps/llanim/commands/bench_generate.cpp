@@ -94,7 +94,7 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     const int threads = torch::get_num_threads();
     const double flops = net->flops_per_frame(false, B);
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, W %lld, memory %lld (keys/values cached)\n",
-                mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
+                model::variant_name(mc.variant), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(W), static_cast<long long>(mc.mem_len));
     std::printf("threads      %d; attention products on %s; %lld clips x %d windows after %d warm-up\n",
                 threads, model::attention_gemm_library(),
@@ -110,7 +110,7 @@ BenchRegistrar reg("generate", "Generated frames/s of the gesture model (forward
     const double d = static_cast<double>(mc.d_model), hd = static_cast<double>(mc.n_head * mc.d_head);
     const double memory_kv = (static_cast<double>(mc.mem_len) / static_cast<double>(W)) * 2.0 * d * 2.0 * hd;
     const double positions = static_cast<double>(mc.mem_len + W + 1) / static_cast<double>(W * B) * 2.0 * d * hd;
-    const double extra = (mc.n_cross_layers > 0 && mc.cross_memory == "main") ? 2.0 * d * 2.0 * hd : 0.0;
+    const double extra = (mc.n_cross_layers > 0 && mc.cross_memory == model::ModelConfig::CrossMemory::Main) ? 2.0 * d * 2.0 * hd : 0.0;
     const double done = flops - static_cast<double>(mc.n_layers()) * (memory_kv + positions) + extra;
     std::printf("FLOPs        %.3f GFLOP per generated frame (%.3f without the key/value and position caches)\n",
                 done / 1e9, flops / 1e9);

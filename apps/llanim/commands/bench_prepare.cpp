@@ -14,6 +14,7 @@
 #include "core/motion/forward_kinematics.h"
 #include "core/motion/pose.h"
 #include "core/util/error.h"
+#include "core/util/median.h"
 #include "data/synth/genea_skeleton.h"
 
 namespace llanim::cli::bench {
@@ -45,11 +46,6 @@ motion::BvhMotion random_motion(const motion::Skeleton& skeleton, int64_t frames
     }
   }
   return m;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 BenchRegistrar reg("prepare", "BVH parse + forward kinematics + pose vectors of a one-minute GENEA clip", [](CLI::App& sub) {

@@ -28,11 +28,12 @@
 #include "core/model/attention_kernel.h"
 #include "core/model/cpu_runtime.h"
 #include "core/model/gesture_model.h"
+#include "core/model/thread_governor.h"
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
-#include "core/util/error.h"
-#include "core/model/thread_governor.h"
 #include "core/util/cpu_load.h"
+#include "core/util/error.h"
+#include "core/util/median.h"
 #include "core/util/system_info.h"
 #include "data/synth/genea_skeleton.h"
 #include "train/distributed.h"
@@ -66,11 +67,6 @@ motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint
             off + amp * std::sin(6.2832 * freq * static_cast<double>(f) / 30.0 + phase);
     }
   return m;
-}
-
-double median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v[v.size() / 2];
 }
 
 // The benchmark's workload: random features of the config's dimensions, smooth random motion on
@@ -268,7 +264,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     const double roofline = gemm * 1e9 / flops;
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
                 "W %lld, memory %lld; %.1f M parameters\n",
-                mc.variant.c_str(), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
+                model::variant_name(mc.variant), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(mc.n_head), static_cast<long long>(mc.d_head),
                 static_cast<long long>(mc.d_inner), static_cast<long long>(W), static_cast<long long>(mc.mem_len),
                 static_cast<double>(w.n_params) / 1e6);

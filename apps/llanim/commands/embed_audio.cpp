@@ -12,12 +12,6 @@ namespace llanim::cli {
 namespace {
 
 // A value as a single-quoted YAML scalar, so that ':' or '#' in it survive Config::set.
-std::string yaml_quoted(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
-  return q + "'";
-}
-
 struct EmbedAudioArgs {
   std::string data, out, encoder;
   bool quiet = false;
@@ -35,8 +29,8 @@ Registrar reg("embed-audio", "Audio features per track at 30 fps into the featur
                 add_config_options(sub, args->config);
                 sub.callback([args] {
                   auto cfg = args->config.resolve();
-                  if (!args->data.empty()) cfg.set("data.root=" + yaml_quoted(args->data));
-                  if (!args->out.empty()) cfg.set("prepare.out=" + yaml_quoted(args->out));
+                  if (!args->data.empty()) cfg.set_string("data.root", args->data);
+                  if (!args->out.empty()) cfg.set_string("prepare.out", args->out);
                   auto options = data::EmbedAudioOptions::from_config(cfg);
                   // Taken as written (a path may hold any character); the index records it.
                   if (!args->encoder.empty()) options.encoder = data::AudioEncoderSpec::parse(args->encoder);

@@ -12,12 +12,6 @@
 namespace llanim::cli {
 namespace {
 
-std::string yaml_quoted(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
-  return q + "'";
-}
-
 struct EmbedTextArgs {
   std::string model, tokenizer, data, out, text;
   bool per_token = false, words = false;
@@ -42,12 +36,12 @@ Registrar reg("embed-text",
                 add_config_options(sub, a->config);
                 sub.callback([a] {
                   auto cfg = a->config.resolve();
-                  if (!a->model.empty()) cfg.set("llm.model=" + yaml_quoted(a->model));
-                  if (!a->tokenizer.empty()) cfg.set("llm.tokenizer=" + yaml_quoted(a->tokenizer));
-                  if (a->layer != -2) cfg.set("llm.layer=" + std::to_string(a->layer));
+                  if (!a->model.empty()) cfg.set_string("llm.model", a->model);
+                  if (!a->tokenizer.empty()) cfg.set_string("llm.tokenizer", a->tokenizer);
+                  if (a->layer != -2) cfg.set_int("llm.layer", a->layer);
                   if (cfg.is_null("llm.tokenizer") && !cfg.is_null("llm.model")) {
                     const auto t = llm::default_tokenizer_for(cfg.get_string("llm.model"));
-                    if (!t.empty()) cfg.set("llm.tokenizer=" + yaml_quoted(t.string()));
+                    if (!t.empty()) cfg.set_string("llm.tokenizer", t.string());
                   }
                   if (!a->text.empty() || a->per_token || a->words) {
                     // Single-utterance mode.
@@ -73,8 +67,8 @@ Registrar reg("embed-text",
                                 static_cast<long long>(out.size(1)), a->out.c_str());
                     return;
                   }
-                  if (!a->data.empty()) cfg.set("data.root=" + yaml_quoted(a->data));
-                  if (!a->out.empty()) cfg.set("text.out=" + yaml_quoted(a->out));
+                  if (!a->data.empty()) cfg.set_string("data.root", a->data);
+                  if (!a->out.empty()) cfg.set_string("text.out", a->out);
                   const auto options = data::EmbedTextOptions::from_config(cfg);
                   const auto report = data::embed_text_cache(options, &cfg);
                   std::printf("embed-text: %s -> %s\n", report.summary().c_str(), options.cache_dir.string().c_str());

@@ -1,8 +1,8 @@
-// `llanim generate`: BVH motion for every clip of a split from a trained run (train/generator.h).
+// `llanim generate`: BVH motion for every clip of a split from a trained run (infer/generator.h).
 #include <cstdio>
 
 #include "apps/llanim/command.h"
-#include "train/generator.h"
+#include "infer/generator.h"
 
 namespace llanim::cli {
 namespace {
@@ -25,7 +25,7 @@ Registrar reg("generate", "Generate BVH motion for a split with a trained run", 
   sub.add_option("--batch", args->batch, "clips generated together")->capture_default_str();
   sub.add_flag("--quiet", args->quiet, "no progress lines");
   sub.callback([args] {
-    train::GenerateRequest req;
+    infer::GenerateRequest req;
     req.run_dir = args->run;
     req.checkpoint = args->checkpoint;
     if (!args->data.empty()) req.cache = args->data;
@@ -33,7 +33,7 @@ Registrar reg("generate", "Generate BVH motion for a split with a trained run", 
     req.out_dir = args->out;
     req.batch_clips = args->batch;
     req.progress = !args->quiet;
-    const auto r = train::generate(req);
+    const auto r = infer::generate(req);
     std::printf("generate: %s -> %s\n", r.summary().c_str(), req.out_dir.string().c_str());
   });
 }, 41);

@@ -9,7 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/llanim/command.h"
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 #include "core/llm/tokenizer.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"

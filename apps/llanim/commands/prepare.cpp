@@ -9,12 +9,6 @@ namespace llanim::cli {
 namespace {
 
 // A path as a single-quoted YAML scalar, so that ':' or '#' in it survive Config::set.
-std::string yaml_quoted(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
-  return q + "'";
-}
-
 struct PrepareArgs {
   std::string data, out;
   ConfigOptions config;
@@ -29,8 +23,8 @@ Registrar reg("prepare", "Parse a GENEA corpus into the motion cache (poses, pos
                 sub.callback([args] {
                   auto cfg = args->config.resolve();
                   // The command line wins over the config; the saved config records what was used.
-                  if (!args->data.empty()) cfg.set("data.root=" + yaml_quoted(args->data));
-                  if (!args->out.empty()) cfg.set("prepare.out=" + yaml_quoted(args->out));
+                  if (!args->data.empty()) cfg.set_string("data.root", args->data);
+                  if (!args->out.empty()) cfg.set_string("prepare.out", args->out);
                   const auto options = data::PrepareOptions::from_config(cfg);
                   const auto report = data::prepare_cache(options, &cfg);
                   std::printf("prepare: %s -> %s\n", report.summary().c_str(), options.cache_dir.string().c_str());

@@ -5,7 +5,6 @@
 // evaluation's metrics.json) with their figures.
 #include <cstdio>
 #include <ctime>
-#include <fstream>
 #include <memory>
 #include <sstream>
 
@@ -17,6 +16,7 @@
 #include "core/util/fs.h"
 #include "eval/report/site.h"
 #include "eval/report/web_assets.h"
+#include "train/metrics_log.h"
 
 namespace llanim::cli {
 namespace {
@@ -32,23 +32,9 @@ struct ReportArgs {
 // lines by theirs (val_*); at most `max_points` per term (evenly thinned).
 nlohmann::json read_curves(const fs::path& file, size_t max_points) {
   std::map<std::string, std::vector<std::pair<double, double>>> series;
-  std::ifstream in(file);
-  std::string line;
-  size_t lineno = 0;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (line.empty()) continue;
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(line);
-    } catch (const nlohmann::json::exception&) {
-      fail(file, "line " + std::to_string(lineno) + " is not JSON");
-    }
-    if (!j.is_object() || !j.contains("step")) continue;
-    const double step = j["step"].get<double>();
-    for (const auto& [k, v] : j.items())
-      if (k != "step" && k != "epoch" && k != "frames_per_s" && v.is_number()) series[k].push_back({step, v.get<double>()});
-  }
+  for (const auto& r : train::read_metrics_log(file))
+    for (const auto& [k, v] : r.values)
+      if (k != "frames_per_s") series[k].push_back({static_cast<double>(r.step), v});
   nlohmann::json out = nlohmann::json::object();
   for (auto& [k, pts] : series) {
     nlohmann::json a = nlohmann::json::array();

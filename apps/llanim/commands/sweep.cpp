@@ -24,19 +24,13 @@
 #include "eval/evaluate.h"
 #include "eval/fgd_training.h"
 #include "train/checkpoint.h"
-#include "train/generator.h"
+#include "infer/generator.h"
 #include "train/training_run.h"
 
 namespace llanim::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string yaml_quoted(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
-  return q + "'";
-}
 
 // The paper's names of the four variants (Table 1).
 std::string variant_label(const std::string& v) {
@@ -51,17 +45,14 @@ std::string variant_label(const std::string& v) {
 bool run_finished(const fs::path& run) {
   if (!fs::exists(run / "checkpoints" / "last")) return false;
   const auto cfg = train::load_run_config(run);
-  const fs::path last = train::resolve_checkpoint(run, "last");
-  const auto j = nlohmann::json::parse(fs_util::read_file(last / "state.json"));
-  return j.at("epoch").get<int64_t>() >= cfg.get_int("train.epochs");
+  return train::read_training_state(train::resolve_checkpoint(run, "last")).epoch >= cfg.get_int("train.epochs");
 }
 
 // "best = step-00001800 (epoch 12, train.select: last)": the checkpoint a run is generated from.
 std::string describe_checkpoint(const fs::path& run, const std::string& which) {
   const fs::path dir = train::resolve_checkpoint(run, which);
   const auto cfg = train::load_run_config(run);
-  const auto j = nlohmann::json::parse(fs_util::read_file(dir / "state.json"));
-  return which + " = " + dir.filename().string() + " (epoch " + std::to_string(j.at("epoch").get<int64_t>()) +
+  return which + " = " + dir.filename().string() + " (epoch " + std::to_string(train::read_training_state(dir).epoch) +
          ", train.select: " + cfg.get_string("train.select") + ")";
 }
 
@@ -136,7 +127,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
   sub.add_flag("--quiet", args->quiet, "no progress lines");
   sub.callback([args] {
     config::Config cfg = args->config.resolve();
-    if (!args->out.empty()) cfg.set("sweep.out=" + yaml_quoted(args->out));
+    if (!args->out.empty()) cfg.set_string("sweep.out", args->out);
     if (cfg.is_null("sweep.out")) throw Error("no sweep directory: give --out DIR (or set sweep.out)");
     const fs::path out = cfg.get_string("sweep.out");
     const auto variants = cfg.get_strings("sweep.variants");
@@ -177,7 +168,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         spdlog::info("sweep: FGD autoencoder: {} joints, {} chunks, {:.1f} s -> {}", rep.joints.size(), rep.chunks,
                      rep.seconds, fgd.string());
       }
-      cfg.set("evaluate.fgd_checkpoint=" + yaml_quoted(fgd.string()));
+      cfg.set_string("evaluate.fgd_checkpoint", fgd.string());
     }
     cfg.save(out / "config.yaml");
 
@@ -195,9 +186,9 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
           continue;
         }
         config::Config rc = cfg;
-        rc.set("model.variant=" + v);
-        rc.set("runtime.seed=" + std::to_string(seed));
-        rc.set("train.out=" + yaml_quoted(run.string()));
+        rc.set_string("model.variant", v);
+        rc.set_int("runtime.seed", seed);
+        rc.set_string("train.out", run.string());
         TrainJob j;
         j.name = name;
         j.run = run;
@@ -232,12 +223,12 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         const std::string name = v + "-seed" + std::to_string(seed);
         const fs::path run = out / name;
         if (!run_finished(run)) throw Error("sweep: " + run.string() + " did not finish training");
-        train::GenerateRequest g;
+        infer::GenerateRequest g;
         g.run_dir = run;
         g.split = split;
         g.out_dir = run / "generated" / split;
         g.progress = !args->quiet;
-        const auto gr = train::generate(g);
+        const auto gr = infer::generate(g);
         const std::string checkpoint = describe_checkpoint(run, g.checkpoint);
         spdlog::info("sweep: {} generated from {}: {}", name, checkpoint, gr.summary());
         if (!do_eval) continue;

@@ -33,14 +33,14 @@ Registrar reg("synth", "Write a synthetic dyadic corpus in the GENEA 2023 layout
   add_config_options(sub, args->config);
   sub.callback([args] {
     auto cfg = args->config.resolve();
-    if (args->clips) cfg.set("synth.clips=" + std::to_string(*args->clips));
+    if (args->clips) cfg.set_int("synth.clips", *args->clips);
     if (args->seconds) {
       char buf[64];
       std::snprintf(buf, sizeof buf, "synth.seconds=%.17g", *args->seconds);
       cfg.set(buf);
     }
-    if (args->speakers) cfg.set("synth.speakers=" + std::to_string(*args->speakers));
-    if (args->seed) cfg.set("synth.seed=" + std::to_string(*args->seed));
+    if (args->speakers) cfg.set_int("synth.speakers", *args->speakers);
+    if (args->seed) cfg.set_int("synth.seed", *args->seed);
     auto opt = data::synth::options_from_config(cfg);
     opt.threads = std::max(1, torch::get_num_threads());
     const auto t0 = std::chrono::steady_clock::now();

@@ -9,12 +9,6 @@
 namespace llanim::cli {
 namespace {
 
-std::string yaml_quoted(const std::string& s) {
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("''") : std::string(1, c);
-  return q + "'";
-}
-
 struct TrainArgs {
   ConfigOptions config;
   std::string out, resume, cache;
@@ -47,12 +41,12 @@ Registrar reg("train", "Train a gesture model (config -> run directory), or resu
       if (!threads_from_command_line()) apply_threads(cfg.get_int("runtime.threads"));
     } else {
       cfg = args->config.resolve();
-      if (!args->out.empty()) cfg.set("train.out=" + yaml_quoted(args->out));
+      if (!args->out.empty()) cfg.set_string("train.out", args->out);
       if (cfg.is_null("train.out")) throw Error("no run directory: give --out DIR (or set train.out)");
       req.run_dir = cfg.get_string("train.out");
     }
-    if (!args->cache.empty()) cfg.set("train.cache=" + yaml_quoted(args->cache));
-    if (args->overfit > 0) cfg.set("train.overfit_clips=" + std::to_string(args->overfit));
+    if (!args->cache.empty()) cfg.set_string("train.cache", args->cache);
+    if (args->overfit > 0) cfg.set_int("train.overfit_clips", args->overfit);
     const auto r = train::train(cfg, req);
     if (!r.main_rank) return;  // rank 0 reports for a data-parallel run
     std::printf("train: %s after %lld steps (epoch %lld), last loss %.5f%s, %.0f frames/s -> %s\n",

@@ -9,7 +9,7 @@
 //     --model / --tokenizer when they moved), checked by fingerprint and tokenizer hash, with the
 //     cache's layer and window settings; fp16 word vectors as in the cache.
 // Frames: N = round(WAV seconds * fps). The model runs exactly as in `llanim generate`
-// (train/generator.h: windows of W, memory carried, Savitzky-Golay, the run's skeleton header).
+// (infer/generator.h: windows of W, memory carried, Savitzky-Golay, the run's skeleton header).
 // Without an interlocutor its inputs are silence (the audio encoder applied to N frames of zero
 // samples: what censored/silent audio gives in training) and no words (zero text vectors). An
 // interlocutor WAV of another length is cut or padded with silence to N frames.
@@ -24,7 +24,7 @@
 #include <string>
 #include <vector>
 
-namespace llanim::train {
+namespace llanim::infer {
 
 namespace fs = std::filesystem;
 
@@ -50,4 +50,4 @@ struct AnimateReport {
 // `info` receives progress and the cost estimate (printed before the LLM runs).
 AnimateReport animate(const AnimateRequest& request, const std::function<void(const std::string&)>& info = {});
 
-}  // namespace llanim::train
+}  // namespace llanim::infer

@@ -26,8 +26,11 @@ namespace llanim::motion {
 struct Skeleton;
 struct BvhMotion;
 }
-
 namespace llanim::train {
+struct GenerationClip;  // train/training_data.h: one clip's features, both speakers
+}
+
+namespace llanim::infer {
 
 namespace fs = std::filesystem;
 
@@ -49,7 +52,7 @@ struct GenerateReport {
 
 GenerateReport generate(const GenerateRequest& request);
 
-struct GenerationClip;
+using train::GenerationClip;
 
 // The model side of generation, shared by `llanim generate` and `llanim animate`: a run's model,
 // normaliser, skeleton and smoothing, loaded once.
@@ -74,4 +77,4 @@ class GestureGenerator {
   std::shared_ptr<State> s_;
 };
 
-}  // namespace llanim::train
+}  // namespace llanim::infer

@@ -1,5 +1,5 @@
 // Generation of BVH from a trained run (see generator.h).
-#include "train/generator.h"
+#include "infer/generator.h"
 
 #include <algorithm>
 #include <chrono>
@@ -23,7 +23,20 @@
 #include "train/training_run.h"
 #include "train/training_data.h"
 
-namespace llanim::train {
+namespace llanim::infer {
+
+// The run directory, its checkpoints and its data sources are the training module's formats.
+using train::assign_weights;
+using train::audio_frames;
+using train::DataSources;
+using train::load_generation_clips;
+using train::load_run_config;
+using train::load_run_standardisation;
+using train::load_weights;
+using train::locate_run_caches;
+using train::resolve_checkpoint;
+using train::SpeakerTrack;
+using train::text_frames;
 
 std::string GenerateReport::summary() const {
   char buf[200];
@@ -177,4 +190,4 @@ GenerateReport generate(const GenerateRequest& req) {
   return report;
 }
 
-}  // namespace llanim::train
+}  // namespace llanim::infer

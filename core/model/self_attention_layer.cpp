@@ -1,15 +1,15 @@
-// Self-attention layer (decoder_layer.h).
-#include "core/model/decoder_layer.h"
+// Self-attention layer (self_attention_layer.h).
+#include "core/model/self_attention_layer.h"
 
 namespace llanim::model {
 
-DecoderLayerImpl::DecoderLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout,
+SelfAttentionLayerImpl::SelfAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout,
                                    double dropatt) {
   attention = register_module("attention", RelativeMultiHeadAttention(d_model, n_head, d_head, dropout, dropatt));
   feed_forward = register_module("feed_forward", PositionwiseFeedForward(d_model, d_inner, dropout));
 }
 
-torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& w, const torch::Tensor& r_emb,
+torch::Tensor SelfAttentionLayerImpl::forward(const torch::Tensor& w, const torch::Tensor& r_emb,
                                         const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
                                         const torch::Tensor& mask, const torch::Tensor& mem,
                                         const torch::Tensor& cached, torch::Tensor* kv_out) {

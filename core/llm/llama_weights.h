@@ -4,7 +4,7 @@
 // are handed out as float32; the mapping is never copied whole into memory.
 //
 // RoPE layout: llama2.c and GGUF keep Meta's interleaved (x0, x1) pairs in the rows of q/k;
-// Hugging Face permutes those rows for its rotate-half RoPE. Checkpoint::get returns q/k rows
+// Hugging Face permutes those rows for its rotate-half RoPE. LlamaWeights::get returns q/k rows
 // in the Hugging Face order for every format, so one forward pass (rotate-half) gives the same
 // hidden states whatever the file format.
 #pragma once
@@ -79,13 +79,13 @@ struct TensorEntry {
   int64_t rope_permute_heads = 0;         // > 0: rows are interleaved-RoPE, permute for this many heads
 };
 
-class Checkpoint {
+class LlamaWeights {
  public:
   // Detects the format of `path`: a directory (Hugging Face: config.json and model.safetensors
   // or model.safetensors.index.json), a .safetensors / index .json file, a GGUF file, or a
   // llama2.c .bin. Errors name the file: unknown format, wrong magic, truncated file, offsets
   // past the end, missing shard, missing or mis-shaped tensors, unsupported features.
-  static std::shared_ptr<Checkpoint> open(const fs::path& path);
+  static std::shared_ptr<LlamaWeights> open(const fs::path& path);
 
   const LlamaConfig& config() const { return config_; }
   Format format() const { return format_; }
@@ -117,9 +117,9 @@ class Checkpoint {
   const std::vector<std::string>& vocabulary() const { return vocabulary_; }
 
   // Format readers (checkpoint_*.cpp); normally reached through open().
-  static std::shared_ptr<Checkpoint> open_llama2c(const fs::path& file);
-  static std::shared_ptr<Checkpoint> open_safetensors(const fs::path& path);
-  static std::shared_ptr<Checkpoint> open_gguf(const fs::path& file);
+  static std::shared_ptr<LlamaWeights> open_llama2c(const fs::path& file);
+  static std::shared_ptr<LlamaWeights> open_safetensors(const fs::path& path);
+  static std::shared_ptr<LlamaWeights> open_gguf(const fs::path& file);
 
  protected:
   // Checks that every tensor of config_ exists with the right shape.

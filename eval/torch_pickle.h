@@ -19,11 +19,11 @@
 
 namespace llanim::eval {
 
-struct CheckpointValue;
+struct PickleValue;
 // Values are shared like Python objects: the pickle memo and containers refer to one object.
-using CheckpointValuePtr = std::shared_ptr<CheckpointValue>;
+using PickleValuePtr = std::shared_ptr<PickleValue>;
 
-struct CheckpointValue {
+struct PickleValue {
   enum class Kind { None, Bool, Int, Float, String, Tuple, List, Dict, Tensor, Storage, Global };
 
   // The reader bounds nesting (kMaxDepth) and never builds a cycle, so that printing and
@@ -35,8 +35,8 @@ struct CheckpointValue {
   int64_t integer = 0;
   double real = 0.0;
   std::string text;                     // String; Global: "module.name"
-  std::vector<CheckpointValuePtr> items;  // Tuple, List
-  std::vector<std::pair<CheckpointValuePtr, CheckpointValuePtr>> entries;  // Dict, insertion order
+  std::vector<PickleValuePtr> items;  // Tuple, List
+  std::vector<std::pair<PickleValuePtr, PickleValuePtr>> entries;  // Dict, insertion order
   bool ordered = false;                 // Dict built as collections.OrderedDict
   torch::Tensor tensor;                 // Tensor; Storage: the flat (numel) storage
   // Reader bookkeeping: containers nested below this one (0 for a leaf), and whether this value
@@ -44,18 +44,18 @@ struct CheckpointValue {
   int depth = 0;
   bool sealed = false;
 
-  CheckpointValue() = default;
-  CheckpointValue(const CheckpointValue&) = default;
-  CheckpointValue(CheckpointValue&&) = default;
-  CheckpointValue& operator=(const CheckpointValue&) = default;
-  CheckpointValue& operator=(CheckpointValue&&) = default;
-  ~CheckpointValue();
+  PickleValue() = default;
+  PickleValue(const PickleValue&) = default;
+  PickleValue(PickleValue&&) = default;
+  PickleValue& operator=(const PickleValue&) = default;
+  PickleValue& operator=(PickleValue&&) = default;
+  ~PickleValue();
 
   bool is_dict() const { return kind == Kind::Dict; }
   // Entry of a dict with string key `key`, or nullptr (also when this is not a dict).
-  const CheckpointValue* find(const std::string& key) const;
+  const PickleValue* find(const std::string& key) const;
   // Same, but throws llanim::Error naming `key` when absent.
-  const CheckpointValue& at(const std::string& key) const;
+  const PickleValue& at(const std::string& key) const;
   // Typed access; llanim::Error naming the kind found otherwise.
   int64_t as_int() const;
   const std::string& as_string() const;
@@ -73,11 +73,11 @@ struct CheckpointValue {
 // Reads a torch zip checkpoint. Errors (llanim::Error naming the file): not a zip archive, no
 // data.pkl record, an opcode or global this reader does not know, a storage record shorter than
 // its tensors need, a malformed pickle.
-CheckpointValue read_checkpoint(const std::filesystem::path& path);
+PickleValue read_torch_pickle(const std::filesystem::path& path);
 
 // A dict of string -> tensor (a module's state dict). Error naming `what` (e.g. the file and key)
 // when `value` is not a dict or an entry is not string -> tensor.
-std::map<std::string, torch::Tensor> state_dict(const CheckpointValue& value,
+std::map<std::string, torch::Tensor> state_dict(const PickleValue& value,
                                                 const std::string& what = "state dict");
 
 }  // namespace llanim::eval

@@ -1,6 +1,6 @@
 // Format-independent part of Llama checkpoints: memory mapping, format detection, float32
 // views and conversions, RoPE row permutation, shape validation, fingerprints.
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -106,13 +106,13 @@ void MappedFile::prefetch(uint64_t offset, uint64_t length) const {
   if (end > begin) ::madvise(const_cast<uint8_t*>(data_ + begin), end - begin, MADV_WILLNEED);
 }
 
-// ---- Checkpoint ---------------------------------------------------------------------------
+// ---- LlamaWeights ---------------------------------------------------------------------------
 
 std::string layer_tensor(int64_t layer, const std::string& suffix) {
   return "model.layers." + std::to_string(layer) + "." + suffix;
 }
 
-std::shared_ptr<Checkpoint> Checkpoint::open(const fs::path& path) {
+std::shared_ptr<LlamaWeights> LlamaWeights::open(const fs::path& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) return open_safetensors(path);
   if (!fs::exists(path, ec)) fail(path, "model not found");
@@ -134,18 +134,18 @@ std::shared_ptr<Checkpoint> Checkpoint::open(const fs::path& path) {
   fail(path, "unknown checkpoint format (expected a llama2.c .bin, a safetensors file or directory, or GGUF)");
 }
 
-bool Checkpoint::has(const std::string& name) const {
+bool LlamaWeights::has(const std::string& name) const {
   if (name == "lm_head.weight" && config_.tied_embeddings) return true;
   return entries_.count(name) > 0;
 }
 
-std::vector<std::string> Checkpoint::names() const {
+std::vector<std::string> LlamaWeights::names() const {
   std::vector<std::string> n;
   for (const auto& [k, v] : entries_) n.push_back(k);
   return n;
 }
 
-const TensorEntry& Checkpoint::entry(const std::string& name) const {
+const TensorEntry& LlamaWeights::entry(const std::string& name) const {
   const std::string key = name == "lm_head.weight" && config_.tied_embeddings ? "model.embed_tokens.weight" : name;
   const auto it = entries_.find(key);
   if (it == entries_.end()) fail(path_, "missing tensor " + name);
@@ -244,7 +244,7 @@ torch::Tensor bf16_to_f32(const uint8_t* p, const std::vector<int64_t>& shape) {
 
 }  // namespace
 
-torch::Tensor Checkpoint::get(const std::string& name) const {
+torch::Tensor LlamaWeights::get(const std::string& name) const {
   const TensorEntry& e = entry(name);
   torch::Tensor t = e.type == StoredType::BF16 ? bf16_to_f32(e.file->data() + e.offset, e.shape) : stored_view(e);
   if (t.scalar_type() != torch::kFloat32) t = t.to(torch::kFloat32);
@@ -252,7 +252,7 @@ torch::Tensor Checkpoint::get(const std::string& name) const {
   return t;
 }
 
-torch::Tensor Checkpoint::rows(const std::string& name, const torch::Tensor& ids) const {
+torch::Tensor LlamaWeights::rows(const std::string& name, const torch::Tensor& ids) const {
   const TensorEntry& e = entry(name);
   if (e.shape.size() != 2) fail(path_, "tensor " + name + " is not a matrix");
   const torch::Tensor flat = ids.reshape({-1}).to(torch::kInt64);
@@ -269,23 +269,23 @@ torch::Tensor Checkpoint::rows(const std::string& name, const torch::Tensor& ids
   return r.to(torch::kFloat32).view(shape);
 }
 
-void Checkpoint::release(const std::string& name) const {
+void LlamaWeights::release(const std::string& name) const {
   const TensorEntry& e = entry(name);
   e.file->release(e.offset, e.nbytes);
 }
 
-void Checkpoint::prefetch(const std::string& name) const {
+void LlamaWeights::prefetch(const std::string& name) const {
   const TensorEntry& e = entry(name);
   e.file->prefetch(e.offset, e.nbytes);
 }
 
-uint64_t Checkpoint::stored_bytes() const {
+uint64_t LlamaWeights::stored_bytes() const {
   uint64_t n = 0;
   for (const auto& [k, e] : entries_) n += e.nbytes;
   return n;
 }
 
-void Checkpoint::validate_tensors() const {
+void LlamaWeights::validate_tensors() const {
   const LlamaConfig& c = config_;
   c.validate(path_);
   auto expect = [&](const std::string& name, std::vector<int64_t> shape) {
@@ -342,7 +342,7 @@ std::string file_fingerprint(const fs::path& p) {
 
 }  // namespace
 
-std::string Checkpoint::fingerprint() const {
+std::string LlamaWeights::fingerprint() const {
   std::string all;
   for (const auto& f : files_) all += file_fingerprint(f) + ";";
   return files_.size() == 1 ? all.substr(0, all.size() - 1) : fs_util::hash_bytes(all);

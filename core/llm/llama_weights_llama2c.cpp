@@ -8,16 +8,16 @@
 // llama2.c has no config file: rms eps 1e-5 and rope theta 10000 are what its run.c uses.
 #include <cstring>
 
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 #include "core/util/error.h"
 
 namespace llanim::llm {
 
-std::shared_ptr<Checkpoint> Checkpoint::open_llama2c(const fs::path& file) {
+std::shared_ptr<LlamaWeights> LlamaWeights::open_llama2c(const fs::path& file) {
   auto map = MappedFile::open(file);
   const uint8_t* p = map->data();
   const uint64_t size = map->size();
-  auto ckpt = std::make_shared<Checkpoint>();
+  auto ckpt = std::make_shared<LlamaWeights>();
   ckpt->path_ = file;
   ckpt->format_ = Format::Llama2c;
   ckpt->files_ = {file};

@@ -1,7 +1,7 @@
 // Reader for Python `torch.save` zip checkpoints: a pickle-protocol-2 interpreter for the opcodes
 // state-dict files use, with tensor storages read from the zip records through LibTorch's
 // caffe2::serialize::PyTorchStreamReader and mapped to the CPU.
-#include "eval/torch_checkpoint.h"
+#include "eval/torch_pickle.h"
 
 #include <caffe2/serialize/inline_container.h>
 
@@ -16,10 +16,10 @@ namespace llanim::eval {
 
 namespace {
 
-using Kind = CheckpointValue::Kind;
+using Kind = PickleValue::Kind;
 
-CheckpointValuePtr make(Kind kind) {
-  auto v = std::make_shared<CheckpointValue>();
+PickleValuePtr make(Kind kind) {
+  auto v = std::make_shared<PickleValue>();
   v->kind = kind;
   return v;
 }
@@ -113,7 +113,7 @@ bool storage_dtype(const std::string& global, torch::ScalarType* out) {
   return true;
 }
 
-bool keys_equal(const CheckpointValue& a, const CheckpointValue& b) {
+bool keys_equal(const PickleValue& a, const PickleValue& b) {
   if (a.kind != b.kind) return false;
   switch (a.kind) {
     case Kind::String: return a.text == b.text;
@@ -129,7 +129,7 @@ class Unpickler {
   Unpickler(std::string name, const std::string& bytes, caffe2::serialize::PyTorchStreamReader& zip)
       : name_(std::move(name)), bytes_(bytes), zip_(zip) {}
 
-  CheckpointValuePtr run() {
+  PickleValuePtr run() {
     for (;;) {
       const size_t at = pos_;
       const uint8_t op = byte();
@@ -250,7 +250,7 @@ class Unpickler {
           pop(at);
           if (stack_.empty() || stack_.back()->kind != Kind::Dict)
             error(at, "BUILD on a " + std::string(stack_.empty() ? "empty stack"
-                                                                 : CheckpointValue::kind_name(stack_.back()->kind)) +
+                                                                 : PickleValue::kind_name(stack_.back()->kind)) +
                           " (only a dict's state is accepted)");
           break;
         }
@@ -292,58 +292,58 @@ class Unpickler {
     pos_ = end + 1;
     return s;
   }
-  static CheckpointValuePtr boolean(bool b) {
+  static PickleValuePtr boolean(bool b) {
     auto v = make(Kind::Bool);
     v->boolean = b;
     return v;
   }
-  static CheckpointValuePtr integer(int64_t i) {
+  static PickleValuePtr integer(int64_t i) {
     auto v = make(Kind::Int);
     v->integer = i;
     return v;
   }
-  void push(CheckpointValuePtr v) { stack_.push_back(std::move(v)); }
-  CheckpointValuePtr pop(size_t at) {
+  void push(PickleValuePtr v) { stack_.push_back(std::move(v)); }
+  PickleValuePtr pop(size_t at) {
     if (stack_.empty() || (!marks_.empty() && stack_.size() <= marks_.back()))
       error(at, "pop from an empty stack");
     auto v = stack_.back();
     stack_.pop_back();
     return v;
   }
-  std::vector<CheckpointValuePtr> pop_mark(size_t at) {
+  std::vector<PickleValuePtr> pop_mark(size_t at) {
     if (marks_.empty()) error(at, "no MARK on the stack");
     const size_t m = marks_.back();
     marks_.pop_back();
     // Every pop respects the innermost mark, so this holds; kept as a check (found by
     // fuzz_torch_pickle when TUPLE1-3 could still pop below a mark).
     if (m > stack_.size()) error(at, "MARK above the top of the stack");
-    std::vector<CheckpointValuePtr> items(stack_.begin() + m, stack_.end());
+    std::vector<PickleValuePtr> items(stack_.begin() + m, stack_.end());
     stack_.resize(m);
     return items;
   }
-  CheckpointValue& container(size_t at, Kind kind) {
+  PickleValue& container(size_t at, Kind kind) {
     if (stack_.empty() || stack_.back()->kind != kind)
-      error(at, std::string("expected a ") + CheckpointValue::kind_name(kind) + " on the stack");
+      error(at, std::string("expected a ") + PickleValue::kind_name(kind) + " on the stack");
     if (stack_.back()->sealed)
-      error(at, std::string("changes a ") + CheckpointValue::kind_name(kind) +
+      error(at, std::string("changes a ") + PickleValue::kind_name(kind) +
                     " that is already inside another value (recursive structures are not read)");
     return *stack_.back();
   }
   // Every value placed into a container goes through here. A value inside a container is sealed
   // (complete, never changed again), so no container can come to hold itself: the structure stays
   // a tree of shared values, at most kMaxDepth deep (docs/formats.md "Torch checkpoints").
-  void place(size_t at, CheckpointValue& parent, const CheckpointValuePtr& child) {
+  void place(size_t at, PickleValue& parent, const PickleValuePtr& child) {
     if (child.get() == &parent) error(at, "a container that contains itself (recursive structures are not read)");
-    if (child->depth + 1 > CheckpointValue::kMaxDepth)
-      error(at, "values nested more than " + std::to_string(CheckpointValue::kMaxDepth) + " deep");
+    if (child->depth + 1 > PickleValue::kMaxDepth)
+      error(at, "values nested more than " + std::to_string(PickleValue::kMaxDepth) + " deep");
     child->sealed = true;
     parent.depth = std::max(parent.depth, child->depth + 1);
   }
-  void add_item(size_t at, CheckpointValue& parent, CheckpointValuePtr child) {
+  void add_item(size_t at, PickleValue& parent, PickleValuePtr child) {
     place(at, parent, child);
     parent.items.push_back(std::move(child));
   }
-  void set_item(size_t at, CheckpointValue& dict, const CheckpointValuePtr& key, const CheckpointValuePtr& value) {
+  void set_item(size_t at, PickleValue& dict, const PickleValuePtr& key, const PickleValuePtr& value) {
     place(at, dict, key);
     place(at, dict, value);
     for (auto& e : dict.entries) {
@@ -366,7 +366,7 @@ class Unpickler {
     memo_[index] = stack_.back();
   }
 
-  CheckpointValuePtr global(size_t at, const std::string& name) const {
+  PickleValuePtr global(size_t at, const std::string& name) const {
     torch::ScalarType dtype;
     if (name != "collections.OrderedDict" && name != "torch._utils._rebuild_tensor_v2" &&
         name != "torch._utils._rebuild_parameter" && name != "torch.jit._pickle.restore_type_tag" &&
@@ -383,22 +383,22 @@ class Unpickler {
     return s + "]";
   }
 
-  static int64_t int_arg(const CheckpointValue& v, const char* what, const Unpickler& self,
+  static int64_t int_arg(const PickleValue& v, const char* what, const Unpickler& self,
                          size_t at) {
     if (v.kind != Kind::Int && v.kind != Kind::Bool)
-      self.error(at, std::string(what) + " is a " + CheckpointValue::kind_name(v.kind));
+      self.error(at, std::string(what) + " is a " + PickleValue::kind_name(v.kind));
     return v.kind == Kind::Int ? v.integer : v.boolean;
   }
-  std::vector<int64_t> ints_arg(const CheckpointValue& v, const char* what, size_t at) const {
+  std::vector<int64_t> ints_arg(const PickleValue& v, const char* what, size_t at) const {
     if (v.kind != Kind::Tuple && v.kind != Kind::List)
-      error(at, std::string(what) + " is a " + CheckpointValue::kind_name(v.kind));
+      error(at, std::string(what) + " is a " + PickleValue::kind_name(v.kind));
     std::vector<int64_t> out;
     for (const auto& i : v.items) out.push_back(int_arg(*i, what, *this, at));
     return out;
   }
 
-  CheckpointValuePtr reduce(size_t at, const CheckpointValue& callable,
-                            const CheckpointValue& args) const {
+  PickleValuePtr reduce(size_t at, const PickleValue& callable,
+                            const PickleValue& args) const {
     if (callable.kind != Kind::Global) error(at, "REDUCE of a non-callable");
     if (args.kind != Kind::Tuple) error(at, "REDUCE arguments are not a tuple");
     const auto& a = args.items;
@@ -453,7 +453,7 @@ class Unpickler {
   }
 
   // ('storage', storage_type, key, location, numel) -> the storage read from data/<key>.
-  CheckpointValuePtr storage(size_t at, const CheckpointValue& pid) {
+  PickleValuePtr storage(size_t at, const PickleValue& pid) {
     if (pid.kind != Kind::Tuple || pid.items.size() != 5 || pid.items[0]->kind != Kind::String ||
         pid.items[0]->text != "storage")
       error(at, "persistent id is not ('storage', type, key, location, numel): " + pid.repr());
@@ -500,17 +500,17 @@ class Unpickler {
   const std::string& bytes_;
   caffe2::serialize::PyTorchStreamReader& zip_;
   size_t pos_ = 0;
-  std::vector<CheckpointValuePtr> stack_;
+  std::vector<PickleValuePtr> stack_;
   std::vector<size_t> marks_;
-  std::unordered_map<uint32_t, CheckpointValuePtr> memo_;
-  std::map<std::string, CheckpointValuePtr> storages_;
+  std::unordered_map<uint32_t, PickleValuePtr> memo_;
+  std::map<std::string, PickleValuePtr> storages_;
 };
 
 std::string first_line(const std::string& s) { return s.substr(0, s.find('\n')); }
 
 }  // namespace
 
-const char* CheckpointValue::kind_name(Kind kind) {
+const char* PickleValue::kind_name(Kind kind) {
   switch (kind) {
     case Kind::None: return "None";
     case Kind::Bool: return "bool";
@@ -527,40 +527,40 @@ const char* CheckpointValue::kind_name(Kind kind) {
   return "?";
 }
 
-const CheckpointValue* CheckpointValue::find(const std::string& key) const {
+const PickleValue* PickleValue::find(const std::string& key) const {
   if (kind != Kind::Dict) return nullptr;
   for (const auto& e : entries)
     if (e.first->kind == Kind::String && e.first->text == key) return e.second.get();
   return nullptr;
 }
 
-const CheckpointValue& CheckpointValue::at(const std::string& key) const {
+const PickleValue& PickleValue::at(const std::string& key) const {
   if (kind != Kind::Dict) throw Error(std::string("expected a dict, found a ") + kind_name(kind));
   const auto* v = find(key);
   if (!v) throw Error("no key '" + key + "' in the checkpoint dict");
   return *v;
 }
 
-int64_t CheckpointValue::as_int() const {
+int64_t PickleValue::as_int() const {
   if (kind != Kind::Int) throw Error(std::string("expected an int, found a ") + kind_name(kind));
   return integer;
 }
 
-const std::string& CheckpointValue::as_string() const {
+const std::string& PickleValue::as_string() const {
   if (kind != Kind::String) throw Error(std::string("expected a str, found a ") + kind_name(kind));
   return text;
 }
 
-const torch::Tensor& CheckpointValue::as_tensor() const {
+const torch::Tensor& PickleValue::as_tensor() const {
   if (kind != Kind::Tensor) throw Error(std::string("expected a tensor, found a ") + kind_name(kind));
   return tensor;
 }
 
-CheckpointValue::~CheckpointValue() {
+PickleValue::~PickleValue() {
   // Children whose last owner is this value are emptied before they die, so that destroying a
   // deep value needs no deep recursion.
-  std::vector<CheckpointValuePtr> pending;
-  const auto take = [&](CheckpointValue& v) {
+  std::vector<PickleValuePtr> pending;
+  const auto take = [&](PickleValue& v) {
     for (auto& i : v.items) pending.push_back(std::move(i));
     for (auto& [k, x] : v.entries) {
       pending.push_back(std::move(k));
@@ -571,19 +571,19 @@ CheckpointValue::~CheckpointValue() {
   };
   take(*this);
   while (!pending.empty()) {
-    CheckpointValuePtr v = std::move(pending.back());
+    PickleValuePtr v = std::move(pending.back());
     pending.pop_back();
     if (v && v.use_count() == 1) take(*v);
   }
 }
 
-std::string CheckpointValue::repr(size_t max_chars) const {
+std::string PickleValue::repr(size_t max_chars) const {
   std::string out = repr_into(max_chars);
   if (out.size() > max_chars) out = out.substr(0, max_chars) + "...";
   return out;
 }
 
-std::string CheckpointValue::repr_into(size_t budget) const {
+std::string PickleValue::repr_into(size_t budget) const {
   std::ostringstream os;
   switch (kind) {
     case Kind::None: os << "None"; break;
@@ -618,7 +618,7 @@ std::string CheckpointValue::repr_into(size_t budget) const {
   return os.str();
 }
 
-CheckpointValue read_checkpoint(const std::filesystem::path& path) {
+PickleValue read_torch_pickle(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) fail(path, "cannot open checkpoint (no such file)");
   std::unique_ptr<caffe2::serialize::PyTorchStreamReader> zip;
@@ -639,14 +639,14 @@ CheckpointValue read_checkpoint(const std::filesystem::path& path) {
   return *unpickler.run();
 }
 
-std::map<std::string, torch::Tensor> state_dict(const CheckpointValue& value,
+std::map<std::string, torch::Tensor> state_dict(const PickleValue& value,
                                                 const std::string& what) {
-  if (value.kind != CheckpointValue::Kind::Dict)
+  if (value.kind != PickleValue::Kind::Dict)
     throw Error(what + ": expected a dict of tensors, found a " +
-                CheckpointValue::kind_name(value.kind));
+                PickleValue::kind_name(value.kind));
   std::map<std::string, torch::Tensor> out;
   for (const auto& [key, v] : value.entries) {
-    if (key->kind != CheckpointValue::Kind::String || v->kind != CheckpointValue::Kind::Tensor)
+    if (key->kind != PickleValue::Kind::String || v->kind != PickleValue::Kind::Tensor)
       throw Error(what + ": entry " + key->repr() + " -> " + v->repr() + " is not str -> tensor");
     out[key->text] = v->tensor;
   }

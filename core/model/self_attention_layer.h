@@ -1,6 +1,7 @@
-// One self-attention layer of the Transformer-XL ("RelPartialLearnableDecoderLayer"): relative
-// multi-head self-attention over [memory, current frames] of the main agent, then the
-// position-wise feed-forward block, each with a post-LayerNorm residual.
+// One self-attention layer of the Transformer-XL (Transformer-XL's own code calls it
+// "RelPartialLearnableDecoderLayer"): relative multi-head self-attention over [memory, current
+// frames] of the main agent, then the position-wise feed-forward block, each with a post-LayerNorm
+// residual.
 #pragma once
 
 #include <torch/torch.h>
@@ -10,9 +11,9 @@
 
 namespace llanim::model {
 
-class DecoderLayerImpl : public torch::nn::Module {
+class SelfAttentionLayerImpl : public torch::nn::Module {
  public:
-  DecoderLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout, double dropatt);
+  SelfAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout, double dropatt);
   // Arguments as RelativeMultiHeadAttention::forward. -> (B, Q, d_model).
   torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
                         const torch::Tensor& r_r_bias, const torch::Tensor& mask, const torch::Tensor& mem,
@@ -21,6 +22,6 @@ class DecoderLayerImpl : public torch::nn::Module {
   RelativeMultiHeadAttention attention{nullptr};
   PositionwiseFeedForward feed_forward{nullptr};
 };
-TORCH_MODULE(DecoderLayer);
+TORCH_MODULE(SelfAttentionLayer);
 
 }  // namespace llanim::model

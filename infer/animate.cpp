@@ -1,6 +1,6 @@
 // `llanim animate`: features of a user's recording computed as the run's were, then the run's
 // model (see animate.h).
-#include "train/animate.h"
+#include "infer/animate.h"
 
 #include <algorithm>
 #include <chrono>
@@ -29,11 +29,18 @@
 #include "data/audio_cache.h"
 #include "data/motion_cache.h"
 #include "data/word_transcript.h"
-#include "train/generator.h"
+#include "infer/generator.h"
 #include "train/stream_iterator.h"
 #include "train/training_data.h"
 
-namespace llanim::train {
+namespace llanim::infer {
+
+// The run's data sources and the per-speaker track are the training module's formats.
+using train::DataSources;
+using train::frame_word_index;
+using train::load_run_standardisation;
+using train::locate_run_caches;
+using train::SpeakerTrack;
 
 namespace {
 
@@ -387,4 +394,4 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   return report;
 }
 
-}  // namespace llanim::train
+}  // namespace llanim::infer

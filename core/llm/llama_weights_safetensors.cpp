@@ -15,7 +15,7 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <nlohmann/json.hpp>
 
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 
@@ -142,7 +142,7 @@ LlamaConfig parse_config(const fs::path& p) {
 
 }  // namespace
 
-std::shared_ptr<Checkpoint> Checkpoint::open_safetensors(const fs::path& path) {
+std::shared_ptr<LlamaWeights> LlamaWeights::open_safetensors(const fs::path& path) {
   std::error_code ec;
   fs::path dir, single, index;
   if (fs::is_directory(path, ec)) {
@@ -157,7 +157,7 @@ std::shared_ptr<Checkpoint> Checkpoint::open_safetensors(const fs::path& path) {
     single = path;
     dir = path.parent_path();
   }
-  auto ckpt = std::make_shared<Checkpoint>();
+  auto ckpt = std::make_shared<LlamaWeights>();
   ckpt->path_ = path;
   ckpt->format_ = Format::Safetensors;
   const fs::path config_file = dir / "config.json";

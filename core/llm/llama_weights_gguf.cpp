@@ -8,7 +8,7 @@
 #include <cstring>
 #include <optional>
 
-#include "core/llm/checkpoint.h"
+#include "core/llm/llama_weights.h"
 #include "core/util/error.h"
 
 namespace llanim::llm {
@@ -106,7 +106,7 @@ Value read_value(Reader& r, uint32_t t) {
 
 }  // namespace
 
-std::shared_ptr<Checkpoint> Checkpoint::open_gguf(const fs::path& file) {
+std::shared_ptr<LlamaWeights> LlamaWeights::open_gguf(const fs::path& file) {
   auto map = MappedFile::open(file);
   Reader r{map->data(), map->size(), 0, file};
   if (r.size < 4 || std::memcmp(r.p, "GGUF", 4) != 0) fail(file, "bad magic: not a GGUF file (expected \"GGUF\")");
@@ -133,7 +133,7 @@ std::shared_ptr<Checkpoint> Checkpoint::open_gguf(const fs::path& file) {
   const std::string arch = kv.count("general.architecture") ? kv["general.architecture"].text : "";
   if (arch != "llama") fail(file, "GGUF architecture '" + arch + "' is not supported (llama)");
 
-  auto ckpt = std::make_shared<Checkpoint>();
+  auto ckpt = std::make_shared<LlamaWeights>();
   ckpt->path_ = file;
   ckpt->format_ = Format::Gguf;
   ckpt->files_ = {file};

@@ -1,0 +1,220 @@
+// The report formats of an evaluation (see evaluate.h): EvaluationReport as JSON, Markdown and
+// LaTeX, the comparison tables of several reports (the sweep's Table 1), and the files
+// `llanim evaluate` writes.
+#include <cstdio>
+#include <functional>
+#include <set>
+#include <sstream>
+
+#include "core/util/fs.h"
+#include "eval/evaluate.h"
+
+namespace llanim::eval {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::string fmt(const std::optional<double>& v, int decimals) {
+  if (!v) return "n/a";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", decimals, *v);
+  return b;
+}
+
+std::string fmt_ci(const Metric& m, int decimals) {
+  if (!m.ci_low || !m.ci_high) return "";
+  return "[" + fmt(m.ci_low, decimals) + ", " + fmt(m.ci_high, decimals) + "]";
+}
+
+json opt_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
+
+std::string latex_escape(const std::string& s) {
+  std::string o;
+  for (const char c : s) {
+    if (c == '_' || c == '%' || c == '&' || c == '#' || c == '$') o += '\\';
+    o += c;
+  }
+  return o;
+}
+
+}  // namespace
+
+json Metric::to_json() const { return opt_json(value); }
+
+json EvaluationReport::to_json() const {
+  json j;
+  j["name"] = name;
+  const std::vector<std::pair<const char*, const Metric*>> metrics = {
+      {"fgd", &fgd}, {"fd_k", &fd_k}, {"fd_g", &fd_g}, {"ba", &ba}, {"ba_real", &ba_real},
+      {"semantic_recall", &semantic_recall}, {"semantic_recall_real", &semantic_recall_real},
+      {"movement", &movement}};
+  json ci = json::object(), reasons = json::object(), counts = json::object();
+  for (const auto& [k, m] : metrics) {
+    j[k] = m->to_json();
+    if (m->ci_low && m->ci_high) ci[k] = {*m->ci_low, *m->ci_high};
+    if (!m->value) reasons[k] = m->reason;
+    counts[k] = m->n;
+  }
+  j["ci95"] = ci;
+  j["reasons"] = reasons;
+  j["n"] = counts;
+  if (!recall_by_gesture.empty()) {
+    json s;
+    for (const auto& [g, m] : recall_by_gesture) s["recall_by_gesture"][g] = {{"recall", m.to_json()}, {"n", m.n}};
+    for (const auto& [g, m] : false_alarm_by_gesture) s["false_alarm_by_gesture"][g] = {{"rate", m.to_json()}, {"n", m.n}};
+    j["semantic"] = s;
+  }
+  json cl = json::object();
+  for (const auto& c : clips) {
+    json x;
+    x["frames"] = c.frames;
+    x["real_frames"] = c.real_frames;
+    x["chunks"] = c.chunks;
+    x["real_chunks"] = c.real_chunks;
+    x["fgd"] = opt_json(c.fgd);
+    x["fd_k"] = opt_json(c.fd_k);
+    x["fd_g"] = opt_json(c.fd_g);
+    x["ba"] = opt_json(c.ba);
+    x["ba_real"] = opt_json(c.ba_real);
+    x["audio_beats"] = c.audio_beats >= 0 ? json(c.audio_beats) : json(nullptr);
+    if (c.triggers >= 0)
+      x["semantic"] = {{"triggers", c.triggers},
+                       {"detected", c.detected},
+                       {"detected_real", c.detected_real},
+                       {"recall", c.triggers > 0 ? json(double(c.detected) / double(c.triggers)) : json(nullptr)},
+                       {"items", c.semantic}};
+    cl[c.name] = std::move(x);
+  }
+  j["clips"] = std::move(cl);
+  j["frames_total"] = frames_total;
+  j["seconds"] = seconds;
+  j["info"] = info;
+  return j;
+}
+
+std::string EvaluationReport::to_markdown() const {
+  std::ostringstream o;
+  o << "# Evaluation: " << name << "\n\n";
+  o << "| metric | value | 95% CI | n |\n|---|---:|---|---:|\n";
+  const auto row = [&](const char* label, const Metric& m, int dec, const char* unit) {
+    o << "| " << label << " | " << fmt(m.value, dec) << " | " << fmt_ci(m, dec) << " | " << m.n << " " << unit << " |\n";
+  };
+  row("FGD", fgd, 2, "clips");
+  row("FD_k", fd_k, 2, "clips");
+  row("FD_g", fd_g, 2, "clips");
+  row("BA (generated)", ba, 3, "clips");
+  row("BA (real)", ba_real, 3, "clips");
+  row("semantic recall (generated)", semantic_recall, 3, "triggers");
+  row("semantic recall (real)", semantic_recall_real, 3, "triggers");
+  row("movement (generated / real)", movement, 3, "clips");
+  bool any_null = false;
+  for (const Metric* m : {&fgd, &fd_k, &fd_g, &ba, &semantic_recall}) any_null |= !m->value;
+  if (any_null) {
+    o << "\nNot computed:\n";
+    const std::vector<std::pair<const char*, const Metric*>> ms = {
+        {"FGD", &fgd}, {"FD_k", &fd_k}, {"FD_g", &fd_g}, {"BA", &ba}, {"semantic recall", &semantic_recall}};
+    for (const auto& [k, m] : ms)
+      if (!m->value) o << "- " << k << ": " << m->reason << "\n";
+  }
+  if (!recall_by_gesture.empty()) {
+    o << "\n| gesture | recall | triggers | false alarms | control windows |\n|---|---:|---:|---:|---:|\n";
+    for (const auto& [g, m] : recall_by_gesture) {
+      const auto fa = false_alarm_by_gesture.find(g);
+      o << "| " << g << " | " << fmt(m.value, 3) << " | " << m.n << " | "
+        << (fa != false_alarm_by_gesture.end() ? fmt(fa->second.value, 3) : "n/a") << " | "
+        << (fa != false_alarm_by_gesture.end() ? fa->second.n : 0) << " |\n";
+    }
+  }
+  o << "\n| clip | frames | FGD | FD_k | FD_g | BA | BA real | semantic |\n|---|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto& c : clips)
+    o << "| " << c.name << " | " << c.frames << " | " << fmt(c.fgd, 2) << " | " << fmt(c.fd_k, 2) << " | "
+      << fmt(c.fd_g, 2) << " | " << fmt(c.ba, 3) << " | " << fmt(c.ba_real, 3) << " | "
+      << (c.triggers >= 0 ? std::to_string(c.detected) + "/" + std::to_string(c.triggers) : std::string("n/a"))
+      << " |\n";
+  return o.str();
+}
+
+std::string EvaluationReport::to_latex() const { return metrics_table_latex({this}); }
+
+std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& reports) {
+  std::ostringstream o;
+  o << "| system | FGD | FD_k | FD_g | BA | semantic recall | movement |\n|---|---:|---:|---:|---:|---:|---:|\n";
+  for (const auto* r : reports) {
+    const auto cell = [&](const Metric& m, int d) {
+      std::string s = fmt(m.value, d);
+      if (m.ci_low) s += " " + fmt_ci(m, d);
+      return s;
+    };
+    o << "| " << r->name << " | " << cell(r->fgd, 2) << " | " << cell(r->fd_k, 2) << " | " << cell(r->fd_g, 2)
+      << " | " << cell(r->ba, 3) << " | " << cell(r->semantic_recall, 3) << " | " << cell(r->movement, 2) << " |\n";
+  }
+  return o.str();
+}
+
+std::string recall_table_markdown(const std::vector<const EvaluationReport*>& reports) {
+  std::set<std::string> gestures;
+  for (const auto* r : reports)
+    for (const auto& [g, m] : r->recall_by_gesture) gestures.insert(g);
+  if (gestures.empty()) return "";
+  std::ostringstream o;
+  o << "| system |";
+  for (const auto& g : gestures) o << " " << g << " |";
+  o << "\n|---|";
+  for (size_t i = 0; i < gestures.size(); ++i) o << "---:|";
+  o << "\n";
+  const auto row = [&](const std::string& name, const std::function<std::string(const std::string&)>& value) {
+    o << "| " << name << " |";
+    for (const auto& g : gestures) o << " " << value(g) << " |";
+    o << "\n";
+  };
+  for (const auto* r : reports)
+    row(r->name, [&](const std::string& g) {
+      const auto it = r->recall_by_gesture.find(g);
+      return it == r->recall_by_gesture.end() ? std::string("n/a") : fmt(it->second.value, 2);
+    });
+  const auto& real = reports.front()->info;
+  if (real.contains("semantic_real") && real["semantic_real"].contains("recall_real"))
+    row("real motion", [&](const std::string& g) {
+      const auto& rr = real["semantic_real"]["recall_real"];
+      return rr.contains(g) ? fmt(std::optional<double>(rr[g].get<double>()), 2) : std::string("n/a");
+    });
+  o << "| triggers |";
+  for (const auto& g : gestures) {
+    const auto it = reports.front()->recall_by_gesture.find(g);
+    o << " " << (it == reports.front()->recall_by_gesture.end() ? 0 : it->second.n) << " |";
+  }
+  o << "\n";
+  return o.str();
+}
+
+std::string metrics_table_latex(const std::vector<const EvaluationReport*>& reports) {
+  std::ostringstream o;
+  o << "% llanim evaluate: FGD (lower is better), FD_k, FD_g, BA (beat alignment, higher is better),\n"
+       "% semantic-gesture recall; [95% bootstrap interval over clips] where computed, -- where not.\n";
+  o << "\\begin{tabular}{lccccc}\n\\hline\n";
+  o << "System & FGD $\\downarrow$ & FD$_k$ $\\downarrow$ & FD$_g$ $\\downarrow$ & BA $\\uparrow$ & Recall $\\uparrow$ \\\\\n\\hline\n";
+  for (const auto* r : reports) {
+    const auto cell = [&](const Metric& m, int d) {
+      if (!m.value) return std::string("--");
+      std::string s = fmt(m.value, d);
+      if (m.ci_low) s += " {\\scriptsize [" + fmt(m.ci_low, d) + ", " + fmt(m.ci_high, d) + "]}";
+      return s;
+    };
+    o << latex_escape(r->name) << " & " << cell(r->fgd, 2) << " & " << cell(r->fd_k, 2) << " & " << cell(r->fd_g, 2)
+      << " & " << cell(r->ba, 3) << " & " << cell(r->semantic_recall, 3) << " \\\\\n";
+  }
+  o << "\\hline\n\\end{tabular}\n";
+  return o.str();
+}
+
+void write_reports(const EvaluationReport& report, const fs::path& out_dir) {
+  fs::create_directories(out_dir);
+  fs_util::write_file_atomic(out_dir / "metrics.json", report.to_json().dump(1) + "\n");
+  fs_util::write_file_atomic(out_dir / "metrics.md", report.to_markdown());
+  fs_util::write_file_atomic(out_dir / "metrics.tex", report.to_latex());
+  for (const auto& [name, svg] : report.figures) fs_util::write_file_atomic(out_dir / name, svg);
+}
+
+}  // namespace llanim::eval
