@@ -158,8 +158,10 @@ endif()
 option(LLANIM_SANITIZE "Build with -fsanitize=address,undefined (scripts/test.sh --sanitize)" OFF)
 if(LLANIM_SANITIZE)
   # vptr checks need RTTI of every polymorphic type, which LibTorch's uninstrumented objects cross.
+  # -O1 (it comes after the build type's -O3) keeps the instrumented compile short; the tests'
+  # heavy lifting happens in LibTorch, which is optimised either way.
   set(LLANIM_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr
-      -fno-sanitize-recover=all -fno-omit-frame-pointer -g1)
+      -fno-sanitize-recover=all -fno-omit-frame-pointer -g1 -O1)
   foreach(t ${LLANIM_MODULES} llanim llanim_tests)
     target_compile_options(${t} PRIVATE ${LLANIM_SANITIZE_FLAGS})
     target_link_options(${t} PRIVATE ${LLANIM_SANITIZE_FLAGS})

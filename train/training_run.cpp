@@ -190,16 +190,16 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   if (!req.resume) {
     // The run records where its caches are as absolute paths: generate and animate then work
     // from any directory (train/training_data.h, locate_run_caches).
+    // An unset feature cache is the motion cache (train.audio_cache / train.text_cache: null).
     const auto absolute = [&](const char* key, fs::path& dir) {
-      if (cfg.is_null(key)) return;
+      if (cfg.is_null(key)) return false;
       dir = fs::absolute(dir).lexically_normal();
       cfg.set_string(key, dir.string());
+      return true;
     };
     absolute("train.cache", sources.motion_cache);
-    if (!cfg.is_null("train.audio_cache")) absolute("train.audio_cache", sources.audio_cache);
-    else sources.audio_cache = sources.motion_cache;
-    if (!cfg.is_null("train.text_cache")) absolute("train.text_cache", sources.text_cache);
-    else sources.text_cache = sources.motion_cache;
+    if (!absolute("train.audio_cache", sources.audio_cache)) sources.audio_cache = sources.motion_cache;
+    if (!absolute("train.text_cache", sources.text_cache)) sources.text_cache = sources.motion_cache;
   } else {
     locate_run_caches(sources, run_dir, /*need_motion=*/true);
   }

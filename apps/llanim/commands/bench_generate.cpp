@@ -13,7 +13,6 @@
 #include "core/model/attention_kernel.h"
 #include "core/model/cpu_runtime.h"
 #include "core/model/gesture_model.h"
-#include "core/util/system_info.h"
 
 namespace llanim::cli::bench {
 namespace {
