@@ -98,9 +98,11 @@ void gemm(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const T* A
 // exp for arguments <= 0 (a softmax after subtracting the row maximum): Cody-Waite reduction
 // x = n ln2 + r, |r| <= ln2 / 2, with n rounded by the 1.5 * 2^23 trick, a degree-6 Taylor
 // polynomial for e^r and 2^n from the exponent bits; relative error below 3e-7 on [-87, 0].
-// Arguments below -87 are clamped (the callers turn them into exact zeros).
+// Arguments are clamped to [-87, 0] and a NaN becomes -87, so that the exponent bits are always
+// in range (a NaN score, from NaN features, once reached an undefined shift here; found by the
+// sanitizer build). The callers turn arguments at or below -87, and NaNs, into exact zeros.
 inline float exp_nonpositive(float x) {
-  x = x < -87.0f ? -87.0f : x;
+  x = x >= -87.0f ? (x <= 0.0f ? x : 0.0f) : -87.0f;
   const float t = x * 1.44269504088896341f;
   const float n = (t + 12582912.0f) - 12582912.0f;
   float r = x - n * 0.693145751953125f;
