@@ -23,8 +23,8 @@
 #include "core/util/fs.h"
 #include "eval/evaluate.h"
 #include "eval/fgd_training.h"
-#include "train/checkpoint.h"
 #include "infer/generator.h"
+#include "train/checkpoint.h"
 #include "train/training_run.h"
 
 namespace llanim::cli {
