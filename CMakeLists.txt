@@ -62,15 +62,18 @@ llanim_module(llanim_core core
 target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP})
 target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
 
-# The module graph (docs/architecture.md): each library links only the modules it may use, so a
-# call across a forbidden edge fails to link; the layering test (cmake/check_layering.cmake)
-# checks the #include lines against the same graph.
+# The module graph (cmake/module_graph.cmake, docs/architecture.md): each library links only the
+# modules it may use, so a call across a forbidden edge fails to link; the layering test
+# (cmake/check_layering.cmake) checks the #include lines against the same graph.
 #   core <- data <- train <- infer        core <- data <- eval
-llanim_module(llanim_data data llanim_core)
-llanim_module(llanim_train train llanim_data)
-llanim_module(llanim_infer infer llanim_train)
-llanim_module(llanim_eval eval llanim_data)
-set(LLANIM_MODULES llanim_core llanim_data llanim_train llanim_infer llanim_eval)
+include(${CMAKE_SOURCE_DIR}/cmake/module_graph.cmake)
+foreach(module ${LLANIM_MODULES})
+  if(NOT module STREQUAL "core")
+    list(TRANSFORM LLANIM_USES_${module} PREPEND llanim_ OUTPUT_VARIABLE uses)
+    llanim_module(llanim_${module} ${module} ${uses})
+  endif()
+endforeach()
+list(TRANSFORM LLANIM_MODULES PREPEND llanim_ OUTPUT_VARIABLE LLANIM_MODULES)
 
 # The report and study pages (web/): bundled with esbuild from npm on every build and compiled
 # into llanim_eval (eval/report/web_assets.h).

@@ -1,7 +1,14 @@
 // Default runtime options of the sanitizer build (CMake option LLANIM_SANITIZE, scripts/test.sh
-// --sanitize), compiled into the llanim and llanim_tests executables only. The sanitizer runtimes
-// call these hooks at start-up; $ASAN_OPTIONS, $UBSAN_OPTIONS and $LSAN_OPTIONS still override.
-#if defined(__SANITIZE_ADDRESS__)
+// --sanitize) and of the fuzz targets (fuzz/CMakeLists.txt), compiled into those executables only.
+// The sanitizer runtimes call these hooks at start-up; $ASAN_OPTIONS, $UBSAN_OPTIONS and
+// $LSAN_OPTIONS still override them option by option.
+// GCC says __SANITIZE_ADDRESS__; clang (the fuzz build) says __has_feature(address_sanitizer).
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define LLANIM_ADDRESS_SANITIZER 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(LLANIM_ADDRESS_SANITIZER)
 
 extern "C" {
 
@@ -17,7 +24,7 @@ __attribute__((visibility("default"), used)) const char* __ubsan_default_options
 
 // Allocations LibTorch and its libraries make once per process and keep for its lifetime
 // (operator registries, thread pools, the OpenMP runtime, oneDNN's kernel cache): they are not
-// leaks of llanim. The same list as fuzz/lsan.supp.
+// leaks of llanim.
 __attribute__((visibility("default"), used)) const char* __lsan_default_suppressions() {
   return "leak:libtorch_cpu.so\n"
          "leak:libc10.so\n"
@@ -27,4 +34,4 @@ __attribute__((visibility("default"), used)) const char* __lsan_default_suppress
 
 }  // extern "C"
 
-#endif  // __SANITIZE_ADDRESS__
+#endif  // an address-sanitized build

@@ -6,17 +6,17 @@ if(NOT ROOT)
   message(FATAL_ERROR "check_layering.cmake: pass -DROOT=<source dir>")
 endif()
 
-# module -> the project folders its files may include (itself included).
-set(allowed_core core shim)
-set(allowed_data core data)
-set(allowed_train core data train)
-set(allowed_infer core data train infer)
-set(allowed_eval core data eval)
-set(project_folders core data train infer eval apps tests shim fuzz)
+# module -> the project folders its files may include: itself, the modules it uses, and the
+# folders it includes without linking (cmake/module_graph.cmake).
+include(${ROOT}/cmake/module_graph.cmake)
+foreach(module ${LLANIM_MODULES})
+  set(allowed_${module} ${module} ${LLANIM_USES_${module}} ${LLANIM_INCLUDES_${module}})
+endforeach()
+set(project_folders ${LLANIM_MODULES} apps tests shim fuzz)
 
 set(violations "")
 set(checked 0)
-foreach(module core data train infer eval)
+foreach(module ${LLANIM_MODULES})
   file(GLOB_RECURSE files ${ROOT}/${module}/*.h ${ROOT}/${module}/*.cpp)
   foreach(file ${files})
     file(STRINGS ${file} lines REGEX "^[ \t]*#[ \t]*include[ \t]+\"[^\"]+\"")

@@ -2,6 +2,7 @@
 // hashes (see audio_cache.h). Check everything, then encode what is stale on worker threads,
 // writing each track's .npy atomically and the index as tracks finish.
 #include "data/audio_cache.h"
+#include "data/cache_index.h"
 #include "data/feature_stats.h"
 
 #include <chrono>
@@ -21,6 +22,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 #include "core/util/npy.h"
 #include "core/util/thread_pool.h"
 
@@ -33,12 +35,6 @@ using Clock = std::chrono::steady_clock;
 constexpr const char* kFormat = "llanim-audio-cache";
 constexpr int kVersion = 1;
 constexpr const char* kIndexFile = "audio_index.json";
-
-Role parse_role(const std::string& s, const fs::path& index) {
-  if (s == role_name(Role::MainAgent)) return Role::MainAgent;
-  if (s == role_name(Role::Interlocutor)) return Role::Interlocutor;
-  fail(index, "unknown role '" + s + "'");
-}
 
 std::string trim(const std::string& s) {
   const auto a = s.find_first_not_of(" \t\r\n");
@@ -71,7 +67,7 @@ struct AudioTrack {
   std::string wav_hash, source_hash;
   bool stale = true;
   bool done = false;         // output consistent with the index entry
-  std::string key() const { return split + "/" + prefix + "/" + role_name(role); }
+  std::string key() const { return track_key(split, prefix, role_name(role)); }
   std::string file() const { return AudioFeatureCache::track_file(split, prefix, role); }
   std::string reference() const {
     return src.has_bvh() ? "the motion (" + src.bvh.string() + ")"
@@ -116,29 +112,14 @@ void write_index(const fs::path& cache, const IndexHeader& h, const std::vector<
   fs_util::write_file_atomic(cache / kIndexFile, index.dump(1) + "\n");
 }
 
-json read_json(const fs::path& path) {
-  try {
-    return json::parse(fs_util::read_file(path));
-  } catch (const json::exception& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
-}
-
-// The previous index when readable and of this format (anything else is rebuilt).
+// The previous index when readable, of this format and with an encoder record (else rebuilt).
 std::optional<json> read_old_index(const fs::path& cache) {
-  const fs::path p = cache / kIndexFile;
-  if (!fs::exists(p)) return std::nullopt;
-  try {
-    json j = read_json(p);
-    if (j.value("format", "") == kFormat && j.value("version", 0) == kVersion && j.contains("encoder") &&
-        j["encoder"].is_object())
-      return j;
-  } catch (const Error& e) {
-    spdlog::warn("{} (rebuilding the audio cache)", e.what());
+  auto j = read_previous_index(cache / kIndexFile, kFormat, kVersion, "the audio cache");
+  if (j && !(j->contains("encoder") && (*j)["encoder"].is_object())) {
+    spdlog::warn("{}: no encoder record (rebuilding the audio cache)", (cache / kIndexFile).string());
     return std::nullopt;
   }
-  spdlog::warn("{}: not an audio index of this version (rebuilding the audio cache)", p.string());
-  return std::nullopt;
+  return j;
 }
 
 // The PASE+ file of a track: DIR/<split>/<stem>.npy, else DIR/<stem>.npy.
@@ -187,13 +168,13 @@ AudioEncoderSpec AudioEncoderSpec::parse(const std::string& text) {
   const auto with_path = [&](const std::string& prefix, Kind kind) {
     s.kind = kind;
     s.path = text.substr(prefix.size());
-    if (s.path.empty()) throw Error("audio.encoder: '" + text + "' needs a path after '" + prefix + "'");
+    if (s.path.empty()) fail_config("audio.encoder", "'" + text + "' needs a path after '" + prefix + "'");
     return s;
   };
   if (text == "builtin") return s;
   if (text.rfind("pase-npy:", 0) == 0) return with_path("pase-npy:", Kind::PaseNpy);
   if (text.rfind("torchscript:", 0) == 0) return with_path("torchscript:", Kind::TorchScript);
-  throw Error("audio.encoder: unknown encoder '" + text + "' (builtin, pase-npy:DIR or torchscript:PATH)");
+  fail_config("audio.encoder", "unknown encoder '" + text + "' (builtin, pase-npy:DIR or torchscript:PATH)");
 }
 
 std::string AudioEncoderSpec::text() const {
@@ -213,9 +194,9 @@ EmbedAudioOptions EmbedAudioOptions::from_config(const config::Config& cfg) {
   o.builtin = audio::BuiltinOptions::from_config(cfg);
   o.resample_quality = audio::parse_resample_quality(cfg.get_string("audio.resample_quality"));
   o.frame_tolerance = cfg.get_int("audio.frame_tolerance");
-  if (o.frame_tolerance < 0) throw Error("audio.frame_tolerance: must be >= 0");
+  if (o.frame_tolerance < 0) fail_config("audio.frame_tolerance", "must be >= 0");
   o.torchscript_stack = cfg.get_int("audio.torchscript.stack");
-  if (o.torchscript_stack < 1) throw Error("audio.torchscript.stack: must be >= 1");
+  if (o.torchscript_stack < 1) fail_config("audio.torchscript.stack", "must be >= 1");
   o.fps = cfg.get_double("data.fps");
   return o;
 }
@@ -271,19 +252,14 @@ int64_t bvh_frame_count(const fs::path& path) {
 
 // ---- embed-audio ----
 
-EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
-  const auto t0 = Clock::now();
-  if (options.data_root.empty()) throw Error("embed-audio: no corpus given (--data or data.root)");
-  if (options.cache_dir.empty()) throw Error("embed-audio: no cache directory given (--out or prepare.out)");
-  if (!(options.fps > 0)) throw Error("data.fps: must be positive");
-  if (options.frame_tolerance < 0) throw Error("audio.frame_tolerance: must be >= 0");
-  const fs::path root = fs::absolute(options.data_root).lexically_normal();
-  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
-  const int threads = std::max(1, options.threads);
+namespace {
 
-  // ---- 1. Check every input before writing anything. ----
+// ---- The phases of embed_audio, in the order it takes them ----
+
+// Both roles of every clip of the splits that exist.
+std::vector<AudioTrack> list_tracks(const fs::path& root, const std::vector<std::string>& splits) {
   std::vector<AudioTrack> tracks;
-  for (const auto& split : options.splits) {
+  for (const auto& split : splits) {
     if (!fs::is_directory(root / split)) {
       spdlog::info("embed-audio: no {} split under {}", split, root.string());
       continue;
@@ -299,44 +275,52 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
       }
   }
   if (tracks.empty()) fail(root, "no trn, val or tst split with clips: nothing to embed");
+  return tracks;
+}
 
-  AudioEncoderSpec spec = options.encoder;
+// The encoder of a run and what the index records about it (built first: a bad module or setting
+// fails before any hashing).
+struct Encoder {
+  AudioEncoderSpec spec;   // paths absolute
+  std::optional<audio::BuiltinEncoder> builtin;
+  std::optional<audio::TorchScriptEncoder> script;
+};
+
+Encoder make_encoder(const EmbedAudioOptions& options, IndexHeader& header) {
+  Encoder enc;
+  enc.spec = options.encoder;
+  AudioEncoderSpec& spec = enc.spec;
   if (spec.kind != AudioEncoderSpec::Kind::Builtin) spec.path = fs::absolute(spec.path).lexically_normal();
   if (spec.kind == AudioEncoderSpec::Kind::PaseNpy && !fs::is_directory(spec.path))
     fail(spec.path, "no such directory of PASE+ .npy files");
-
-  // ---- The encoder and its key (first: a bad module or setting fails before any hashing). ----
-  IndexHeader header;
-  header.data_root = root.string();
-  header.fps = options.fps;
   header.encoder_text = spec.text();
-  std::optional<audio::BuiltinEncoder> builtin;
-  std::optional<audio::TorchScriptEncoder> script;
+  header.encoder_hash = audio_encoder_hash(options);
   switch (spec.kind) {
     case AudioEncoderSpec::Kind::Builtin:
-      builtin.emplace(options.builtin, options.fps);
-      header.dim = builtin->dim();
-      header.encoder_hash = audio_encoder_hash(options);
+      enc.builtin.emplace(options.builtin, options.fps);
+      header.dim = enc.builtin->dim();
       header.settings = {{"key", options.builtin.key()}, {"resample_quality", audio::resample_quality_name(options.resample_quality)}};
       break;
     case AudioEncoderSpec::Kind::TorchScript:
-      script.emplace(spec.path, options.torchscript_stack, options.fps);
-      header.dim = script->dim();
-      header.encoder_hash = audio_encoder_hash(options);
+      enc.script.emplace(spec.path, options.torchscript_stack, options.fps);
+      header.dim = enc.script->dim();
       header.settings = {{"module", spec.path.string()},
                          {"stack", options.torchscript_stack},
-                         {"module_dim", script->module_dim()},
-                         {"module_frames_per_second", script->module_fps()},
+                         {"module_dim", enc.script->module_dim()},
+                         {"module_frames_per_second", enc.script->module_fps()},
                          {"resample_quality", audio::resample_quality_name(options.resample_quality)}};
       break;
     case AudioEncoderSpec::Kind::PaseNpy:
       header.dim = 0;  // from the files
-      header.encoder_hash = audio_encoder_hash(options);
       header.settings = {{"directory", spec.path.string()}, {"frame_tolerance", options.frame_tolerance}};
       break;
   }
+  return enc;
+}
 
-  // Every WAV header and duration, every PASE+ file; content hashes.
+// Every WAV header and duration against its motion, every PASE+ file; content hashes.
+void check_inputs(std::vector<AudioTrack>& tracks, const AudioEncoderSpec& spec, const EmbedAudioOptions& options,
+                  int threads) {
   run_indexed(tracks.size(), threads, [&](size_t i) {
     AudioTrack& t = tracks[i];
     t.info = audio::read_audio_info(t.src.wav);
@@ -358,25 +342,22 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
     }
     t.wav_hash = fs_util::hash_file(t.src.wav);
   });
+}
 
-  // ---- 2. What is up to date. ----
-  const auto old_index = read_old_index(cache);
+// Marks each track stale unless the previous index (of the same encoder) lists it with the same
+// sources and frame count and its file exists. Returns the number of stale tracks.
+int64_t mark_stale(std::vector<AudioTrack>& tracks, const std::optional<json>& old_index, IndexHeader& header,
+                   const AudioEncoderSpec& spec, const fs::path& cache) {
   std::map<std::string, json> old;
-  if (old_index && old_index->at("encoder").value("hash", "") == header.encoder_hash) {
+  if (old_index && old_index->at("encoder").value("hash", "") == header.encoder_hash)
     for (const auto& e : old_index->value("tracks", json::array()))
-      if (e.is_object())
-        old[e.value("split", "") + "/" + e.value("prefix", "") + "/" + e.value("role", "")] = e;
-  }
-  std::set<std::string> old_keys;
-  if (old_index)
-    for (const auto& e : old_index->value("tracks", json::array()))
-      if (e.is_object()) old_keys.insert(e.value("split", "") + "/" + e.value("prefix", "") + "/" + e.value("role", ""));
+      if (e.is_object()) old[track_key(e.value("split", ""), e.value("prefix", ""), e.value("role", ""))] = e;
+  const auto str = [](const json& e, const char* k) {
+    return e.contains(k) && e[k].is_string() ? e[k].get<std::string>() : std::string();
+  };
   int64_t stale = 0;
   for (auto& t : tracks) {
     const auto it = old.find(t.key());
-    const auto str = [](const json& e, const char* k) {
-      return e.contains(k) && e[k].is_string() ? e[k].get<std::string>() : std::string();
-    };
     t.stale = it == old.end() || str(it->second, "wav_hash") != t.wav_hash ||
               str(it->second, "source_hash") != t.source_hash || it->second.value("frames", int64_t{-1}) != t.frames ||
               !fs::exists(cache / t.file());
@@ -385,32 +366,30 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   }
   if (spec.kind == AudioEncoderSpec::Kind::PaseNpy && stale < static_cast<int64_t>(tracks.size()))
     header.dim = old_index->at("encoder").value("dim", int64_t{0});
+  return stale;
+}
 
-  EmbedAudioReport report;
-  report.encoder = header.encoder_text;
-  report.skipped = static_cast<int64_t>(tracks.size()) - stale;
-  // A new audio cache that fails is removed (its files, and the directory when this run made
-  // it); an existing one keeps an index of what is consistent, so the next run resumes.
-  std::error_code ec;
-  const bool fresh = !old_index, dir_existed = fs::exists(cache, ec);
-  fs::create_directories(cache);
-  // From here on an interrupted run leaves an index that lists only consistent tracks.
-  if (stale > 0) write_index(cache, header, tracks, false);
+// Encodes the stale tracks (in parallel with the built-in encoder and imported files, one at a
+// time through a TorchScript module), rewriting the incomplete index at most once a second.
+struct EncodeTotals {
+  int64_t finished = 0;
+  double audio_seconds = 0.0;
+};
 
-  // ---- 3. Encode what is stale. ----
+EncodeTotals encode_stale(std::vector<AudioTrack>& tracks, const Encoder& enc, IndexHeader& header,
+                          const EmbedAudioOptions& options, const fs::path& cache, int threads) {
   std::vector<size_t> todo;
   for (size_t i = 0; i < tracks.size(); ++i)
     if (tracks[i].stale) todo.push_back(i);
   std::mutex mu;
   Progress progress(options.progress, static_cast<int64_t>(todo.size()));
   auto last_index = Clock::now();
-  double audio_seconds = 0.0;
-  int64_t finished = 0;
-
-  auto encode_track = [&](size_t k) {
+  EncodeTotals totals;
+  const bool imported = enc.spec.kind == AudioEncoderSpec::Kind::PaseNpy;
+  run_indexed(todo.size(), enc.script ? 1 : threads, [&](size_t k) {
     AudioTrack& t = tracks[todo[k]];
     torch::Tensor feats;  // (N, D) float32
-    if (spec.kind == AudioEncoderSpec::Kind::PaseNpy) {
+    if (imported) {
       torch::Tensor raw = npy::load(t.source);
       if (!raw.is_floating_point()) fail(t.source, "expected floating-point features");
       if (raw.dim() != 2) fail(t.source, "expected a 2-D array (frames, 768), got " + std::to_string(raw.dim()) + "-D");
@@ -422,26 +401,65 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
         fail(t.source, std::to_string(feats.size(1)) + " features per frame, other clips have " + std::to_string(header.dim));
     } else {
       const audio::Audio a = audio::read_audio_16k(t.src.wav, options.resample_quality);
-      feats = builtin ? builtin->encode_tensor(a.samples, t.frames) : script->encode(a.samples, t.frames, t.src.wav.string());
+      feats = enc.builtin ? enc.builtin->encode_tensor(a.samples, t.frames)
+                          : enc.script->encode(a.samples, t.frames, t.src.wav.string());
     }
     const torch::Tensor half = feats.contiguous().to(torch::kFloat16);
     if (!torch::isfinite(half).all().item<bool>())
-      fail(spec.kind == AudioEncoderSpec::Kind::PaseNpy ? t.source : t.src.wav,
-           "features are NaN/Inf or beyond the float16 range (|x| > 65504)");
+      fail(imported ? t.source : t.src.wav, "features are NaN/Inf or beyond the float16 range (|x| > 65504)");
     npy::save(cache / t.file(), half);
     std::lock_guard<std::mutex> lock(mu);
     t.done = true;
-    ++finished;
-    audio_seconds += t.info.seconds();
-    const bool last = finished == static_cast<int64_t>(todo.size());
+    ++totals.finished;
+    totals.audio_seconds += t.info.seconds();
+    const bool last = totals.finished == static_cast<int64_t>(todo.size());
     if (!last && std::chrono::duration<double>(Clock::now() - last_index).count() >= 1.0) {
       write_index(cache, header, tracks, false);
       last_index = Clock::now();
     }
-    progress.update(finished, audio_seconds, last);
-  };
+    progress.update(totals.finished, totals.audio_seconds, last);
+  });
+  return totals;
+}
+
+}  // namespace
+
+EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
+  const auto t0 = Clock::now();
+  if (options.data_root.empty()) throw Error("embed-audio: no corpus given (--data or data.root)");
+  if (options.cache_dir.empty()) throw Error("embed-audio: no cache directory given (--out or prepare.out)");
+  if (!(options.fps > 0)) fail_config("data.fps", "must be positive");
+  if (options.frame_tolerance < 0) fail_config("audio.frame_tolerance", "must be >= 0");
+  const fs::path root = fs::absolute(options.data_root).lexically_normal();
+  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+  const int threads = std::max(1, options.threads);
+
+  // 1. Check every input before writing anything.
+  std::vector<AudioTrack> tracks = list_tracks(root, options.splits);
+  IndexHeader header;
+  header.data_root = root.string();
+  header.fps = options.fps;
+  const Encoder enc = make_encoder(options, header);
+  check_inputs(tracks, enc.spec, options, threads);
+
+  // 2. What is up to date.
+  const auto old_index = read_old_index(cache);
+  const int64_t stale = mark_stale(tracks, old_index, header, enc.spec, cache);
+  EmbedAudioReport report;
+  report.encoder = header.encoder_text;
+  report.skipped = static_cast<int64_t>(tracks.size()) - stale;
+  // A new audio cache that fails is removed (its files, and the directory when this run made
+  // it); an existing one keeps an index of what is consistent, so the next run resumes.
+  std::error_code ec;
+  const bool fresh = !old_index, dir_existed = fs::exists(cache, ec);
+  fs::create_directories(cache);
+  // From here on an interrupted run leaves an index that lists only consistent tracks.
+  if (stale > 0) write_index(cache, header, tracks, false);
+
+  // 3. Encode what is stale.
+  EncodeTotals totals;
   try {
-    run_indexed(todo.size(), script ? 1 : threads, encode_track);
+    totals = encode_stale(tracks, enc, header, options, cache, threads);
   } catch (...) {
     if (fresh) {
       std::error_code rm;
@@ -458,25 +476,17 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
     throw;
   }
 
-  // ---- 4. The complete index; outputs of tracks no longer in the corpus go. ----
+  // 4. The complete index; outputs of tracks no longer in the corpus go.
   write_index(cache, header, tracks, true);
   std::set<std::string> live;
   for (const auto& t : tracks) live.insert(t.key());
-  for (const auto& key : old_keys) {
-    if (live.count(key)) continue;
-    const auto a = key.find('/'), b = key.rfind('/');
-    const std::string role = key.substr(b + 1);
-    if (a == std::string::npos || a == b) continue;
-    if (role != role_name(Role::MainAgent) && role != role_name(Role::Interlocutor)) continue;
-    std::error_code ec;
-    fs::remove(cache / (key.substr(0, a) + "/" + key.substr(a + 1, b - a - 1) + "_" + role + ".audio.npy"), ec);
-  }
+  if (old_index) remove_dropped_tracks(cache, index_track_keys(*old_index), live, {".audio.npy"});
 
-  // ---- 5. Standardisation statistics of the trn split (data/feature_stats.h). ----
+  // 5. Standardisation statistics of the trn split (data/feature_stats.h).
   write_audio_stats(AudioFeatureCache::open(cache));
 
-  report.processed = finished;
-  report.audio_seconds = audio_seconds;
+  report.processed = totals.finished;
+  report.audio_seconds = totals.audio_seconds;
   report.dim = header.dim;
   report.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
   return report;
@@ -491,7 +501,7 @@ std::string AudioFeatureCache::track_file(const std::string& split, const std::s
 AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
   const fs::path ipath = dir / kIndexFile;
   if (!fs::exists(ipath)) fail(dir, "no audio feature cache here (audio_index.json missing): run `llanim embed-audio`");
-  const json j = read_json(ipath);
+  const json j = read_json_file(ipath);
   if (j.value("format", "") != kFormat || j.value("version", 0) != kVersion)
     fail(ipath, "not an audio feature index of version " + std::to_string(kVersion));
   if (!j.value("complete", false))
@@ -502,14 +512,14 @@ AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
     c.fps_ = j.at("fps").get<double>();
     c.dim_ = j.at("encoder").at("dim").get<int64_t>();
     c.encoder_ = j.at("encoder").at("id").get<std::string>();
+    c.encoder_hash_ = j.at("encoder").value("hash", "");
+    c.encoder_settings_ = j.at("encoder").value("settings", json::object()).dump();
     for (const auto& e : j.at("tracks")) {
       Entry x;
-      x.split = e.at("split").get<std::string>();
-      x.prefix = e.at("prefix").get<std::string>();
-      for (const std::string* name : {&x.split, &x.prefix})
-        if (const std::string why = clip_name_problem(*name); !why.empty())
-          fail(ipath, "track name '" + *name + "' " + why);
-      x.role = parse_role(e.at("role").get<std::string>(), ipath);
+      TrackId id = read_track_id(e, ipath);
+      x.split = std::move(id.split);
+      x.prefix = std::move(id.prefix);
+      x.role = id.role;
       x.frames = e.at("frames").get<int64_t>();
       x.wav = e.at("wav").get<std::string>();
       x.file = track_file(x.split, x.prefix, x.role);

@@ -97,7 +97,12 @@ class AudioFeatureCache {
   const fs::path& dir() const { return dir_; }
   int64_t dim() const { return dim_; }
   double fps() const { return fps_; }
+  fs::path index_path() const { return dir_ / "audio_index.json"; }
   const std::string& encoder() const { return encoder_; }  // e.g. "builtin", "pase-npy:/x"
+  // audio_encoder_hash of the options the features were computed with, and those settings as
+  // JSON text (for messages): `llanim animate` encodes a new recording only with the same.
+  const std::string& encoder_hash() const { return encoder_hash_; }
+  const std::string& encoder_settings() const { return encoder_settings_; }
   const std::vector<Entry>& entries() const { return entries_; }
   const Entry* find(const std::string& split, const std::string& prefix, Role role) const;
   bool has(const std::string& split, const std::string& prefix, Role role) const;
@@ -111,7 +116,7 @@ class AudioFeatureCache {
   fs::path dir_;
   int64_t dim_ = 0;
   double fps_ = 30.0;
-  std::string encoder_;
+  std::string encoder_, encoder_hash_, encoder_settings_;
   std::vector<Entry> entries_;
   std::map<std::string, size_t> by_key_;
 };

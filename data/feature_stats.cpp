@@ -65,7 +65,7 @@ Standardisation Standardisation::from_config(const config::Config& cfg, const st
   if (a == "auto") s.audio = audio_encoder == "builtin";
   else if (a == "true") s.audio = true;
   else if (a == "false") s.audio = false;
-  else throw Error("config key 'features.audio_standardize': expected auto, true or false, got '" + a + "'");
+  else fail_config("features.audio_standardize", "expected auto, true or false, got '" + a + "'");
   s.text = cfg.get_bool("features.text_standardize");
   return s;
 }

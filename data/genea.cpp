@@ -129,6 +129,12 @@ std::vector<Row> read_metadata(const fs::path& csv, const std::string& split) {
 
 const char* role_name(Role role) { return role == Role::MainAgent ? "main-agent" : "interloctr"; }
 
+Role parse_role(const std::string& name, const fs::path& source) {
+  if (name == role_name(Role::MainAgent)) return Role::MainAgent;
+  if (name == role_name(Role::Interlocutor)) return Role::Interlocutor;
+  fail(source, "unknown role '" + name + "'");
+}
+
 std::string clip_name_problem(const std::string& name) {
   if (name.empty()) return "is empty";
   if (name.size() > 200) return "is longer than 200 bytes";

@@ -27,6 +27,8 @@ namespace fs = std::filesystem;
 enum class Role { MainAgent, Interlocutor };
 // "main-agent" / "interloctr": the folder name and file-name suffix of a role.
 const char* role_name(Role role);
+// The role of a role_name; Error "<source>: unknown role '<name>'" for any other text.
+Role parse_role(const std::string& name, const fs::path& source);
 
 // One speaker's side of a clip.
 struct Track {

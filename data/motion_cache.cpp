@@ -1,6 +1,7 @@
 // The motion cache of `llanim prepare` (see motion_cache.h): check every source first, then
 // (re)compute what is stale, then write the normaliser and the index last.
 #include "data/motion_cache.h"
+#include "data/cache_index.h"
 
 #include <chrono>
 #include <cmath>
@@ -22,6 +23,7 @@
 #include "core/motion/pose.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 #include "core/util/npy.h"
 
 namespace llanim::data {
@@ -34,12 +36,6 @@ constexpr int kVersion = 1;
 constexpr const char* kNormalizerStem = "normalizer";
 constexpr const char* kSkeletonFile = "skeleton.bvh";
 
-Role parse_role(const std::string& s, const fs::path& index) {
-  if (s == role_name(Role::MainAgent)) return Role::MainAgent;
-  if (s == role_name(Role::Interlocutor)) return Role::Interlocutor;
-  fail(index, "unknown role '" + s + "'");
-}
-
 // One speaker side of one clip, as prepare sees it.
 struct PrepTrack {
   std::string split, prefix;
@@ -49,7 +45,7 @@ struct PrepTrack {
   std::vector<Word> words;
   int64_t frames = 0;
   bool motion_stale = false, words_stale = false;
-  std::string key() const { return split + "/" + prefix + "/" + role_name(role); }
+  std::string key() const { return track_key(split, prefix, role_name(role)); }
 };
 
 // What the previous index says about a track.
@@ -130,29 +126,6 @@ void write_index(const fs::path& cache, const IndexHeader& h, const std::vector<
       {"normalizer", h.normalizer},
       {"tracks", std::move(list)}};
   fs_util::write_file_atomic(cache / "index.json", index.dump(1) + "\n");
-}
-
-json read_json(const fs::path& path) {
-  try {
-    return json::parse(fs_util::read_file(path));
-  } catch (const json::exception& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
-}
-
-// The previous index, when there is a readable one of this format (anything else is rebuilt).
-std::optional<json> read_old_index(const fs::path& cache) {
-  const fs::path p = cache / "index.json";
-  if (!fs::exists(p)) return std::nullopt;
-  try {
-    json j = read_json(p);
-    if (j.value("format", "") == kFormat && j.value("version", 0) == kVersion) return j;
-  } catch (const Error& e) {
-    spdlog::warn("{} (rebuilding the cache)", e.what());
-    return std::nullopt;
-  }
-  spdlog::warn("{}: not an index of this version (rebuilding the cache)", p.string());
-  return std::nullopt;
 }
 
 // Writes the files of processed tracks on a background thread, so that the flush-to-disk waits
@@ -256,21 +229,14 @@ std::string PrepareReport::summary() const {
   return buf;
 }
 
-PrepareReport prepare_cache(const PrepareOptions& options, const config::Config* cfg) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (options.data_root.empty()) throw Error("prepare: no corpus given (--data or data.root)");
-  if (options.cache_dir.empty()) throw Error("prepare: no cache directory given (--out or prepare.out)");
-  if (!(options.fps > 0)) throw Error("data.fps: must be positive");
-  const fs::path root = fs::absolute(options.data_root).lexically_normal();
-  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
-  // A new cache that fails is removed whole (nothing half-made is left); an existing one keeps an
-  // index of what is consistent, marked incomplete, so the next prepare resumes.
-  std::error_code ec;
-  const bool fresh = !fs::exists(cache, ec) || fs::is_empty(cache, ec);
+namespace {
 
-  // ---- 1. Check every source before writing anything. ----
+// ---- The phases of prepare_cache, in the order it takes them ----
+
+// Both roles of every clip of the splits that exist (trn must), with their words and hashes.
+std::vector<PrepTrack> list_tracks(const fs::path& root, const std::vector<std::string>& splits) {
   std::vector<PrepTrack> tracks;
-  for (const auto& split : options.splits) {
+  for (const auto& split : splits) {
     if (split != "trn" && !fs::is_directory(root / split)) {
       spdlog::info("prepare: no {} split under {}", split, root.string());
       continue;
@@ -289,118 +255,182 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
       }
     }
   }
-  const PrepTrack* first_bvh = nullptr;
+  return tracks;
+}
+
+// The skeleton every BVH of the corpus must share: the first one's.
+struct CorpusSkeleton {
+  motion::Skeleton skeleton;
+  std::string text, hash;   // the header as the cache writes it, and its hash
+  fs::path source;          // the BVH it was read from
+  // Error naming `bvh` when `other` differs (how is said).
+  void require_same(const motion::Skeleton& other, const fs::path& bvh, const char* why = "") const {
+    if (!other.same_as(skeleton))
+      fail(bvh, "skeleton differs from " + source.string() + ": " + skeleton_difference(skeleton, other) + why);
+  }
+};
+
+CorpusSkeleton corpus_skeleton(const std::vector<PrepTrack>& tracks, const fs::path& root) {
   for (const auto& t : tracks)
     if (t.src.has_bvh()) {
-      first_bvh = &t;
-      break;
+      CorpusSkeleton c;
+      c.skeleton = motion::read_bvh_skeleton(t.src.bvh);
+      c.text = motion::format_bvh_header(c.skeleton);
+      c.hash = fs_util::hash_bytes(c.text);
+      c.source = t.src.bvh;
+      return c;
     }
-  if (!first_bvh) fail(root / "trn", "no BVH files: nothing to cache");
-  const motion::Skeleton skeleton = motion::read_bvh_skeleton(first_bvh->src.bvh);
-  const std::string skeleton_text = motion::format_bvh_header(skeleton);
-  const std::string skeleton_hash = fs_util::hash_bytes(skeleton_text);
+  fail(root / "trn", "no BVH files: nothing to cache");
+}
 
-  // Previous state: a track is up to date when its sources hash the same, its outputs exist and
-  // the corpus skeleton is unchanged.
-  const auto old_index = read_old_index(cache);
-  std::map<std::string, OldTrack> old;
-  json old_normalizer = json::object();
-  if (old_index) {
-    const bool same_skeleton = old_index->value(json::json_pointer("/skeleton/hash"), std::string()) == skeleton_hash;
-    for (const auto& e : old_index->value("tracks", json::array())) {
-      if (!e.is_object()) continue;
-      const std::string key = e.value("split", "") + "/" + e.value("prefix", "") + "/" + e.value("role", "");
-      OldTrack o;
-      o.bvh_hash = same_skeleton && e.contains("bvh_hash") && e["bvh_hash"].is_string() ? e["bvh_hash"].get<std::string>() : "";
-      o.tsv_hash = e.value("tsv_hash", "");
-      o.frames = e.value("frames", int64_t{0});
-      old[key] = o;
-    }
-    old_normalizer = old_index->value("normalizer", json::object());
-    if (!old_normalizer.is_object()) old_normalizer = json::object();
+// What the previous index says: its tracks (a BVH hash only while the skeleton is unchanged) and
+// its normaliser record.
+struct PreviousIndex {
+  std::optional<json> index;
+  std::map<std::string, OldTrack> tracks;
+  json normalizer = json::object();
+};
+
+PreviousIndex read_previous(const fs::path& cache, const std::string& skeleton_hash) {
+  PreviousIndex p;
+  p.index = read_previous_index(cache / "index.json", kFormat, kVersion, "the cache");
+  if (!p.index) return p;
+  const bool same_skeleton = p.index->value(json::json_pointer("/skeleton/hash"), std::string()) == skeleton_hash;
+  for (const auto& e : p.index->value("tracks", json::array())) {
+    if (!e.is_object()) continue;
+    OldTrack o;
+    o.bvh_hash = same_skeleton && e.contains("bvh_hash") && e["bvh_hash"].is_string() ? e["bvh_hash"].get<std::string>() : "";
+    o.tsv_hash = e.value("tsv_hash", "");
+    o.frames = e.value("frames", int64_t{0});
+    p.tracks[track_key(e.value("split", ""), e.value("prefix", ""), e.value("role", ""))] = o;
   }
+  p.normalizer = p.index->value("normalizer", json::object());
+  if (!p.normalizer.is_object()) p.normalizer = json::object();
+  return p;
+}
+
+// A track is up to date when its sources hash the same, its outputs exist and the corpus skeleton
+// is unchanged. The headers of stale BVHs are checked against the corpus skeleton here (their
+// frames are parsed later). Returns the number of stale tracks.
+int64_t mark_stale(std::vector<PrepTrack>& tracks, const PreviousIndex& prev, const CorpusSkeleton& sk,
+                   const fs::path& cache) {
   int64_t stale = 0;
   for (auto& t : tracks) {
-    const auto it = old.find(t.key());
+    const auto it = prev.tracks.find(t.key());
     const fs::path stem = cache / stem_of(t);
-    t.words_stale = it == old.end() || it->second.tsv_hash != t.tsv_hash || !fs::exists(with_suffix(stem, ".words.json"));
+    t.words_stale = it == prev.tracks.end() || it->second.tsv_hash != t.tsv_hash ||
+                    !fs::exists(with_suffix(stem, ".words.json"));
     if (t.src.has_bvh()) {
-      t.motion_stale = it == old.end() || it->second.bvh_hash != t.bvh_hash || it->second.frames <= 0 ||
+      t.motion_stale = it == prev.tracks.end() || it->second.bvh_hash != t.bvh_hash || it->second.frames <= 0 ||
                        !fs::exists(with_suffix(stem, ".pose.npy")) ||
                        !fs::exists(with_suffix(stem, ".positions.npy"));
       if (!t.motion_stale) t.frames = it->second.frames;
     }
-    if (t.motion_stale) {
-      // Headers only here; the frames are parsed below.
-      const auto sk = motion::read_bvh_skeleton(t.src.bvh);
-      if (!sk.same_as(skeleton))
-        fail(t.src.bvh, "skeleton differs from " + first_bvh->src.bvh.string() + ": " +
-                            skeleton_difference(skeleton, sk) + " (a corpus must share one skeleton)");
-    }
+    if (t.motion_stale)
+      sk.require_same(motion::read_bvh_skeleton(t.src.bvh), t.src.bvh, " (a corpus must share one skeleton)");
     if (t.motion_stale || t.words_stale) ++stale;
   }
+  return stale;
+}
 
-  // The normaliser depends on the kind, the skeleton and the training BVHs.
-  std::string fit_key_src = motion::Normalizer::kind_name(options.normalizer) + "|" + skeleton_hash;
+// The normaliser depends on its kind, the skeleton and the training BVHs: it is refitted when
+// that key changed or its files are missing.
+struct NormaliserPlan {
+  std::string fit_key;
   int64_t train_tracks = 0;
+  bool refit = false;
+};
+
+NormaliserPlan plan_normaliser(const std::vector<PrepTrack>& tracks, motion::Normalizer::Kind kind,
+                               const std::string& skeleton_hash, const json& old_normalizer, const fs::path& root,
+                               const fs::path& norm_stem) {
+  NormaliserPlan plan;
+  std::string fit_key_src = motion::Normalizer::kind_name(kind) + "|" + skeleton_hash;
   for (const auto& t : tracks)
     if (t.split == "trn" && t.src.has_bvh()) {
       fit_key_src += "|" + t.key() + "=" + t.bvh_hash;
-      ++train_tracks;
+      ++plan.train_tracks;
     }
-  if (train_tracks == 0) fail(root / "trn", "no training BVH files to fit the normaliser on");
-  const std::string fit_key = fs_util::hash_bytes(fit_key_src);
-  const fs::path norm_stem = cache / kNormalizerStem;
-  const bool refit = old_normalizer.value("fit_key", "") != fit_key ||
-                     !fs::exists(with_suffix(norm_stem, ".json")) ||
-                     !fs::exists(with_suffix(norm_stem, ".center.npy")) ||
-                     !fs::exists(with_suffix(norm_stem, ".scale.npy"));
+  if (plan.train_tracks == 0) fail(root / "trn", "no training BVH files to fit the normaliser on");
+  plan.fit_key = fs_util::hash_bytes(fit_key_src);
+  plan.refit = old_normalizer.value("fit_key", "") != plan.fit_key || !fs::exists(with_suffix(norm_stem, ".json")) ||
+               !fs::exists(with_suffix(norm_stem, ".center.npy")) || !fs::exists(with_suffix(norm_stem, ".scale.npy"));
+  return plan;
+}
 
-  // ---- 2. Compute what is stale. ----
-  IndexHeader header{root.string(), options.fps, skeleton_hash, &skeleton, old_normalizer};
+// Parses the stale tracks into pose vectors, world positions and word tables, written by a
+// background writer; trn poses (cached ones too) go into the normaliser's accumulator when it is
+// refitted.
+void compute_stale(std::vector<PrepTrack>& tracks, const CorpusSkeleton& sk, double fps, const fs::path& cache,
+                   std::optional<motion::Normalizer::Accumulator>& acc, BackgroundWriter& writer, PrepareReport& report) {
+  for (auto& t : tracks) {
+    const fs::path stem = cache / stem_of(t);
+    const bool trn_motion = acc && t.split == "trn" && t.src.has_bvh();
+    if (!t.motion_stale && !t.words_stale) {
+      ++report.skipped;
+      if (trn_motion) acc->add(npy::load(with_suffix(stem, ".pose.npy")));
+      continue;
+    }
+    BackgroundWriter::Job job{&t, {}};
+    if (t.words_stale) job.files.emplace_back(with_suffix(stem, ".words.json"), words_json(t).dump() + "\n");
+    if (t.motion_stale) {
+      const motion::BvhMotion m = motion::read_bvh(t.src.bvh);
+      sk.require_same(m.skeleton, t.src.bvh);
+      if (std::abs(m.frame_time * fps - 1.0) > 1e-4)
+        fail(t.src.bvh, "Frame Time " + std::to_string(m.frame_time) + " s does not match data.fps " + std::to_string(fps));
+      if (m.num_frames == 0) fail(t.src.bvh, "no frames");
+      const torch::Tensor pose = motion::bvh_to_pose(m);                                // (F, D) float32
+      const torch::Tensor positions = motion::world_positions(m).to(torch::kFloat32);  // (F, J, 3)
+      if (acc && t.split == "trn") acc->add(pose);
+      job.files.emplace_back(with_suffix(stem, ".pose.npy"), npy::serialize(pose));
+      job.files.emplace_back(with_suffix(stem, ".positions.npy"), npy::serialize(positions));
+      t.frames = m.num_frames;
+      report.frames_processed += m.num_frames;
+    } else if (trn_motion) {
+      acc->add(npy::load(with_suffix(stem, ".pose.npy")));
+    }
+    writer.push(std::move(job));
+    ++report.processed;
+  }
+  writer.drain();
+}
+
+}  // namespace
+
+PrepareReport prepare_cache(const PrepareOptions& options, const config::Config* cfg) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (options.data_root.empty()) throw Error("prepare: no corpus given (--data or data.root)");
+  if (options.cache_dir.empty()) throw Error("prepare: no cache directory given (--out or prepare.out)");
+  if (!(options.fps > 0)) fail_config("data.fps", "must be positive");
+  const fs::path root = fs::absolute(options.data_root).lexically_normal();
+  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+  // A new cache that fails is removed whole (nothing half-made is left); an existing one keeps an
+  // index of what is consistent, marked incomplete, so the next prepare resumes.
+  std::error_code ec;
+  const bool fresh = !fs::exists(cache, ec) || fs::is_empty(cache, ec);
+
+  // 1. Check every source before writing anything; what is up to date.
+  std::vector<PrepTrack> tracks = list_tracks(root, options.splits);
+  const CorpusSkeleton sk = corpus_skeleton(tracks, root);
+  const PreviousIndex prev = read_previous(cache, sk.hash);
+  const int64_t stale = mark_stale(tracks, prev, sk, cache);
+  const fs::path norm_stem = cache / kNormalizerStem;
+  const NormaliserPlan norm = plan_normaliser(tracks, options.normalizer, sk.hash, prev.normalizer, root, norm_stem);
+
+  // 2. Compute what is stale.
+  IndexHeader header{root.string(), options.fps, sk.hash, &sk.skeleton, prev.normalizer};
   std::vector<const PrepTrack*> consistent;  // tracks whose cache files match their sources
   for (const auto& t : tracks)
     if (!t.motion_stale && !t.words_stale) consistent.push_back(&t);
   // A run interrupted from here on leaves an index that lists only what is consistent.
-  if (stale > 0 && old_index) write_index(cache, header, consistent, false);
+  if (stale > 0 && prev.index) write_index(cache, header, consistent, false);
 
   PrepareReport report;
   std::optional<motion::Normalizer::Accumulator> acc;
-  if (refit) acc.emplace(options.normalizer, motion::PoseLayout::from(skeleton).dim());
+  if (norm.refit) acc.emplace(options.normalizer, motion::PoseLayout::from(sk.skeleton).dim());
   BackgroundWriter writer(2);
   try {
-    for (auto& t : tracks) {
-      if (!t.motion_stale && !t.words_stale) {
-        ++report.skipped;
-        if (acc && t.split == "trn" && t.src.has_bvh()) acc->add(npy::load(cache / (stem_of(t) + ".pose.npy")));
-        continue;
-      }
-      const fs::path stem = cache / stem_of(t);
-      BackgroundWriter::Job job{&t, {}};
-      if (t.words_stale) job.files.emplace_back(with_suffix(stem, ".words.json"), words_json(t).dump() + "\n");
-      if (t.motion_stale) {
-        const motion::BvhMotion m = motion::read_bvh(t.src.bvh);
-        if (!m.skeleton.same_as(skeleton))
-          fail(t.src.bvh, "skeleton differs from " + first_bvh->src.bvh.string() + ": " +
-                              skeleton_difference(skeleton, m.skeleton));
-        if (std::abs(m.frame_time * options.fps - 1.0) > 1e-4)
-          fail(t.src.bvh, "Frame Time " + std::to_string(m.frame_time) + " s does not match data.fps " +
-                              std::to_string(options.fps));
-        if (m.num_frames == 0) fail(t.src.bvh, "no frames");
-        const torch::Tensor pose = motion::bvh_to_pose(m);                                    // (F, D) float32
-        const torch::Tensor positions = motion::world_positions(m).to(torch::kFloat32);  // (F, J, 3)
-        if (acc && t.split == "trn") acc->add(pose);
-        job.files.emplace_back(with_suffix(stem, ".pose.npy"), npy::serialize(pose));
-        job.files.emplace_back(with_suffix(stem, ".positions.npy"), npy::serialize(positions));
-        t.frames = m.num_frames;
-        report.frames_processed += m.num_frames;
-      } else if (acc && t.split == "trn" && t.src.has_bvh()) {
-        acc->add(npy::load(with_suffix(stem, ".pose.npy")));
-      }
-      writer.push(std::move(job));
-      ++report.processed;
-    }
-    writer.drain();
+    compute_stale(tracks, sk, options.fps, cache, acc, writer, report);
   } catch (...) {
     writer.drain_quietly();
     if (fresh) {
@@ -420,37 +450,29 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
     throw;
   }
 
-  // ---- 3. Normaliser, skeleton, config, and the index last. ----
+  // 3. Normaliser, skeleton, config, and the index last.
   if (acc) {
     const motion::Normalizer n = acc->finish();
     n.save(norm_stem);
     report.normalizer_fitted = true;
     header.normalizer = {{"kind", motion::Normalizer::kind_name(options.normalizer)},
                          {"stem", kNormalizerStem},
-                         {"fit_key", fit_key},
+                         {"fit_key", norm.fit_key},
                          {"fitted_on", "trn, both roles"},
-                         {"tracks", train_tracks}};
+                         {"tracks", norm.train_tracks}};
   }
   const fs::path sk_path = cache / kSkeletonFile;
-  if (!fs::exists(sk_path) || fs_util::hash_file(sk_path) != skeleton_hash)
-    fs_util::write_file_atomic(sk_path, skeleton_text);
+  if (!fs::exists(sk_path) || fs_util::hash_file(sk_path) != sk.hash) fs_util::write_file_atomic(sk_path, sk.text);
   if (cfg) cfg->save(cache / "config.yaml");
   std::vector<const PrepTrack*> all;
   for (const auto& t : tracks) all.push_back(&t);
   write_index(cache, header, all, true);
 
-  // Outputs of tracks no longer in the corpus.
-  std::set<std::string> live;
+  // 4. Outputs of tracks no longer in the corpus.
+  std::set<std::string> live, old_keys;
   for (const auto& t : tracks) live.insert(t.key());
-  for (const auto& [key, o] : old) {
-    if (live.count(key)) continue;
-    const auto a = key.find('/'), b = key.rfind('/');
-    const std::string role = key.substr(b + 1);
-    if (role != role_name(Role::MainAgent) && role != role_name(Role::Interlocutor)) continue;
-    const fs::path stem = cache / (key.substr(0, a) + "/" + key.substr(a + 1, b - a - 1) + "_" + role);
-    std::error_code ec;
-    for (const char* s : {".pose.npy", ".positions.npy", ".words.json"}) fs::remove(with_suffix(stem, s), ec);
-  }
+  for (const auto& [key, o] : prev.tracks) old_keys.insert(key);
+  remove_dropped_tracks(cache, old_keys, live, {".pose.npy", ".positions.npy", ".words.json"});
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
@@ -461,7 +483,7 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
 MotionCache MotionCache::open(const fs::path& dir) {
   const fs::path ipath = dir / "index.json";
   if (!fs::exists(ipath)) fail(dir, "no motion cache here (index.json missing): run `llanim prepare`");
-  const json j = read_json(ipath);
+  const json j = read_json_file(ipath);
   if (j.value("format", "") != kFormat || j.value("version", 0) != kVersion)
     fail(ipath, std::string("not a motion cache index of version ") + std::to_string(kVersion));
   if (!j.value("complete", false))
@@ -472,12 +494,10 @@ MotionCache MotionCache::open(const fs::path& dir) {
     c.fps_ = j.at("fps").get<double>();
     for (const auto& e : j.at("tracks")) {
       Entry x;
-      x.split = e.at("split").get<std::string>();
-      x.prefix = e.at("prefix").get<std::string>();
-      for (const std::string* name : {&x.split, &x.prefix})
-        if (const std::string why = clip_name_problem(*name); !why.empty())
-          fail(ipath, "track name '" + *name + "' " + why);
-      x.role = parse_role(e.at("role").get<std::string>(), ipath);
+      TrackId id = read_track_id(e, ipath);
+      x.split = std::move(id.split);
+      x.prefix = std::move(id.prefix);
+      x.role = id.role;
       x.speaker_id = e.at("speaker_id").get<int64_t>();
       x.has_fingers = e.at("has_fingers").get<bool>();
       if (e.at("bvh").is_string()) x.bvh = e.at("bvh").get<std::string>();
@@ -517,7 +537,7 @@ torch::Tensor MotionCache::positions(const Entry& e) const {
 
 std::vector<Word> MotionCache::words(const Entry& e) const {
   const fs::path p = dir_ / (track_stem(e.split, e.prefix, e.role) + ".words.json");
-  const json j = read_json(p);
+  const json j = read_json_file(p);
   std::vector<Word> out;
   try {
     for (const auto& w : j.at("words")) out.push_back({w.at(0).get<double>(), w.at(1).get<double>(), w.at(2).get<std::string>()});

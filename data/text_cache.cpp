@@ -13,6 +13,7 @@
 #include "core/util/duration.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 #include "core/util/npy.h"
 #include "data/tsv.h"
 
@@ -64,14 +65,27 @@ torch::Tensor expand_words_to_frames(const std::vector<double>& starts, const st
 TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
   const fs::path ipath = dir / "text_index.json";
   if (!fs::exists(ipath)) fail(dir, "no text feature cache here (text_index.json missing): run `llanim embed-text`");
-  json j;
+  const json j = read_json_file(ipath);
   try {
-    j = json::parse(fs_util::read_file(ipath));
     TextFeatureCache c;
     c.dir_ = dir;
+    c.index_path_ = ipath;
     c.dim_ = j.at("dim").get<int64_t>();
     for (auto it = j.at("tracks").begin(); it != j.at("tracks").end(); ++it)
       c.n_words_[it.key()] = it.value().at("n_words").get<int64_t>();
+    Provenance& p = c.provenance_;
+    // Absent records leave the fields empty: `animate` then says what it cannot check.
+    const json model = j.value("model", json::object()), tokenizer = j.value("tokenizer", json::object());
+    p.model = model.value("path", "");
+    p.model_fingerprint = model.value("fingerprint", "");
+    p.tokenizer = tokenizer.value("path", "");
+    p.tokenizer_hash = tokenizer.value("hash", "");
+    const json settings = j.value("settings", json::object());
+    if (!settings.is_object()) fail(ipath, "bad text index: \"settings\" is not an object");
+    if (settings.contains("layer")) p.layer = settings["layer"].get<int64_t>();
+    if (settings.contains("window")) p.window = settings["window"].get<int64_t>();
+    if (settings.contains("window_overlap")) p.window_overlap = settings["window_overlap"].get<double>();
+    if (j.contains("key")) p.key = j["key"].get<std::string>();
     return c;
   } catch (const json::exception& e) {
     fail(ipath, std::string("bad text index: ") + e.what());
@@ -95,7 +109,7 @@ WordEmbeddings TextFeatureCache::words(const std::string& split, const std::stri
   WordEmbeddings w;
   const fs::path table = with_suffix(dir_, stem, ".text.json");
   try {
-    for (const auto& e : json::parse(fs_util::read_file(table))) {
+    for (const auto& e : read_json_file(table)) {
       w.starts.push_back(e.at("start").get<double>());
       w.ends.push_back(e.at("end").get<double>());
     }
@@ -199,12 +213,12 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   json index = {{"version", kIndexVersion}, {"tracks", json::object()}};
   if (fs::exists(ipath)) {
     try {
-      const json old = json::parse(fs_util::read_file(ipath));
+      const json old = read_json_file(ipath);
       if (old.value("version", 0) == kIndexVersion && old.value("key", "") == key && old.contains("tracks"))
         index["tracks"] = old["tracks"];
       else
         spdlog::info("embed-text: model, tokenizer or settings changed: recomputing every track");
-    } catch (const json::exception&) {
+    } catch (const std::exception&) {   // unreadable, not JSON, or fields of other types
       spdlog::warn("embed-text: unreadable {}: recomputing every track", ipath.string());
     }
   }

@@ -19,6 +19,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -58,10 +59,24 @@ class TextFeatureCache {
   // "<split>/<prefix>_<role>" of every cached track.
   std::vector<std::string> tracks() const;
 
+  // What the features were made with (text_index.json "model", "tokenizer", "settings", "key";
+  // docs/formats.md "Cache indexes"), so that a new transcript can be embedded the same way
+  // (`llanim animate`).
+  struct Provenance {
+    fs::path model, tokenizer;                   // absolute paths when embed-text ran
+    std::string model_fingerprint, tokenizer_hash;
+    std::string key;                             // TextEmbedder::key(); empty in older indexes
+    std::optional<int64_t> layer, window;        // llm.layer, the window used; unset when not recorded
+    std::optional<double> window_overlap;
+  };
+  const Provenance& provenance() const { return provenance_; }
+  const fs::path& index_path() const { return index_path_; }
+
  private:
-  fs::path dir_;
+  fs::path dir_, index_path_;
   int64_t dim_ = 0;
   std::map<std::string, int64_t> n_words_;
+  Provenance provenance_;
 };
 
 struct EmbedTextOptions {

@@ -31,8 +31,8 @@ BeatSettings BeatSettings::from_config(const config::Config& cfg, BeatVariant va
   s.variant = variant;
   s.sigma = cfg.get_double(b + "sigma");
   s.joints = cfg.get_strings(b + "joints");
-  if (s.sigma <= 0) throw Error("evaluate.beat.sigma must be positive");
-  if (s.joints.empty()) throw Error("evaluate.beat.joints must name at least one joint");
+  if (s.sigma <= 0) fail_config("evaluate.beat.sigma", "must be positive");
+  if (s.joints.empty()) fail_config("evaluate.beat.joints", "must name at least one joint");
   s.resample_quality = parse_resample_quality(cfg.get_string(b + "resample_quality"));
   s.spectral.n_fft = static_cast<int>(cfg.get_int(b + "n_fft"));
   s.spectral.hop_length = static_cast<int>(cfg.get_int(b + "hop_length"));

@@ -185,7 +185,7 @@ Plan plan_evaluation(const EvaluateOptions& opt) {
   const auto fd_listed = cfg.get_strings("evaluate.fd.joints");
   p.boot_samples = cfg.get_int("evaluate.bootstrap.samples");
   p.boot_seed = static_cast<uint64_t>(cfg.get_int("evaluate.bootstrap.seed"));
-  if (p.boot_samples < 0) throw Error("evaluate.bootstrap.samples must be >= 0");
+  if (p.boot_samples < 0) fail_config("evaluate.bootstrap.samples", "must be >= 0");
   p.fig_start = cfg.get_double("evaluate.figure.start");
   p.fig_seconds = cfg.get_double("evaluate.figure.seconds");
   p.fig_joint = cfg.get_string("evaluate.figure.joint");

@@ -43,8 +43,11 @@ FgdEncoderImpl::FgdEncoderImpl(int64_t pose_dim_, int64_t n_frames_)
 }
 
 torch::Tensor FgdEncoderImpl::forward(const torch::Tensor& poses) {
-  TORCH_CHECK(poses.dim() == 3 && poses.size(1) == n_frames && poses.size(2) == pose_dim,
-              "FGD encoder expects (B, ", n_frames, ", ", pose_dim, "), got ", poses.sizes());
+  if (poses.dim() != 3 || poses.size(1) != n_frames || poses.size(2) != pose_dim) {
+    std::ostringstream os;
+    os << "FGD encoder expects (B, " << n_frames << ", " << pose_dim << "), got " << poses.sizes();
+    throw Error(os.str());
+  }
   auto out = net->forward(poses.transpose(1, 2));  // (B, pose_dim, T): channels are the dims
   return out_net->forward(out.flatten(1));
 }

@@ -78,7 +78,7 @@ FgdTrainReport train_fgd_autoencoder(const FgdTrainOptions& o, const std::filesy
                                      const std::function<void(int64_t, double)>& progress) {
   const auto t0 = std::chrono::steady_clock::now();
   if (FgdEncoderImpl::conv_output_frames(o.n_frames) <= 0)
-    throw Error("evaluate.train_fgd.n_frames " + std::to_string(o.n_frames) + " is too short for the encoder");
+    fail_config("evaluate.train_fgd.n_frames", std::to_string(o.n_frames) + " is too short for the encoder");
   const auto cache = data::MotionCache::open(o.cache);
   FgdTrainReport rep;
   rep.joints = resolve_joint_set(o.joint_set, o.joints, cache.skeleton(), "evaluate.train_fgd");

@@ -11,6 +11,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/median.h"
+#include "core/util/json_file.h"
 #include "eval/beat_alignment.h"
 
 namespace llanim::eval {
@@ -93,17 +94,12 @@ SemanticSettings SemanticSettings::from_config(const config::Config& cfg) {
   s.wrists = pair_of(cfg, j + "wrists");
   s.hands = pair_of(cfg, j + "hands");
   if (s.before < 0 || s.after < 0 || s.context <= 0 || s.min_hold < 0 || s.oscillation_window <= 0)
-    throw Error("evaluate.semantic: before/after/min_hold must be >= 0, context and oscillation_window > 0");
+    fail_config("evaluate.semantic", "before/after/min_hold must be >= 0, context and oscillation_window > 0");
   return s;
 }
 
 SemanticManifest SemanticManifest::load(const std::filesystem::path& path) {
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(fs_util::read_file(path));
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
+  const nlohmann::json j = read_json_file(path);
   if (!j.is_object() || !j.contains("clips") || !j["clips"].is_array() || !j.contains("lexicon"))
     fail(path, "not a `llanim synth` manifest (no clips / lexicon)");
   SemanticManifest m;

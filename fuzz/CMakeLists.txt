@@ -35,7 +35,7 @@ add_custom_command(
 
 # The readers and what they need, instrumented for coverage and the sanitizers.
 add_library(llanim_readers STATIC
-  ${ROOT}/core/util/error.cpp ${ROOT}/core/util/fs.cpp ${ROOT}/core/util/npy.cpp
+  ${ROOT}/core/util/error.cpp ${ROOT}/core/util/fs.cpp ${ROOT}/core/util/json_file.cpp ${ROOT}/core/util/npy.cpp
   ${ROOT}/core/config/config.cpp ${DEFAULTS_CPP}
   ${ROOT}/core/motion/bvh.cpp ${ROOT}/core/motion/skeleton.cpp ${ROOT}/core/motion/rotations.cpp
   ${ROOT}/core/motion/forward_kinematics.cpp
@@ -52,7 +52,8 @@ target_link_libraries(llanim_readers PUBLIC ${TORCH_LIBRARIES} yaml-cpp spdlog::
 
 set(LLANIM_FUZZ_TARGETS bvh tsv metadata config npy safetensors gguf llama2c torch_pickle wav study)
 foreach(t ${LLANIM_FUZZ_TARGETS})
-  add_executable(fuzz_${t} ${CMAKE_SOURCE_DIR}/fuzz_${t}.cpp)
+  # The sanitizer runtime options and leak suppressions of the sanitizer build, shared.
+  add_executable(fuzz_${t} ${CMAKE_SOURCE_DIR}/fuzz_${t}.cpp ${ROOT}/apps/sanitizer_options.cpp)
   target_compile_options(fuzz_${t} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer ${SANITIZE})
   target_link_libraries(fuzz_${t} PRIVATE llanim_readers)

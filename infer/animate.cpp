@@ -9,7 +9,6 @@
 #include <map>
 #include <optional>
 
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 
 #include "core/audio/audio_io.h"
@@ -28,6 +27,7 @@
 #include "core/util/system_info.h"
 #include "data/audio_cache.h"
 #include "data/motion_cache.h"
+#include "data/text_cache.h"
 #include "data/word_transcript.h"
 #include "infer/generator.h"
 #include "train/stream_iterator.h"
@@ -44,7 +44,6 @@ using train::SpeakerTrack;
 
 namespace {
 
-using json = nlohmann::json;
 using clock_type = std::chrono::steady_clock;
 
 double since(clock_type::time_point t) { return std::chrono::duration<double>(clock_type::now() - t).count(); }
@@ -53,25 +52,6 @@ std::string fmt(const char* f, double v) {
   char buf[64];
   std::snprintf(buf, sizeof buf, f, v);
   return buf;
-}
-
-json read_index(const fs::path& path, const std::string& made_by) {
-  if (!fs::exists(path)) fail(path, "missing: the run's features were not made with " + made_by);
-  try {
-    return json::parse(fs_util::read_file(path));
-  } catch (const json::exception& e) {
-    fail(path, std::string("unreadable index: ") + e.what());
-  }
-}
-
-// A field read from an index: a missing key or a wrong type is an error naming the index.
-template <class F>
-auto index_field(const fs::path& path, F&& read) -> decltype(read()) {
-  try {
-    return read();
-  } catch (const json::exception& e) {
-    fail(path, std::string("malformed index: ") + e.what());
-  }
 }
 
 // Speaker ids (metadata.csv's) seen in training, with their frame counts (both roles of the trn split).
@@ -139,22 +119,20 @@ std::vector<float> fit_samples(std::vector<float> x, int64_t frames, double fps)
 class RunAudioEncoder {
  public:
   RunAudioEncoder(const config::Config& cfg, const fs::path& cache_dir, double fps) {
-    index_path_ = cache_dir / "audio_index.json";
-    const json index = read_index(index_path_, "`llanim embed-audio`");
-    const json enc = index_field(index_path_, [&] { return index.at("encoder"); });
-    spec_text_ = index_field(index_path_, [&] { return enc.value("id", std::string("builtin")); });
+    const auto cache = data::AudioFeatureCache::open(cache_dir);
+    const fs::path index = cache.index_path();
+    spec_text_ = cache.encoder();
     options_ = data::EmbedAudioOptions::from_config(cfg);
     options_.encoder = data::AudioEncoderSpec::parse(spec_text_);
     options_.fps = fps;
-    dim_ = index_field(index_path_, [&] { return enc.value("dim", int64_t{0}); });
+    dim_ = cache.dim();
     if (options_.encoder.kind == data::AudioEncoderSpec::Kind::PaseNpy) return;
     if (options_.encoder.kind == data::AudioEncoderSpec::Kind::TorchScript && !fs::exists(options_.encoder.path))
-      fail(options_.encoder.path, "the run's TorchScript audio encoder (recorded in " + index_path_.string() + ") is missing");
-    const std::string hash = data::audio_encoder_hash(options_);
-    if (hash != index_field(index_path_, [&] { return enc.value("hash", std::string()); }))
-      fail(index_path_, "the run's audio features were computed with other encoder settings (" +
-                            enc.value("settings", json::object()).dump() + ") than its config gives; animate would "
-                            "compute different features (fix the run's config.yaml audio section or pass --set audio.*)");
+      fail(options_.encoder.path, "the run's TorchScript audio encoder (recorded in " + index.string() + ") is missing");
+    if (data::audio_encoder_hash(options_) != cache.encoder_hash())
+      fail(index, "the run's audio features were computed with other encoder settings (" + cache.encoder_settings() +
+                      ") than its config gives; animate would compute different features (fix the run's config.yaml "
+                      "audio section or pass --set audio.*)");
     if (options_.encoder.kind == data::AudioEncoderSpec::Kind::Builtin)
       builtin_.emplace(options_.builtin, fps);
     else
@@ -185,13 +163,159 @@ class RunAudioEncoder {
   }
 
  private:
-  fs::path index_path_;
   std::string spec_text_;
   data::EmbedAudioOptions options_;
   int64_t dim_ = 0;
   std::optional<audio::BuiltinEncoder> builtin_;
   std::optional<audio::TorchScriptEncoder> script_;
 };
+
+// The recording's inputs, all checked before the expensive work: transcripts, WAV lengths, the
+// frame count.
+struct Recording {
+  std::vector<data::Word> words, interlocutor_words;
+  int64_t frames = 0;
+};
+
+Recording read_recording(const AnimateRequest& req, const config::Config& cfg, double fps) {
+  data::TranscriptCheck tcheck;
+  tcheck.max_overlap = cfg.get_double("animate.max_overlap");
+  const double end_tolerance = cfg.get_double("animate.end_tolerance");
+  Recording r;
+  r.words = data::read_word_transcript(req.transcript, tcheck);
+  if (!req.interlocutor_transcript.empty())
+    r.interlocutor_words = data::read_word_transcript(req.interlocutor_transcript, tcheck);
+  const audio::AudioInfo main_info = audio::read_audio_info(req.wav);
+  r.frames = audio::frames_for_duration(main_info.frames, main_info.sample_rate, fps);
+  if (r.frames < 1) fail(req.wav, "too short: no motion frame at " + fmt("%g", fps) + " fps");
+  check_covers(req.wav, main_info.seconds(), req.transcript, r.words, end_tolerance);
+  if (!req.interlocutor_wav.empty()) {
+    const audio::AudioInfo ii = audio::read_audio_info(req.interlocutor_wav);
+    if (!r.interlocutor_words.empty())
+      check_covers(req.interlocutor_wav, ii.seconds(), req.interlocutor_transcript, r.interlocutor_words, end_tolerance);
+  }
+  return r;
+}
+
+// Audio features of both speakers, encoded as the run's audio cache was (or imported files).
+void add_audio_features(const AnimateRequest& req, const config::Config& cfg, const DataSources& sources, double fps,
+                        GenerationClip& clip) {
+  const int64_t N = clip.frames;
+  const RunAudioEncoder enc(cfg, sources.audio_cache, fps);
+  const std::string reference = "the recording (" + req.wav.string() + ", " + std::to_string(N) + " frames)";
+  if (enc.imported() && req.audio_features.empty())
+    throw Error(req.run_dir.string() + ": the run was trained on imported audio features (" + enc.spec() +
+                "); give --audio-features FILE.npy ((frames, D), e.g. PASE+ from scripts/extract_pase_plus.py)");
+  if (!req.audio_features.empty()) {
+    clip.main.audio = enc.imported_features(req.audio_features, N, reference);
+  } else {
+    const auto a = audio::read_audio_16k(req.wav, enc.quality());
+    clip.main.audio = enc.encode(fit_samples(a.samples, N, fps), N, req.wav.string());
+  }
+  if (!req.interlocutor_audio_features.empty()) {
+    clip.interlocutor.audio = enc.imported_features(req.interlocutor_audio_features, N, reference);
+  } else if (enc.imported()) {
+    throw Error(req.run_dir.string() + ": the run was trained on imported audio features (" + enc.spec() +
+                "); the interlocutor needs --interlocutor-audio-features FILE.npy as well (of silence, "
+                "when there is no interlocutor)");
+  } else {
+    std::vector<float> samples;
+    if (!req.interlocutor_wav.empty()) samples = audio::read_audio_16k(req.interlocutor_wav, enc.quality()).samples;
+    const std::string name = req.interlocutor_wav.empty() ? "silence" : req.interlocutor_wav.string();
+    clip.interlocutor.audio = enc.encode(fit_samples(std::move(samples), N, fps), N, name);
+  }
+}
+
+// The run's text model and tokenizer as its text cache recorded them (--model / --tokenizer when
+// they moved), checked to be the ones the features were made with.
+llm::TextEmbedder run_text_embedder(const AnimateRequest& req, const config::Config& cfg, const fs::path& text_cache) {
+  const auto cache = data::TextFeatureCache::open(text_cache);
+  const auto& rec = cache.provenance();
+  const fs::path& index_path = cache.index_path();
+  const fs::path model_path = !req.model.empty() ? req.model : rec.model;
+  if (model_path.empty() || !fs::exists(model_path))
+    fail(model_path.empty() ? index_path : model_path,
+         "the run's text model is not there (recorded in " + index_path.string() + "); give --model PATH");
+  fs::path tok_path = !req.tokenizer.empty() ? req.tokenizer : rec.tokenizer;
+  if (!req.model.empty() && req.tokenizer.empty()) {
+    const fs::path beside = llm::default_tokenizer_for(req.model);
+    if (!beside.empty()) tok_path = beside;
+  }
+  if (tok_path.empty() || !fs::exists(tok_path))
+    fail(tok_path.empty() ? index_path : tok_path, "the run's tokenizer is not there; give --tokenizer PATH");
+  const auto model = llm::LlamaModel::open(model_path, llm::LlamaOptions::from_config(cfg));
+  if (model->checkpoint().fingerprint() != rec.model_fingerprint)
+    fail(model_path, "is not the model the run's text features were made with (fingerprint " +
+                         model->checkpoint().fingerprint() + ", the run's " + rec.model_fingerprint + ", " +
+                         index_path.string() + ")");
+  llm::Tokenizer tokenizer = llm::Tokenizer::load(tok_path);
+  if (tokenizer.hash() != rec.tokenizer_hash)
+    fail(tok_path, "is not the tokenizer the run's text features were made with (" + index_path.string() + ")");
+  llm::TextEmbedOptions topt = llm::TextEmbedOptions::from_config(cfg);
+  topt.layer = rec.layer.value_or(topt.layer);
+  topt.window = rec.window.value_or(topt.window);
+  topt.window_overlap = rec.window_overlap.value_or(topt.window_overlap);
+  llm::TextEmbedder embedder(model, std::move(tokenizer), topt);
+  if (!rec.key.empty() && embedder.key() != rec.key)
+    fail(index_path, "the text feature settings of the run's cache do not match the model (key " + embedder.key() + ")");
+  return embedder;
+}
+
+// Says what the text model's pass will cost before it runs: products at a measured fraction of
+// this machine's matrix peak, plus reading the weights once (layer by layer for models above
+// llm.resident_mb).
+void announce_text_cost(const llm::TextEmbedder& embedder, int64_t tokens, const std::function<void(const std::string&)>& say) {
+  const llm::LlamaModel& model = embedder.model();
+  const auto& lc = model.config();
+  const std::string model_path = model.checkpoint().path().string();
+  const double flops = lc.flops_per_token(std::min<int64_t>(tokens, embedder.window())) * static_cast<double>(tokens);
+  const double bytes = static_cast<double>(model.checkpoint().stored_bytes());
+  if (flops > 1e10) {
+    const double peak = sysinfo::measure_matmul_gflops(512, 1024, 1024);
+    // Reading and converting bf16 weights ran at about 0.15 GB/s here (`llanim bench llm`: 2.7 s per
+    // 0.4 GB layer, page-fault bound).
+    const double est = flops / (0.6 * peak * 1e9) + bytes / 0.15e9;
+    say("animate: text model " + model_path + " (" + lc.describe() + ", " + fmt("%.1f", bytes / 1e9) + " GB): " +
+        std::to_string(tokens) + " tokens, " + fmt("%.1f", flops / 1e12) + " TFLOP; estimate about " + fmt("%.0f", est) +
+        " s on this machine (" + fmt("%.0f", peak) + " GFLOP/s measured peak at 60%, plus reading the weights at "
+        "~0.15 GB/s)");
+  } else {
+    say("animate: text model " + model_path + " (" + lc.describe() + "): " + std::to_string(tokens) + " tokens, " +
+        fmt("%.2f", flops / 1e9) + " GFLOP: well under a second");
+  }
+}
+
+// Text features of both transcripts with the run's LLM, expanded to the clip's frames as in training.
+void add_text_features(const AnimateRequest& req, const config::Config& cfg, const DataSources& sources, double fps,
+                       const Recording& rec, GenerationClip& clip, AnimateReport& report,
+                       const std::function<void(const std::string&)>& say) {
+  const llm::TextEmbedder embedder = run_text_embedder(req, cfg, sources.text_cache);
+  auto texts = [](const std::vector<data::Word>& ws) {
+    std::vector<std::string> t;
+    for (const auto& w : ws) t.push_back(w.text);
+    return t;
+  };
+  std::vector<llm::WordAlignment> aligned;
+  aligned.push_back(llm::align_words(embedder.tokenizer(), texts(rec.words)));
+  if (!rec.interlocutor_words.empty())
+    aligned.push_back(llm::align_words(embedder.tokenizer(), texts(rec.interlocutor_words)));
+  int64_t tokens = 0;
+  for (const auto& a : aligned) tokens += static_cast<int64_t>(a.ids.size()) + 1;
+  report.tokens = tokens;
+  announce_text_cost(embedder, tokens, say);
+  const auto states = embedder.word_states(aligned);
+  auto track_text = [&](SpeakerTrack& t, const std::vector<data::Word>& ws, const torch::Tensor* emb) {
+    std::vector<double> starts, ends;
+    for (const auto& w : ws) {
+      starts.push_back(w.start);
+      ends.push_back(w.end);
+    }
+    t.text_words = emb ? emb->to(torch::kFloat16) : torch::zeros({0, embedder.dim()}, torch::kFloat16);
+    t.frame_word = frame_word_index(starts, ends, clip.frames, fps);
+  };
+  track_text(clip.main, rec.words, &states[0]);
+  track_text(clip.interlocutor, rec.interlocutor_words, rec.interlocutor_words.empty() ? nullptr : &states[1]);
+}
 
 }  // namespace
 
@@ -226,158 +350,34 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());
   locate_run_caches(sources, req.run_dir, /*need_motion=*/false);
   load_run_standardisation(sources, cfg, req.run_dir);
-  data::TranscriptCheck tcheck;
-  tcheck.max_overlap = cfg.get_double("animate.max_overlap");
-  const double end_tolerance = cfg.get_double("animate.end_tolerance");
 
-  // 2. Inputs: transcripts, WAV lengths, frame count, speakers. Everything is checked before the
-  //    expensive work.
-  const auto words = data::read_word_transcript(req.transcript, tcheck);
-  std::vector<data::Word> inter_words;
-  if (!req.interlocutor_transcript.empty()) inter_words = data::read_word_transcript(req.interlocutor_transcript, tcheck);
-  const audio::AudioInfo main_info = audio::read_audio_info(req.wav);
-  const int64_t N = audio::frames_for_duration(main_info.frames, main_info.sample_rate, fps);
-  if (N < 1) fail(req.wav, "too short: no motion frame at " + fmt("%g", fps) + " fps");
-  check_covers(req.wav, main_info.seconds(), req.transcript, words, end_tolerance);
-  if (!req.interlocutor_wav.empty()) {
-    const audio::AudioInfo ii = audio::read_audio_info(req.interlocutor_wav);
-    if (!inter_words.empty()) check_covers(req.interlocutor_wav, ii.seconds(), req.interlocutor_transcript, inter_words, end_tolerance);
-  }
+  // 2. Inputs and speakers, checked before the expensive work.
+  const Recording rec = read_recording(req, cfg, fps);
   const SpeakerTable speakers = training_speakers(sources, mcfg.n_speakers);
   AnimateReport report;
-  report.frames = N;
-  report.words = static_cast<int64_t>(words.size());
-  report.interlocutor_words = static_cast<int64_t>(inter_words.size());
+  report.frames = rec.frames;
+  report.words = static_cast<int64_t>(rec.words.size());
+  report.interlocutor_words = static_cast<int64_t>(rec.interlocutor_words.size());
   report.speaker = speakers.pick(req.speaker, std::nullopt, "--speaker");
   report.interlocutor_speaker = speakers.pick(req.interlocutor_speaker, report.speaker, "--interlocutor-speaker");
 
   GenerationClip clip;
   clip.prefix = req.out.stem().string();
-  clip.frames = N;
+  clip.frames = rec.frames;
   // The model's embedding index of a metadata id (docs/data.md "Speaker ids").
   clip.main.speaker = report.speaker - sources.speaker_id_offset;
   clip.interlocutor.speaker = report.interlocutor_speaker - sources.speaker_id_offset;
 
-  // 3. Audio features.
+  // 3. Audio features, as the run's audio cache computed them.
   if (mcfg.uses_audio()) {
     const auto t0 = clock_type::now();
-    const RunAudioEncoder enc(cfg, sources.audio_cache, fps);
-    const std::string reference = "the recording (" + req.wav.string() + ", " + std::to_string(N) + " frames)";
-    if (enc.imported() && req.audio_features.empty())
-      throw Error(req.run_dir.string() + ": the run was trained on imported audio features (" + enc.spec() +
-                  "); give --audio-features FILE.npy ((frames, D), e.g. PASE+ from scripts/extract_pase_plus.py)");
-    if (!req.audio_features.empty()) {
-      clip.main.audio = enc.imported_features(req.audio_features, N, reference);
-    } else {
-      const auto a = audio::read_audio_16k(req.wav, enc.quality());
-      clip.main.audio = enc.encode(fit_samples(a.samples, N, fps), N, req.wav.string());
-    }
-    if (!req.interlocutor_audio_features.empty()) {
-      clip.interlocutor.audio = enc.imported_features(req.interlocutor_audio_features, N, reference);
-    } else if (enc.imported()) {
-      throw Error(req.run_dir.string() + ": the run was trained on imported audio features (" + enc.spec() +
-                  "); the interlocutor needs --interlocutor-audio-features FILE.npy as well (of silence, "
-                  "when there is no interlocutor)");
-    } else {
-      std::vector<float> samples;
-      if (!req.interlocutor_wav.empty()) samples = audio::read_audio_16k(req.interlocutor_wav, enc.quality()).samples;
-      const std::string name = req.interlocutor_wav.empty() ? "silence" : req.interlocutor_wav.string();
-      clip.interlocutor.audio = enc.encode(fit_samples(std::move(samples), N, fps), N, name);
-    }
+    add_audio_features(req, cfg, sources, fps, clip);
     report.seconds_audio = since(t0);
   }
-
   // 4. Text features with the run's LLM.
   if (mcfg.uses_text()) {
     const auto t0 = clock_type::now();
-    const fs::path index_path = sources.text_cache / "text_index.json";
-    const json index = read_index(index_path, "`llanim embed-text`");
-    struct {
-      std::string model_path, fingerprint, tokenizer_path, tokenizer_hash, key;
-      json settings;
-    } rec;
-    index_field(index_path, [&] {
-      rec.model_path = index.at("model").value("path", "");
-      rec.fingerprint = index.at("model").value("fingerprint", "");
-      rec.tokenizer_path = index.at("tokenizer").value("path", "");
-      rec.tokenizer_hash = index.at("tokenizer").value("hash", "");
-      rec.settings = index.at("settings");
-      if (!rec.settings.is_object()) fail(index_path, "malformed index: \"settings\" is not an object");
-      if (index.contains("key")) rec.key = index["key"].get<std::string>();
-      return 0;
-    });
-    const fs::path model_path = !req.model.empty() ? req.model : fs::path(rec.model_path);
-    if (model_path.empty() || !fs::exists(model_path))
-      fail(model_path.empty() ? index_path : model_path,
-           "the run's text model is not there (recorded in " + index_path.string() + "); give --model PATH");
-    fs::path tok_path = !req.tokenizer.empty() ? req.tokenizer : fs::path(rec.tokenizer_path);
-    if (!req.model.empty() && req.tokenizer.empty()) {
-      const fs::path beside = llm::default_tokenizer_for(req.model);
-      if (!beside.empty()) tok_path = beside;
-    }
-    if (tok_path.empty() || !fs::exists(tok_path))
-      fail(tok_path.empty() ? index_path : tok_path, "the run's tokenizer is not there; give --tokenizer PATH");
-    const auto model = llm::LlamaModel::open(model_path, llm::LlamaOptions::from_config(cfg));
-    const std::string& want_fp = rec.fingerprint;
-    if (model->checkpoint().fingerprint() != want_fp)
-      fail(model_path, "is not the model the run's text features were made with (fingerprint " +
-                           model->checkpoint().fingerprint() + ", the run's " + want_fp + ", " + index_path.string() + ")");
-    llm::Tokenizer tokenizer = llm::Tokenizer::load(tok_path);
-    const std::string& want_tok = rec.tokenizer_hash;
-    if (tokenizer.hash() != want_tok)
-      fail(tok_path, "is not the tokenizer the run's text features were made with (" + index_path.string() + ")");
-    llm::TextEmbedOptions topt = llm::TextEmbedOptions::from_config(cfg);
-    index_field(index_path, [&] {
-      topt.layer = rec.settings.value("layer", topt.layer);
-      topt.window = rec.settings.value("window", topt.window);
-      topt.window_overlap = rec.settings.value("window_overlap", topt.window_overlap);
-      return 0;
-    });
-    const llm::TextEmbedder embedder(model, std::move(tokenizer), topt);
-    if (!rec.key.empty() && embedder.key() != rec.key)
-      fail(index_path, "the text feature settings of the run's cache do not match the model (key " + embedder.key() + ")");
-
-    std::vector<llm::WordAlignment> aligned;
-    auto texts = [](const std::vector<data::Word>& ws) {
-      std::vector<std::string> t;
-      for (const auto& w : ws) t.push_back(w.text);
-      return t;
-    };
-    aligned.push_back(llm::align_words(embedder.tokenizer(), texts(words)));
-    if (!inter_words.empty()) aligned.push_back(llm::align_words(embedder.tokenizer(), texts(inter_words)));
-    int64_t tokens = 0;
-    for (const auto& a : aligned) tokens += static_cast<int64_t>(a.ids.size()) + 1;
-    report.tokens = tokens;
-    // The cost before the work: products at a measured fraction of this machine's matrix peak,
-    // plus reading the weights once (layer by layer for models above llm.resident_mb).
-    const auto& lc = model->config();
-    const double flops = lc.flops_per_token(std::min<int64_t>(tokens, embedder.window())) * static_cast<double>(tokens);
-    const double bytes = static_cast<double>(model->checkpoint().stored_bytes());
-    if (flops > 1e10) {
-      const double peak = sysinfo::measure_matmul_gflops(512, 1024, 1024);
-      // Reading and converting bf16 weights ran at about 0.15 GB/s here (`llanim bench llm`: 2.7 s per
-      // 0.4 GB layer, page-fault bound).
-      const double est = flops / (0.6 * peak * 1e9) + bytes / 0.15e9;
-      say("animate: text model " + model_path.string() + " (" + lc.describe() + ", " + fmt("%.1f", bytes / 1e9) +
-          " GB): " + std::to_string(tokens) + " tokens, " + fmt("%.1f", flops / 1e12) + " TFLOP; estimate about " +
-          fmt("%.0f", est) + " s on this machine (" + fmt("%.0f", peak) + " GFLOP/s measured peak at 60%, plus reading " +
-          "the weights at ~0.15 GB/s)");
-    } else {
-      say("animate: text model " + model_path.string() + " (" + lc.describe() + "): " + std::to_string(tokens) +
-          " tokens, " + fmt("%.2f", flops / 1e9) + " GFLOP: well under a second");
-    }
-    const auto states = embedder.word_states(aligned);
-    auto track_text = [&](SpeakerTrack& t, const std::vector<data::Word>& ws, const torch::Tensor* emb) {
-      std::vector<double> starts, ends;
-      for (const auto& w : ws) {
-        starts.push_back(w.start);
-        ends.push_back(w.end);
-      }
-      t.text_words = emb ? emb->to(torch::kFloat16) : torch::zeros({0, embedder.dim()}, torch::kFloat16);
-      t.frame_word = frame_word_index(starts, ends, N, fps);
-    };
-    track_text(clip.main, words, &states[0]);
-    track_text(clip.interlocutor, inter_words, inter_words.empty() ? nullptr : &states[1]);
+    add_text_features(req, cfg, sources, fps, rec, clip, report, say);
     report.seconds_text = since(t0);
   }
 

@@ -30,10 +30,11 @@ fi
 ninja -C "$BUILD" -j2 $(printf 'fuzz_%s ' "${targets[@]}") | grep -v "^\[" || true
 ninja -C "$BUILD" -j2 $(printf 'fuzz_%s ' "${targets[@]}") > /dev/null
 
-# LibTorch's OpenMP pool and LeakSanitizer: one-off allocations of the runtime are not leaks of ours.
-export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:allocator_may_return_null=1}
-export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/fuzz/lsan.supp:print_suppressions=0}
-export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+# The leak suppressions (LibTorch's one-off allocations) and the other runtime defaults are compiled
+# into every target (apps/sanitizer_options.cpp); a malformed input may ask for a huge buffer,
+# which the readers must refuse rather than the allocator abort on.
+export ASAN_OPTIONS=${ASAN_OPTIONS:-allocator_may_return_null=1}
+export LSAN_OPTIONS=${LSAN_OPTIONS:-print_suppressions=0}
 export OMP_NUM_THREADS=1
 
 status=0

@@ -71,27 +71,14 @@ TEST(WordTranscript, BadTranscriptsAreClearErrors) {
 
 // ---- The command, on a tiny trained run ----
 
-const std::string kTinyCross =
-    " --set model.variant=cross --set model.d_model=32 --set model.n_head=2 --set model.d_head=16"
-    " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
-    " --set model.mem_len=30 --set model.n_speakers=4 --set model.audio_dim=0 --set model.text_dim=0"
-    " --set train.batch=4 --set train.epochs=1 --quiet";
+const std::string kTinyCross = " --set model.variant=cross --set train.batch=4 --set train.epochs=1 --quiet";
 
 class AnimateCommand : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new testing::ScratchDir();
-    auto run = [](const std::string& args) {
-      const auto r = run_llanim("--threads 1 " + args);
-      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
-    };
-    const std::string c = corpus().string(), k = cache().string();
-    run("synth --out " + c + " --set synth.clips=4 --set synth.seconds=8 --set synth.speakers=2");
-    run("prepare --data " + c + " --out " + k);
-    run("embed-audio --data " + c + " --out " + k);
-    run("make-tiny-llm --data " + c + " --out " + (*root_ / "tiny").string());
-    run("embed-text --model " + (*root_ / "tiny").string() + " --data " + c + " --out " + k);
-    run("train --cache " + k + " --out " + run_dir().string() + kTinyCross);
+    testing::build_tiny_corpus(root_->path(), {/*clips=*/4, /*seconds=*/8, /*speakers=*/2, /*text=*/true});
+    testing::train_tiny_run(root_->path(), kTinyCross);
   }
   static void TearDownTestSuite() {
     delete root_;

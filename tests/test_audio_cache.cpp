@@ -395,7 +395,7 @@ TEST(EmbedAudioCli, EmbedsResumesAfterAFailureAndSkips) {
 
   r = testing::run_llanim(cmd + " --quiet --encoder wav2vec");
   EXPECT_EQ(r.status, 1);
-  EXPECT_NE(r.output.find("llanim: error: audio.encoder: unknown encoder 'wav2vec'"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("llanim: error: config key 'audio.encoder': unknown encoder 'wav2vec'"), std::string::npos) << r.output;
 }
 
 TEST(BenchAudio, PrintsTheSpeedAsAMultipleOfRealTime) {

@@ -27,18 +27,9 @@ class BadInputs : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new testing::ScratchDir();
-    auto run = [](const std::string& args) {
-      const auto r = run_llanim("--threads 1 " + args);
-      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
-    };
-    run("synth --out " + corpus().string() + " --set synth.clips=2 --set synth.seconds=6 --set synth.speakers=2");
-    run("prepare --data " + corpus().string() + " --out " + cache().string());
-    run("embed-audio --quiet --data " + corpus().string() + " --out " + cache().string());
-    run("train --quiet --cache " + cache().string() + " --out " + run_dir().string() +
-        " --set model.variant=audio --set model.d_model=32 --set model.n_head=2 --set model.d_head=16"
-        " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
-        " --set model.mem_len=30 --set model.n_speakers=4 --set model.audio_dim=0 --set model.text_dim=0"
-        " --set train.batch=2 --set train.epochs=1 --set train.val_every=0");
+    testing::build_tiny_corpus(root_->path(), {/*clips=*/2, /*seconds=*/6, /*speakers=*/2});
+    testing::train_tiny_run(root_->path(), " --quiet --set model.variant=audio --set train.batch=2 --set train.epochs=1"
+                                           " --set train.val_every=0");
   }
   static void TearDownTestSuite() {
     delete root_;

@@ -203,11 +203,9 @@ std::vector<std::string> split_args(const std::string& s) {
 // The tiny model of test_train.cpp without dropout: with dropout the ranks draw their own masks,
 // and the runs agree in distribution only.
 const std::string kTiny =
-    " --set model.variant=audio --set model.d_model=32 --set model.n_head=2 --set model.d_head=16"
-    " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
-    " --set model.mem_len=30 --set model.dropout=0.0 --set model.dropatt=0.0 --set model.n_speakers=4"
-    " --set model.audio_dim=0 --set model.text_dim=0 --set train.batch=4 --set train.lr=1e-3 --set train.log_every=1"
-    " --set train.val_every=1 --set train.checkpoint_every=1 --set train.grad_clip=1.0"
+    testing::kTinyModel +
+    " --set model.variant=audio --set model.dropout=0.0 --set model.dropatt=0.0 --set train.batch=4 --set train.lr=1e-3"
+    " --set train.log_every=1 --set train.val_every=1 --set train.checkpoint_every=1 --set train.grad_clip=1.0"
     " --set data.swap_roles=true --quiet";   // both roles of the 4 clips: 32 steps per epoch
 
 class DataParallelTraining : public ::testing::Test {
@@ -302,7 +300,7 @@ TEST_F(DataParallelTraining, TwoProcessesEndWithTheWeightsOfOneAcrossAResume) {
       << wrong.output;
   const auto odd = launch(3, train_args(tmp / "odd", 1));
   EXPECT_NE(odd.status, 0);
-  EXPECT_NE(odd.output.find("train.batch 4 cannot be split evenly over 3 processes"), std::string::npos) << odd.output;
+  EXPECT_NE(odd.output.find("config key 'train.batch': 4 cannot be split evenly over 3 processes"), std::string::npos) << odd.output;
   EXPECT_FALSE(fs::exists(tmp / "odd" / "config.yaml"));
 }
 

@@ -23,16 +23,7 @@ class FitCheck : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new testing::ScratchDir();
-    auto run = [](const std::string& args) {
-      const auto r = run_llanim("--threads 2 " + args);
-      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
-    };
-    const std::string c = (*root_ / "corpus").string(), k = cache().string();
-    run("synth --out " + c + " --set synth.clips=2 --set synth.seconds=8 --set synth.speakers=1");
-    run("prepare --data " + c + " --out " + k);
-    run("embed-audio --data " + c + " --out " + k + " --quiet");
-    run("make-tiny-llm --data " + c + " --out " + (*root_ / "tiny").string());
-    run("embed-text --model " + (*root_ / "tiny").string() + " --data " + c + " --out " + k);
+    testing::build_tiny_corpus(root_->path(), {/*clips=*/2, /*seconds=*/8, /*speakers=*/1, /*text=*/true, /*threads=*/2});
   }
   static void TearDownTestSuite() {
     delete root_;

@@ -14,6 +14,7 @@
 #include "core/motion/rotations.h"
 #include "core/util/error.h"
 #include "core/util/npy.h"
+#include "tests/test_motion.h"
 #include "tests/test_util.h"
 
 namespace llanim::motion {
@@ -21,15 +22,7 @@ namespace {
 
 using C = Channel;
 
-Joint joint(const std::string& name, int parent, std::array<double, 3> offset, std::vector<Channel> ch) {
-  Joint j;
-  j.name = name;
-  j.parent = parent;
-  j.offset = offset;
-  j.channels = std::move(ch);
-  j.end_site = j.channels.empty();
-  return j;
-}
+using testing::joint;
 
 // root (6 channels, ZXY) -> spine (ZXY) -> head (end site); root -> arm (XYZ, with an extra
 // Yposition channel) -> hand (YZX) -> hand_End.
@@ -48,13 +41,7 @@ Skeleton test_skeleton() {
 }
 
 BvhMotion random_motion(const Skeleton& s, int64_t frames, uint64_t seed) {
-  torch::manual_seed(seed);
-  BvhMotion m;
-  m.skeleton = s;
-  m.num_frames = frames;
-  const auto v = (torch::rand({frames, s.num_channels}, torch::kFloat64) * 2 - 1) * 180;
-  m.values.assign(v.data_ptr<double>(), v.data_ptr<double>() + v.numel());
-  return m;
+  return testing::uniform_random_motion(s, frames, seed);
 }
 
 // Naive per-frame, per-joint forward kinematics with 3x3 matmuls, straight from the BVH

@@ -4,7 +4,6 @@
 // detach_positions), and the loss of a tiny model falling under AdamW.
 #include <chrono>
 #include <cmath>
-#include <random>
 #include <sstream>
 
 #include "core/config/config.h"
@@ -14,6 +13,7 @@
 #include "core/motion/rotations.h"
 #include "core/util/error.h"
 #include "data/synth/genea_skeleton.h"
+#include "data/synth/random_motion.h"
 #include "tests/test_util.h"
 #include "train/fused_adamw.h"
 #include "train/loss.h"
@@ -186,23 +186,11 @@ TEST(GestureLoss, SquaredErrorAndStaticScaling) {
 
 // Smooth random motion on a skeleton: every channel a sinusoid around a random offset.
 motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  motion::BvhMotion m;
-  m.skeleton = sk;
-  m.num_frames = frames;
-  m.frame_time = 1.0 / 30.0;
-  m.values.assign(static_cast<size_t>(frames * sk.num_channels), 0.0);
-  for (const auto& j : sk.joints)
-    for (size_t k = 0; k < j.channels.size(); ++k) {
-      const bool rot = motion::is_rotation(j.channels[k]);
-      const double off = rot ? 40.0 * (u(rng) - 0.5) : 30.0 * (u(rng) - 0.5), amp = rot ? 20.0 * u(rng) : 10.0 * u(rng);
-      const double freq = 0.2 + u(rng), phase = 6.28 * u(rng);
-      for (int64_t f = 0; f < frames; ++f)
-        m.values[static_cast<size_t>(f * sk.num_channels + j.first_channel + static_cast<int>(k))] =
-            off + amp * std::sin(6.28 * freq * static_cast<double>(f) / 30.0 + phase);
-    }
-  return m;
+  data::synth::RandomMotionOptions o;
+  o.rotation_offset_width = 40.0;
+  o.position_offset_width = 30.0;
+  o.bands = {{/*rotation_amplitude=*/20.0, /*position_amplitude=*/10.0, /*min_hz=*/0.2, /*max_hz=*/1.2}};
+  return data::synth::random_smooth_motion(sk, frames, seed, o);
 }
 
 TEST(GestureLoss, PositionsMatchForwardKinematicsOnGeneaSkeleton) {

@@ -7,6 +7,7 @@
 #include "core/motion/pose.h"
 #include "core/motion/rotations.h"
 #include "core/util/error.h"
+#include "tests/test_motion.h"
 #include "tests/test_util.h"
 
 namespace llanim::motion {
@@ -14,15 +15,7 @@ namespace {
 
 using C = Channel;
 
-Joint joint(const std::string& name, int parent, std::array<double, 3> offset, std::vector<Channel> ch) {
-  Joint j;
-  j.name = name;
-  j.parent = parent;
-  j.offset = offset;
-  j.channels = std::move(ch);
-  j.end_site = j.channels.empty();
-  return j;
-}
+using testing::joint;
 
 // Mixed Euler orders, an end site in the middle of the file, a non-root position channel.
 Skeleton test_skeleton() {
@@ -41,17 +34,7 @@ Skeleton test_skeleton() {
 }
 
 BvhMotion random_motion(const Skeleton& s, int64_t frames, uint64_t seed, bool zero_non_root_positions) {
-  torch::manual_seed(seed);
-  BvhMotion m;
-  m.skeleton = s;
-  m.num_frames = frames;
-  auto v = (torch::rand({frames, s.num_channels}, torch::kFloat64) * 2 - 1) * 180;
-  if (zero_non_root_positions)
-    for (int j = 1; j < s.num_joints(); ++j)
-      for (size_t n = 0; n < s.joints[j].channels.size(); ++n)
-        if (!is_rotation(s.joints[j].channels[n])) v.select(1, s.joints[j].first_channel + n).zero_();
-  m.values.assign(v.data_ptr<double>(), v.data_ptr<double>() + v.numel());
-  return m;
+  return testing::uniform_random_motion(s, frames, seed, zero_non_root_positions);
 }
 
 TEST(Pose, Layout) {

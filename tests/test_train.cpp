@@ -23,26 +23,15 @@ using testing::run_llanim;
 
 // A tiny model and schedule; every test trains the same configuration, on one thread (two
 // OpenMP threads on a tiny model only add synchronisation, and other tests run beside it).
-const std::string kTiny =
-    " --set model.variant=audio --set model.d_model=32 --set model.n_head=2 --set model.d_head=16"
-    " --set model.d_inner=64 --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15"
-    " --set model.mem_len=30 --set model.dropout=0.1 --set model.n_speakers=4 --set model.audio_dim=0"
-    " --set model.text_dim=0 --set train.batch=4 --set train.lr=1e-3 --set train.log_every=1"
-    " --set train.val_every=1 --set train.checkpoint_every=1 --quiet";
+const std::string kTiny = testing::kTinyModel +
+                          " --set model.variant=audio --set model.dropout=0.1 --set train.batch=4 --set train.lr=1e-3"
+                          " --set train.log_every=1 --set train.val_every=1 --set train.checkpoint_every=1 --quiet";
 
 class TrainCommand : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     root_ = new testing::ScratchDir();
-    const fs::path corpus = *root_ / "corpus", cache = *root_ / "cache";
-    auto run = [](const std::string& args) {
-      const auto r = run_llanim("--threads 1 " + args);
-      ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
-    };
-    run("synth --out " + corpus.string() +
-        " --set synth.clips=4 --set synth.seconds=8 --set synth.speakers=2");
-    run("prepare --data " + corpus.string() + " --out " + cache.string());
-    run("embed-audio --data " + corpus.string() + " --out " + cache.string());
+    testing::build_tiny_corpus(root_->path(), {/*clips=*/4, /*seconds=*/8, /*speakers=*/2});
   }
   static void TearDownTestSuite() {
     delete root_;

@@ -84,4 +84,46 @@ inline CommandResult run_command(const std::string& command) {
 }
 inline CommandResult run_llanim(const std::string& args) { return run_command(std::string(LLANIM_BINARY) + " " + args); }
 
+// The model of the CLI tests' tiny runs: 32 wide, one self- and one cross-attention layer,
+// 15-frame segments, feature dims taken from the caches. Variant, dropout and schedule are each
+// test's own.
+inline const std::string kTinyModel =
+    " --set model.d_model=32 --set model.n_head=2 --set model.d_head=16 --set model.d_inner=64"
+    " --set model.n_self_layers=1 --set model.n_cross_layers=1 --set model.seg_len=15 --set model.mem_len=30"
+    " --set model.n_speakers=4 --set model.audio_dim=0 --set model.text_dim=0";
+
+struct TinyCorpus {
+  int clips = 2, seconds = 8, speakers = 2;
+  bool text = false;   // also a tiny Llama (root/tiny) and its text features
+  int threads = 1;
+};
+
+// Builds root/corpus with `llanim synth`, its motion and audio caches in root/cache and, with
+// spec.text, a tiny Llama in root/tiny and its text features in the same cache. A step that fails
+// fails the calling test (check HasFatalFailure() after it).
+inline void build_tiny_corpus(const fs::path& root, const TinyCorpus& spec) {
+  const std::string c = (root / "corpus").string(), k = (root / "cache").string(), tiny = (root / "tiny").string();
+  const auto run = [&](const std::string& args) {
+    const auto r = run_llanim("--threads " + std::to_string(spec.threads) + " " + args);
+    ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
+  };
+  run("synth --out " + c + " --set synth.clips=" + std::to_string(spec.clips) + " --set synth.seconds=" +
+      std::to_string(spec.seconds) + " --set synth.speakers=" + std::to_string(spec.speakers));
+  run("prepare --data " + c + " --out " + k);
+  run("embed-audio --quiet --data " + c + " --out " + k);
+  if (!spec.text) return;
+  run("make-tiny-llm --data " + c + " --out " + tiny);
+  run("embed-text --model " + tiny + " --data " + c + " --out " + k);
+}
+
+// Trains root/run on root/cache (build_tiny_corpus) with kTinyModel and `flags` on one thread.
+// Returns at once when the calling test has already failed; a failing run fails it.
+inline void train_tiny_run(const fs::path& root, const std::string& flags) {
+  if (::testing::Test::HasFatalFailure()) return;
+  const std::string args = "--threads 1 train --cache " + (root / "cache").string() + " --out " +
+                           (root / "run").string() + kTinyModel + flags;
+  const auto r = run_llanim(args);
+  ASSERT_EQ(r.status, 0) << args << "\n" << r.output;
+}
+
 }  // namespace llanim::testing

@@ -7,6 +7,7 @@
 
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 
 namespace llanim::train {
 
@@ -124,12 +125,7 @@ void assign_weights(torch::nn::Module& module, const std::map<std::string, torch
 TrainingState read_training_state(const fs::path& dir) {
   const fs::path state_file = dir / "state.json";
   if (!fs::exists(state_file)) fail(dir, "not a complete checkpoint (no state.json)");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(fs_util::read_file(state_file));
-  } catch (const nlohmann::json::exception& e) {
-    fail(state_file, std::string("malformed JSON: ") + e.what());
-  }
+  const nlohmann::json j = read_json_file(state_file);
   TrainingState s;
   try {
     s.epoch = j.at("epoch").get<int64_t>();

@@ -95,9 +95,9 @@ DistributedConfig DistributedConfig::from_config(const config::Config& cfg) {
   if (c.master_port < 1 || c.master_port > 65535)
     throw DistributedError("distributed: master port " + std::to_string(c.master_port) + " is not a TCP port (MASTER_PORT or distributed.master_port)");
   if (c.backend != "auto" && c.backend != "gloo" && c.backend != "nccl")
-    throw DistributedError("config: distributed.backend must be auto, gloo or nccl, not '" + c.backend + "'");
-  if (!(c.timeout_s > 0)) throw DistributedError("config: distributed.timeout_s must be positive");
-  if (!(c.bucket_mb > 0)) throw DistributedError("config: distributed.bucket_mb must be positive");
+    throw DistributedError(config_message("distributed.backend", "must be auto, gloo or nccl, not '" + c.backend + "'"));
+  if (!(c.timeout_s > 0)) throw DistributedError(config_message("distributed.timeout_s", "must be positive"));
+  if (!(c.bucket_mb > 0)) throw DistributedError(config_message("distributed.bucket_mb", "must be positive"));
   return c;
 }
 
@@ -112,9 +112,9 @@ ProcessGroup::ProcessGroup(const DistributedConfig& config, torch::Device device
   impl_->device = device;
   backend_ = config.backend == "auto" ? (device.is_cuda() ? "nccl" : "gloo") : config.backend;
   if (backend_ == "nccl" && !device.is_cuda())
-    throw DistributedError("config: distributed.backend nccl needs runtime.device cuda");
+    throw DistributedError(config_message("distributed.backend", "nccl needs runtime.device cuda"));
   if (backend_ == "gloo" && device.is_cuda())
-    throw DistributedError("config: distributed.backend gloo runs on CPU tensors; use nccl (or auto) with runtime.device cuda");
+    throw DistributedError(config_message("distributed.backend", "gloo runs on CPU tensors; use nccl (or auto) with runtime.device cuda"));
   if (!config.enabled()) return;
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(config.timeout_s * 1000.0));
   const std::string where = config.master_addr + ":" + std::to_string(config.master_port);

@@ -5,6 +5,8 @@
 
 #include <cmath>
 
+#include "core/util/error.h"
+
 namespace llanim::train {
 
 namespace {
@@ -50,7 +52,7 @@ torch::Tensor FusedAdamW::step(LossClosure closure) {
     for (auto& p : group.params()) {
       if (!p.grad().defined()) continue;
       const auto& grad = p.grad();
-      TORCH_CHECK(!grad.is_sparse(), "AdamW does not support sparse gradients");
+      if (grad.is_sparse()) throw Error("AdamW: sparse gradients are not supported");
       const auto key = c10::guts::to_string(p.unsafeGetTensorImpl());
       if (state_.find(key) == state_.end()) {
         auto s = std::make_unique<torch::optim::AdamWParamState>();

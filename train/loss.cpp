@@ -10,7 +10,7 @@ LossWeights LossWeights::from_config(const config::Config& cfg) {
   LossWeights w;
   const auto weight = [&](const char* key) {
     const double v = cfg.get_double(std::string("loss.") + key);
-    if (!(v >= 0.0)) throw Error(std::string("config key 'loss.") + key + "': must be >= 0, got " + std::to_string(v));
+    if (!(v >= 0.0)) fail_config(std::string("loss.") + key, "must be >= 0, got " + std::to_string(v));
     return v;
   };
   w.rot = weight("rot");
@@ -26,10 +26,10 @@ LossWeights LossWeights::from_config(const config::Config& cfg) {
   const std::string norm = cfg.get_string("loss.norm");
   if (norm == "l1") w.norm = Norm::L1;
   else if (norm == "l2") w.norm = Norm::L2;
-  else throw Error("config key 'loss.norm': expected l1 or l2, got '" + norm + "'");
+  else fail_config("loss.norm", "expected l1 or l2, got '" + norm + "'");
   const std::string scale = cfg.get_string("loss.scale");
   if (scale == "static") w.scale_by_static = true;
-  else if (scale != "none") throw Error("config key 'loss.scale': expected none or static, got '" + scale + "'");
+  else if (scale != "none") fail_config("loss.scale", "expected none or static, got '" + scale + "'");
   return w;
 }
 

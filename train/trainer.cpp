@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "core/config/config.h"
+#include "core/util/error.h"
 #include "train/distributed.h"
 #include "train/fused_adamw.h"
 
@@ -151,7 +152,7 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.lr = cfg.get_double("train.lr");
   o.weight_decay = cfg.get_double("train.weight_decay");
   const auto betas = cfg.get_doubles("train.betas");
-  if (betas.size() != 2) throw Error("config: train.betas must be [beta1, beta2]");
+  if (betas.size() != 2) fail_config("train.betas", "must be [beta1, beta2]");
   o.beta1 = betas[0];
   o.beta2 = betas[1];
   o.eps = cfg.get_double("train.eps");
@@ -159,7 +160,7 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   const std::string schedule = cfg.get_string("train.schedule");
   if (schedule == "constant") o.schedule = Schedule::Constant;
   else if (schedule == "cosine") o.schedule = Schedule::Cosine;
-  else throw Error("config key 'train.schedule': expected constant or cosine, got '" + schedule + "'");
+  else fail_config("train.schedule", "expected constant or cosine, got '" + schedule + "'");
   o.warmup_steps = cfg.get_int("train.warmup");
   o.val_every = cfg.get_int("train.val_every");
   o.checkpoint_every = cfg.get_int("train.checkpoint_every");
@@ -167,21 +168,22 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
   o.select = cfg.get_string("train.select");
   o.overfit_clips = cfg.get_int("train.overfit_clips");
-  if (o.overfit_clips < 0) throw Error("config key 'train.overfit_clips': must be >= 0, got " + std::to_string(o.overfit_clips));
+  if (o.overfit_clips < 0) fail_config("train.overfit_clips", "must be >= 0, got " + std::to_string(o.overfit_clips));
   static const std::set<std::string> selectable = {"last",       "val_loss",     "val_rot", "val_pos",    "val_root_pos",
                                                    "val_vel",    "val_root_vel", "val_acc", "val_kinetic"};
   if (!selectable.count(o.select))
-    throw Error("config key 'train.select': expected last, val_loss or val_<term> (rot, pos, root_pos, vel, root_vel, "
-                "acc, kinetic), got '" + o.select + "'");
+    fail_config("train.select", "expected last, val_loss or val_<term> (rot, pos, root_pos, vel, root_vel, acc, "
+                                "kinetic), got '" + o.select + "'");
   o.seed = static_cast<uint64_t>(cfg.get_int("runtime.seed"));
-  if (o.batch < 1 || o.epochs < 1) throw Error("config: train.batch and train.epochs must be positive");
+  if (o.batch < 1) fail_config("train.batch", "must be positive, got " + std::to_string(o.batch));
+  if (o.epochs < 1) fail_config("train.epochs", "must be positive, got " + std::to_string(o.epochs));
   // AdamW's own checks would come only when the optimiser is built, after the run directory is
   // written, and without naming the key.
   const auto in_range = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v < hi; };
   const auto bad = [](const char* key, double v, const char* need) {
     std::ostringstream got;
     got << v;
-    return Error(std::string("config key '") + key + "': " + need + ", got " + got.str());
+    return Error(config_message(key, std::string(need) + ", got " + got.str()));
   };
   if (!in_range(o.lr, 0.0, std::numeric_limits<double>::infinity())) throw bad("train.lr", o.lr, "must be a finite number >= 0");
   if (!in_range(o.beta1, 0.0, 1.0)) throw bad("train.betas", o.beta1, "beta1 must be in [0, 1)");

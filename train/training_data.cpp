@@ -19,7 +19,7 @@ using data::Role;
 DataSources DataSources::from_config(const config::Config& cfg, bool use_audio, bool use_text) {
   DataSources s;
   if (cfg.is_null("train.cache"))
-    throw Error("config: train.cache is not set (the directory written by `llanim prepare`)");
+    fail_config("train.cache", "not set (the directory written by `llanim prepare`)");
   s.motion_cache = cfg.get_string("train.cache");
   s.audio_cache = cfg.is_null("train.audio_cache") ? s.motion_cache : fs::path(cfg.get_string("train.audio_cache"));
   s.text_cache = cfg.is_null("train.text_cache") ? s.motion_cache : fs::path(cfg.get_string("train.text_cache"));
@@ -28,7 +28,7 @@ DataSources DataSources::from_config(const config::Config& cfg, bool use_audio, 
   s.swap_roles = cfg.get_bool("data.swap_roles");
   s.speaker_id_offset = cfg.get_int("data.speaker_id_offset");
   s.lookahead = cfg.get_int("model.lookahead");
-  if (s.lookahead < 0) throw Error("config key 'model.lookahead': must be >= 0 frames, got " + std::to_string(s.lookahead));
+  if (s.lookahead < 0) fail_config("model.lookahead", "must be >= 0 frames, got " + std::to_string(s.lookahead));
   s.exclude = cfg.get_strings("data.exclude");
   return s;
 }

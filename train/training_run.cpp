@@ -59,10 +59,10 @@ class RunLog {
 torch::Device runtime_device(const config::Config& cfg, const DistributedConfig& dist) {
   const std::string d = cfg.get_string("runtime.device");
   if (d == "cpu") return torch::kCPU;
-  if (d != "cuda") throw Error("config: runtime.device must be cpu or cuda, not '" + d + "'");
+  if (d != "cuda") fail_config("runtime.device", "must be cpu or cuda, not '" + d + "'");
   if (!torch::cuda::is_available())
-    throw Error("config: runtime.device is cuda, but this LibTorch sees no CUDA device (Debian's libtorch is "
-                "CPU-only; README \"Scaling out\" says how to build llanim against a CUDA LibTorch)");
+    fail_config("runtime.device", "cuda, but this LibTorch sees no CUDA device (Debian's libtorch is CPU-only; README "
+                                  "\"Scaling out\" says how to build llanim against a CUDA LibTorch)");
   if (dist.local_rank >= static_cast<int64_t>(torch::cuda::device_count()))
     throw Error("distributed: local rank " + std::to_string(dist.local_rank) + " has no GPU (this machine has " +
                 std::to_string(torch::cuda::device_count()) + ")");
@@ -74,7 +74,7 @@ torch::ScalarType runtime_dtype(const config::Config& cfg) {
   const std::string t = cfg.get_string("runtime.dtype");
   if (t == "float32") return torch::kFloat32;
   if (t == "float64") return torch::kFloat64;
-  throw Error("config: runtime.dtype must be float32 or float64, not '" + t + "'");
+  fail_config("runtime.dtype", "must be float32 or float64, not '" + t + "'");
 }
 
 
@@ -171,6 +171,358 @@ std::string step_name(int64_t global_step) {
   return buf;
 }
 
+// ---- The phases of a run, in the order train() takes them ----
+
+// The caches a run reads. A new run records them as absolute paths, so that generate and animate
+// work from any directory (train/training_data.h, locate_run_caches); an unset feature cache is
+// the motion cache (train.audio_cache / train.text_cache: null). A resume finds those it recorded.
+DataSources resolve_sources(config::Config& cfg, const TrainRequest& req, model::Variant variant) {
+  DataSources sources = DataSources::from_config(cfg, model::uses_audio(variant), model::uses_text(variant));
+  if (req.resume) {
+    locate_run_caches(sources, req.run_dir, /*need_motion=*/true);
+    return sources;
+  }
+  const auto absolute = [&](const char* key, fs::path& dir) {
+    if (cfg.is_null(key)) return false;
+    dir = fs::absolute(dir).lexically_normal();
+    cfg.set_string(key, dir.string());
+    return true;
+  };
+  absolute("train.cache", sources.motion_cache);
+  if (!absolute("train.audio_cache", sources.audio_cache)) sources.audio_cache = sources.motion_cache;
+  if (!absolute("train.text_cache", sources.text_cache)) sources.text_cache = sources.motion_cache;
+  return sources;
+}
+
+// Input standardisation (data/feature_stats.h): a new run resolves features.*_standardize and
+// takes the statistics from the caches (the run keeps copies); a resumed run reads its copies.
+void resolve_standardisation(config::Config& cfg, DataSources& sources, bool resume, const fs::path& run_dir) {
+  if (resume) {
+    load_run_standardisation(sources, cfg, run_dir);
+    return;
+  }
+  const bool use_audio = sources.use_audio, use_text = sources.use_text;
+  const std::string encoder = use_audio ? data::AudioFeatureCache::open(sources.audio_cache).encoder() : "";
+  const auto standardise = data::Standardisation::from_config(cfg, encoder);
+  cfg.set_bool("features.audio_standardize", standardise.audio && use_audio);
+  cfg.set_bool("features.text_standardize", standardise.text && use_text);
+  if (standardise.audio && use_audio)
+    sources.audio_stats = data::read_feature_stats(
+        data::feature_stats_stem(sources.audio_cache, data::FeatureKind::Audio),
+        "run `llanim embed-audio` on this cache again: it writes them, or set features.audio_standardize: false");
+  if (standardise.text && use_text)
+    sources.text_stats = data::read_feature_stats(
+        data::feature_stats_stem(sources.text_cache, data::FeatureKind::Text),
+        "run `llanim embed-text` on this cache again: it writes them, or set features.text_standardize: false");
+}
+
+// The clips a run trains and validates on. A fit check (train.overfit_clips) validates on its
+// training clips; a missing val split only skips validation.
+struct RunData {
+  TrainingData trn;
+  std::optional<TrainingData> val;
+};
+
+RunData load_run_data(const DataSources& sources, const TrainOptions& opt) {
+  RunData d{load_training_data(sources, "trn", sources.swap_roles), std::nullopt};
+  if (opt.overfit_clips > 0) {
+    if (static_cast<int64_t>(d.trn.clips.size()) > opt.overfit_clips) d.trn.clips.resize(static_cast<size_t>(opt.overfit_clips));
+    d.val = d.trn;   // the same clips (tensors are shared, never written)
+    std::string names;
+    for (const auto& c : d.trn.clips) names += (names.empty() ? "" : ", ") + c.name;
+    spdlog::info("fit check: training and validating on {} clip(s): {}", d.trn.clips.size(), names);
+  } else if (opt.val_every > 0) {
+    try {
+      d.val = load_training_data(sources, "val", false);
+    } catch (const Error& e) {
+      spdlog::warn("no validation data ({}); validation loss is skipped", e.what());
+    }
+  }
+  return d;
+}
+
+// Feature dims: 0 in the config takes the cache's; any other value must agree with it. Then the
+// speaker table must hold every speaker of the data.
+model::ModelConfig resolve_model_config(config::Config& cfg, const TrainingData& trn, const DataSources& sources) {
+  const auto take_dim = [&](const char* key, int64_t cache_dim, const fs::path& cache) {
+    const int64_t dim = cfg.get_int(key);
+    if (dim == 0) cfg.set_int(key, cache_dim);
+    else if (dim != cache_dim)
+      fail_config(key, "is " + std::to_string(dim) + " but " + cache.string() + " holds " + std::to_string(cache_dim) +
+                           "-d features (set it to 0 to take the cache's)");
+  };
+  if (sources.use_audio) take_dim("model.audio_dim", trn.audio_dim, sources.audio_cache);
+  if (sources.use_text) take_dim("model.text_dim", trn.text_dim, sources.text_cache);
+  take_dim("model.pose_dim", trn.pose_dim, sources.motion_cache);
+  model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
+  if (trn.max_speaker >= mcfg.n_speakers)
+    fail_config("model.n_speakers", "is " + std::to_string(mcfg.n_speakers) + " but the data has speaker index " +
+                                        std::to_string(trn.max_speaker) + " (metadata id " +
+                                        std::to_string(trn.max_speaker + sources.speaker_id_offset) +
+                                        " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) + ")");
+  return mcfg;
+}
+
+// The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
+// with it, so generation and animation need no access to the training cache.
+void write_run_start(const fs::path& run_dir, const TrainingData& trn, const DataSources& sources, const config::Config& cfg) {
+  trn.normalizer.save(run_dir / "normalizer");
+  if (sources.audio_stats) sources.audio_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Audio));
+  if (sources.text_stats) sources.text_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Text));
+  fs_util::write_file_atomic(run_dir / "skeleton.bvh", motion::format_bvh_header(trn.skeleton));
+  cfg.save(run_dir / "config.yaml");
+}
+
+// Pose dimensions that never vary in the training data (legs of a seated corpus, joints the
+// capture does not track) are not predicted: the model's output there is held at the training
+// value, so that no noise of the network moves a joint that never moves (docs/method.md
+// "Constant pose dimensions"). A resumed run reads the mask from its checkpoint.
+void hold_constant_dimensions(model::GestureModel& net, const std::vector<TrainingClip>& clips, int64_t pose_dim) {
+  torch::NoGradGuard no_grad;
+  auto moving = torch::zeros({pose_dim}, torch::kBool);
+  for (const auto& c : clips) moving.logical_or_(std::get<0>(c.pose.abs().max(0)).gt(kConstantTolerance));
+  net->output_mask.copy_(moving.to(torch::kFloat32));
+  spdlog::info("pose: {} of {} dimensions vary in the training data; the others are held constant",
+               moving.sum().item<int64_t>(), pose_dim);
+}
+
+// loss.* with, for loss.scale: static, each term's value for a still mean pose (written to
+// loss_scales.json by a new run's rank 0).
+LossWeights resolve_loss_weights(const config::Config& cfg, const TrainingData& trn, const motion::PoseLayout& layout,
+                                 int64_t seg_len, const torch::Device& device, torch::ScalarType dtype,
+                                 const fs::path* write_to) {
+  LossWeights weights = LossWeights::from_config(cfg);
+  if (!weights.scale_by_static) return weights;
+  weights.static_scale =
+      static_term_values(GestureLoss(trn.skeleton, layout, trn.normalizer, weights), trn.clips, seg_len, device, dtype);
+  std::string line;
+  for (const auto& [k, v] : weights.static_scale) line += fmt::format("{}{} {:.4g}", line.empty() ? "" : ", ", k, v);
+  spdlog::info("loss.scale static: a still mean pose's terms on the training clips: {}", line);
+  if (write_to) fs_util::write_file_atomic(*write_to, nlohmann::json(weights.static_scale).dump(1) + "\n");
+  return weights;
+}
+
+// The training stream of this rank's shard, and a validation stream over the val clips in order
+// (its batch a multiple of the world size, at most train.batch, at most the frames allow).
+std::pair<StreamIterator, std::optional<StreamIterator>> make_streams(RunData& data, const TrainOptions& opt,
+                                                                      const model::ModelConfig& mcfg,
+                                                                      const DistributedConfig& dist) {
+  IteratorOptions io;
+  io.batch = opt.batch;
+  io.segment = mcfg.seg_len;
+  io.seed = opt.seed;
+  io.use_audio = mcfg.uses_audio();
+  io.use_text = mcfg.uses_text();
+  io.shard = dist.rank;
+  io.shards = dist.world_size;
+  StreamIterator it(std::move(data.trn.clips), io);
+  std::optional<StreamIterator> val_it;
+  if (data.val) {
+    IteratorOptions vo = io;
+    vo.shuffle = false;
+    int64_t frames = 0;
+    for (const auto& c : data.val->clips) frames += c.frames();
+    vo.batch = std::max<int64_t>(1, std::min<int64_t>(opt.batch, frames / mcfg.seg_len));
+    vo.batch = std::max<int64_t>(dist.world_size, vo.batch / dist.world_size * dist.world_size);
+    val_it.emplace(std::move(data.val->clips), vo);
+  }
+  return {std::move(it), std::move(val_it)};
+}
+
+// The epochs of one invocation: optimiser steps with the schedule's learning rate, a
+// metrics.jsonl line every train.log_every steps and at each epoch's end, validation every
+// train.val_every epochs, checkpoints (the selected one as `best`), and an early stop when asked.
+class EpochLoop {
+ public:
+  EpochLoop(Trainer& trainer, StreamIterator& it, std::optional<StreamIterator>& val_it, TrainingState& st,
+            const TrainOptions& opt, int64_t seg_len, const TrainRequest& req, bool main_rank)
+      : trainer_(trainer), it_(it), val_it_(val_it), st_(st), opt_(opt), seg_len_(seg_len), req_(req),
+        run_dir_(req.run_dir), ckpt_dir_(req.run_dir / "checkpoints"), main_rank_(main_rank),
+        tty_(main_rank && req.progress && ::isatty(STDERR_FILENO)),
+        total_steps_(opt.epochs * it.steps_per_epoch()) {
+    if (main_rank_) {
+      metrics_.open(run_dir_ / "metrics.jsonl", std::ios::app);
+      if (!metrics_) fail(run_dir_ / "metrics.jsonl", "cannot open for writing");
+    }
+  }
+
+  // Trains until the last epoch (or req.stop_after_steps); fills the loss fields of `report`.
+  void run(TrainReport& report) {
+    window_t0_ = Clock::now();
+    while (it_.epoch() < opt_.epochs) {
+      if (it_.at_epoch_start()) trainer_.start_epoch();
+      Batch b = it_.next();
+      const double lr = opt_.lr_at(st_.global_step, total_steps_);
+      const StepResult r = step(b, lr);
+      ++st_.global_step;
+      ++steps_;
+      window_frames_ += r.frames;
+      total_frames_ += r.frames;
+      report.last_loss = r.loss;
+      const bool epoch_done = it_.at_epoch_start();
+      if (main_rank_ && (st_.global_step % opt_.log_every == 0 || epoch_done)) log_step(b, r, lr);
+      if (epoch_done) end_epoch(report);
+      if (req_.stop_after_steps && steps_ >= *req_.stop_after_steps && it_.epoch() < opt_.epochs) {
+        save(/*with_memory=*/!it_.at_epoch_start());
+        if (tty_) std::fprintf(stderr, "\n");
+        spdlog::info("stopped after {} steps as asked; resume with `llanim train --resume {}`", steps_,
+                     run_dir_.string());
+        break;
+      }
+    }
+    if (tty_) std::fprintf(stderr, "\n");
+  }
+
+  int64_t steps() const { return steps_; }
+  double frames() const { return total_frames_; }
+
+ private:
+  // One optimiser step; a non-finite loss or gradient stops the run naming the step and the last
+  // good checkpoint.
+  StepResult step(Batch& b, double lr) {
+    try {
+      return trainer_.step(b, lr);
+    } catch (const NonFiniteStep& e) {
+      const std::string last_good = fs::exists(ckpt_dir_ / "last")
+                                        ? "; the last good checkpoint is " + resolve_checkpoint(run_dir_, "last").string()
+                                        : std::string("; no checkpoint was written yet");
+      throw Error(run_dir_.string() + ": step " + std::to_string(st_.global_step + 1) + " (epoch " +
+                  std::to_string(b.epoch + 1) + "): " + e.what() + last_good);
+    }
+  }
+
+  // A metrics.jsonl line and the progress line (rank 0 only).
+  void log_step(const Batch& b, const StepResult& r, double lr) {
+    const double fps = window_frames_ / std::max(1e-9, seconds_since(window_t0_));
+    nlohmann::json j;
+    j["step"] = st_.global_step;
+    j["epoch"] = b.epoch + 1;
+    j["loss"] = r.loss;
+    for (const auto& [k, v] : r.parts) j[k] = v;
+    j["lr"] = lr;
+    j["grad_norm"] = r.grad_norm;
+    j["frames_per_s"] = fps;
+    metrics_ << j.dump() << "\n" << std::flush;
+    const double eta = (total_steps_ - st_.global_step) * (opt_.batch * seg_len_) / std::max(fps, 1e-9);
+    char line[256];
+    std::snprintf(line, sizeof line, "epoch %lld/%lld step %lld/%lld loss %.4f %.0f frames/s ETA %s",
+                  (long long)(b.epoch + 1), (long long)opt_.epochs, (long long)st_.global_step, (long long)total_steps_,
+                  r.loss, fps, format_duration(eta).c_str());
+    if (tty_) std::fprintf(stderr, "\r%s\033[K", line);
+    else if (req_.progress) spdlog::info("{}", line);
+    window_frames_ = 0.0;
+    window_t0_ = Clock::now();
+  }
+
+  // Validation when due, then a checkpoint when the selected value improved, every
+  // train.checkpoint_every epochs, and after the last epoch.
+  void end_epoch(TrainReport& report) {
+    const int64_t done = it_.epoch();  // epochs completed
+    std::optional<double> val_loss, selected;
+    if (val_it_ && (done % opt_.val_every == 0 || done == opt_.epochs)) {
+      const ValResult v = trainer_.validate(*val_it_);
+      val_loss = v.loss;
+      report.val_loss = v.loss;
+      report.val_rot = v.parts.at("rot");
+      report.static_loss = v.static_loss;
+      report.static_rot = v.static_parts.at("rot");
+      selected = selection_value(opt_.select, v);
+      nlohmann::json j;
+      j["step"] = st_.global_step;
+      j["epoch"] = done;
+      j["val_loss"] = v.loss;
+      for (const auto& [k, x] : v.parts) j["val_" + k] = x;
+      j["static_loss"] = v.static_loss;
+      for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
+      if (main_rank_) metrics_ << j.dump() << "\n" << std::flush;
+      if (tty_) std::fprintf(stderr, "\n");
+      spdlog::info("epoch {}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", done,
+                   v.loss, v.parts.at("rot"), v.static_loss, v.static_parts.at("rot"));
+    }
+    // With train.select: last, every checkpoint becomes the selected one.
+    const bool improved = opt_.select == "last" || (selected && *selected < st_.best_val);
+    if (improved && selected) st_.best_val = *selected;
+    st_.val = val_loss;
+    if ((improved && selected) || done % std::max<int64_t>(1, opt_.checkpoint_every) == 0 || done == opt_.epochs) {
+      const fs::path dir = save(false);
+      if (main_rank_) {
+        if (improved) set_checkpoint_pointer(run_dir_, "best", dir);
+        prune_checkpoints(run_dir_, opt_.keep_checkpoints);
+      }
+    }
+  }
+
+  // Every rank calls it (the memory is gathered); rank 0 writes.
+  fs::path save(bool with_memory) {
+    TrainingState s = st_;
+    s.epoch = it_.epoch();
+    s.step = it_.step();
+    const fs::path dir = ckpt_dir_ / step_name(st_.global_step);
+    trainer_.save(dir, s, with_memory);
+    if (main_rank_) set_checkpoint_pointer(run_dir_, "last", dir);
+    return dir;
+  }
+
+  Trainer& trainer_;
+  StreamIterator& it_;
+  std::optional<StreamIterator>& val_it_;
+  TrainingState& st_;
+  const TrainOptions& opt_;
+  const int64_t seg_len_;
+  const TrainRequest& req_;
+  const fs::path run_dir_, ckpt_dir_;
+  const bool main_rank_, tty_;
+  const int64_t total_steps_;
+  std::ofstream metrics_;
+  Clock::time_point window_t0_;
+  double window_frames_ = 0.0, total_frames_ = 0.0;
+  int64_t steps_ = 0;
+};
+
+// A resume: weights, optimiser, RNG and the iterator position from checkpoints/last, the lines of
+// metrics.jsonl after it dropped. `st` holds this invocation's config hash and world size; a
+// different world size is an error, a different config a warning. Returns true when the run had
+// already done all its epochs (the iterator then stays where it is).
+bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const TrainOptions& opt,
+                 const fs::path& run_dir, bool main_rank) {
+  const std::string config_hash = st.config_hash;
+  const int64_t world_size = st.world_size;
+  const fs::path last = resolve_checkpoint(run_dir, "last");
+  st = trainer.restore(last);
+  if (st.world_size != world_size)
+    fail(last, "was trained by " + std::to_string(st.world_size) + " process(es); resume it with the same world size, not " +
+                   std::to_string(world_size));
+  if (!st.config_hash.empty() && st.config_hash != config_hash)
+    spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
+                 "not match an uninterrupted one", (run_dir / "config.yaml").string());
+  st.config_hash = config_hash;
+  const bool finished = st.epoch >= opt.epochs;
+  if (!finished) it.seek(st.epoch, st.step);
+  if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
+  spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(), st.epoch,
+               st.step, st.global_step);
+  return finished;
+}
+
+// The end of an invocation: without validation data the last checkpoint of a finished run is also
+// its best one; a fit check says how far below a still mean pose the model got; the report gets
+// the run's position.
+void finish_run(TrainReport& report, const TrainingState& st, const TrainOptions& opt, int64_t epochs_done,
+                const fs::path& run_dir, bool main_rank) {
+  const fs::path ckpt_dir = run_dir / "checkpoints";
+  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && epochs_done >= opt.epochs)
+    set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
+  if (opt.overfit_clips > 0 && report.val_rot && main_rank)
+    spdlog::info("fit check: on the training clips the model's loss is {:.4f} ({:.0f}% of a static mean pose's {:.4f}), "
+                 "rot {:.4f} ({:.0f}% of {:.4f})", *report.val_loss, 100.0 * *report.val_loss / *report.static_loss,
+                 *report.static_loss, *report.val_rot, 100.0 * *report.val_rot / *report.static_rot, *report.static_rot);
+  report.main_rank = main_rank;
+  report.global_step = st.global_step;
+  report.epoch = epochs_done;
+  report.finished = epochs_done >= opt.epochs;
+  if (std::isfinite(st.best_val)) report.best_val = st.best_val;
+}
+
 }  // namespace
 
 
@@ -184,25 +536,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   model::tune_cpu_runtime();  // caching allocator + flush-to-zero (core/model/cpu_runtime.h)
   const TrainOptions opt = TrainOptions::from_config(cfg);
   const model::Variant variant = model::parse_variant(cfg.get_string("model.variant"));
-  const bool use_audio = variant != model::Variant::Text, use_text = variant != model::Variant::Audio;
-  DataSources sources = DataSources::from_config(cfg, use_audio, use_text);
+  DataSources sources = resolve_sources(cfg, req, variant);
   const fs::path& run_dir = req.run_dir;
-  if (!req.resume) {
-    // The run records where its caches are as absolute paths: generate and animate then work
-    // from any directory (train/training_data.h, locate_run_caches).
-    // An unset feature cache is the motion cache (train.audio_cache / train.text_cache: null).
-    const auto absolute = [&](const char* key, fs::path& dir) {
-      if (cfg.is_null(key)) return false;
-      dir = fs::absolute(dir).lexically_normal();
-      cfg.set_string(key, dir.string());
-      return true;
-    };
-    absolute("train.cache", sources.motion_cache);
-    if (!absolute("train.audio_cache", sources.audio_cache)) sources.audio_cache = sources.motion_cache;
-    if (!absolute("train.text_cache", sources.text_cache)) sources.text_cache = sources.motion_cache;
-  } else {
-    locate_run_caches(sources, run_dir, /*need_motion=*/true);
-  }
   const fs::path ckpt_dir = run_dir / "checkpoints";
   // A run is started once it has a checkpoint. `--resume` of a run that stopped before its first
   // one starts it again from its own config, as a rerun with --out would.
@@ -212,24 +547,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     spdlog::warn("{}: no checkpoint yet (the run stopped before its first one); starting it from the beginning",
                  run_dir.string());
   }
-  // Input standardisation (data/feature_stats.h): a new run resolves features.*_standardize and
-  // takes the statistics from the caches (the run keeps copies); a resumed run reads its copies.
-  if (resume) {
-    load_run_standardisation(sources, cfg, run_dir);
-  } else {
-    const std::string encoder = use_audio ? data::AudioFeatureCache::open(sources.audio_cache).encoder() : "";
-    const auto standardise = data::Standardisation::from_config(cfg, encoder);
-    cfg.set(std::string("features.audio_standardize=") + (standardise.audio && use_audio ? "true" : "false"));
-    cfg.set(std::string("features.text_standardize=") + (standardise.text && use_text ? "true" : "false"));
-    if (standardise.audio && use_audio)
-      sources.audio_stats = data::read_feature_stats(
-          data::feature_stats_stem(sources.audio_cache, data::FeatureKind::Audio),
-          "run `llanim embed-audio` on this cache again: it writes them, or set features.audio_standardize: false");
-    if (standardise.text && use_text)
-      sources.text_stats = data::read_feature_stats(
-          data::feature_stats_stem(sources.text_cache, data::FeatureKind::Text),
-          "run `llanim embed-text` on this cache again: it writes them, or set features.text_standardize: false");
-  }
+  resolve_standardisation(cfg, sources, resume, run_dir);
 
   // Data-parallel ranks meet first; from here on every rank runs the same steps, and only rank 0
   // writes the run directory. A rank that fails closes its connections, and the others fail at
@@ -240,14 +558,13 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   ProcessGroup group(dist, device);
   const bool main_rank = group.is_main();
   if (opt.batch % dist.world_size != 0)
-    throw Error("config: train.batch " + std::to_string(opt.batch) + " cannot be split evenly over " +
-                std::to_string(dist.world_size) + " processes (make it a multiple of the world size)");
+    fail_config("train.batch", std::to_string(opt.batch) + " cannot be split evenly over " +
+                                   std::to_string(dist.world_size) + " processes (make it a multiple of the world size)");
   if (dist.enabled()) {
     if (!main_rank) spdlog::set_level(spdlog::level::warn);   // rank 0 speaks for the run
     spdlog::info("data-parallel training: {} processes ({}), {} streams each", dist.world_size, group.backend(),
                  opt.batch / dist.world_size);
   }
-
   if (!resume && main_rank) {
     if (fs::exists(ckpt_dir / "last"))
       fail(run_dir, "already holds a run (use --resume to continue it, or choose another --out)");
@@ -255,264 +572,57 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   }
 
   // Data first: a missing feature cache fails before anything is written.
-  TrainingData trn = load_training_data(sources, "trn", sources.swap_roles);
-  std::optional<TrainingData> val;
-  if (opt.overfit_clips > 0) {
-    if (static_cast<int64_t>(trn.clips.size()) > opt.overfit_clips) trn.clips.resize(static_cast<size_t>(opt.overfit_clips));
-    val = trn;   // the same clips (tensors are shared, never written)
-    std::string names;
-    for (const auto& c : trn.clips) names += (names.empty() ? "" : ", ") + c.name;
-    spdlog::info("fit check: training and validating on {} clip(s): {}", trn.clips.size(), names);
-  } else if (opt.val_every > 0) {
-    try {
-      val = load_training_data(sources, "val", false);
-    } catch (const Error& e) {
-      spdlog::warn("no validation data ({}); validation loss is skipped", e.what());
-    }
-  }
-  // Feature dims: 0 in the config takes the cache's; any other value must agree with it.
-  auto take_dim = [&](const char* key, int64_t cache_dim, const fs::path& cache) {
-    const int64_t dim = cfg.get_int(key);
-    if (dim == 0) cfg.set(std::string(key) + "=" + std::to_string(cache_dim));
-    else if (dim != cache_dim)
-      throw Error(std::string("config: ") + key + " is " + std::to_string(dim) + " but " + cache.string() +
-                  " holds " + std::to_string(cache_dim) + "-d features (set it to 0 to take the cache's)");
-  };
-  if (use_audio) take_dim("model.audio_dim", trn.audio_dim, sources.audio_cache);
-  if (use_text) take_dim("model.text_dim", trn.text_dim, sources.text_cache);
-  take_dim("model.pose_dim", trn.pose_dim, sources.motion_cache);
-  const model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
-  if (trn.max_speaker >= mcfg.n_speakers)
-    throw Error("config: model.n_speakers is " + std::to_string(mcfg.n_speakers) + " but the data has speaker index " +
-                std::to_string(trn.max_speaker) + " (metadata id " + std::to_string(trn.max_speaker + sources.speaker_id_offset) +
-                " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) + ")");
-
+  RunData data = load_run_data(sources, opt);
+  const model::ModelConfig mcfg = resolve_model_config(cfg, data.trn, sources);
   std::optional<RunLog> log;
   if (main_rank) {
-  fs::create_directories(ckpt_dir);
-  if (!resume) {
-    // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
-    // with it, so generation and animation need no access to the training cache.
-    trn.normalizer.save(run_dir / "normalizer");
-    if (sources.audio_stats) sources.audio_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Audio));
-    if (sources.text_stats) sources.text_stats->save(data::feature_stats_stem(run_dir, data::FeatureKind::Text));
-    fs_util::write_file_atomic(run_dir / "skeleton.bvh", motion::format_bvh_header(trn.skeleton));
-    cfg.save(run_dir / "config.yaml");
+    fs::create_directories(ckpt_dir);
+    if (!resume) write_run_start(run_dir, data.trn, sources, cfg);
+    log.emplace(run_dir / "train.log");
   }
-  log.emplace(run_dir / "train.log");
-  }
-  const std::string config_hash = fs_util::hash_bytes(cfg.to_yaml());
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);
-  if (!resume) {
-    // Pose dimensions that never vary in the training data (legs of a seated corpus, joints the
-    // capture does not track) are not predicted: the model's output there is held at the training
-    // value, so that no noise of the network moves a joint that never moves (docs/method.md
-    // "Constant pose dimensions"). A resumed run reads the mask from its checkpoint.
-    torch::NoGradGuard no_grad;
-    auto moving = torch::zeros({mcfg.pose_dim}, torch::kBool);
-    for (const auto& c : trn.clips) moving.logical_or_(std::get<0>(c.pose.abs().max(0)).gt(kConstantTolerance));
-    net->output_mask.copy_(moving.to(torch::kFloat32));
-    spdlog::info("pose: {} of {} dimensions vary in the training data; the others are held constant",
-                 moving.sum().item<int64_t>(), mcfg.pose_dim);
-  }
+  if (!resume) hold_constant_dimensions(net, data.trn.clips, mcfg.pose_dim);
   net->to(device, dtype);
-  const motion::PoseLayout layout = motion::PoseLayout::from(trn.skeleton);
-  LossWeights weights = LossWeights::from_config(cfg);
-  if (weights.scale_by_static) {
-    weights.static_scale = static_term_values(GestureLoss(trn.skeleton, layout, trn.normalizer, weights), trn.clips,
-                                              mcfg.seg_len, device, dtype);
-    std::string line;
-    for (const auto& [k, v] : weights.static_scale) line += fmt::format("{}{} {:.4g}", line.empty() ? "" : ", ", k, v);
-    spdlog::info("loss.scale static: a still mean pose's terms on the training clips: {}", line);
-    if (main_rank && !resume) {
-      nlohmann::json j(weights.static_scale);
-      fs_util::write_file_atomic(run_dir / "loss_scales.json", j.dump(1) + "\n");
-    }
-  }
-  Trainer trainer(net, GestureLoss(trn.skeleton, layout, trn.normalizer, weights), opt, group, device, dtype);
-  IteratorOptions io;
-  io.batch = opt.batch;
-  io.segment = mcfg.seg_len;
-  io.seed = opt.seed;
-  io.use_audio = mcfg.uses_audio();
-  io.use_text = mcfg.uses_text();
-  io.shard = dist.rank;
-  io.shards = dist.world_size;
-  StreamIterator it(std::move(trn.clips), io);
-  std::optional<StreamIterator> val_it;
-  if (val) {
-    IteratorOptions vo = io;
-    vo.shuffle = false;
-    int64_t frames = 0;
-    for (const auto& c : val->clips) frames += c.frames();
-    vo.batch = std::max<int64_t>(1, std::min<int64_t>(opt.batch, frames / mcfg.seg_len));
-    vo.batch = std::max<int64_t>(dist.world_size, vo.batch / dist.world_size * dist.world_size);
-    val_it.emplace(std::move(val->clips), vo);
-  }
+  const motion::PoseLayout layout = motion::PoseLayout::from(data.trn.skeleton);
+  const fs::path scales_file = run_dir / "loss_scales.json";
+  const LossWeights weights = resolve_loss_weights(cfg, data.trn, layout, mcfg.seg_len, device, dtype,
+                                                   main_rank && !resume ? &scales_file : nullptr);
+  Trainer trainer(net, GestureLoss(data.trn.skeleton, layout, data.trn.normalizer, weights), opt, group, device, dtype);
+  auto [it, val_it] = make_streams(data, opt, mcfg, dist);
 
   TrainingState st;
-  bool already_finished = false;   // a resume of a run that has done all its epochs
-  st.config_hash = config_hash;
+  st.config_hash = fs_util::hash_bytes(cfg.to_yaml());
   st.world_size = dist.world_size;
+  bool already_finished = false;   // a resume of a run that has done all its epochs
   if (resume) {
-    const fs::path last = resolve_checkpoint(run_dir, "last");
-    st = trainer.restore(last);
-    if (st.world_size != dist.world_size)
-      fail(last, "was trained by " + std::to_string(st.world_size) + " process(es); resume it with the same world size, not " +
-                     std::to_string(dist.world_size));
-    if (!st.config_hash.empty() && st.config_hash != config_hash)
-      spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
-                   "not match an uninterrupted one", (run_dir / "config.yaml").string());
-    st.config_hash = config_hash;
-    if (st.epoch < opt.epochs) it.seek(st.epoch, st.step);
-    else already_finished = true;   // nothing left to train: the iterator stays where it is
-    if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
-    spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(),
-                 st.epoch, st.step, st.global_step);
+    already_finished = restore_run(trainer, it, st, opt, run_dir, main_rank);
   } else {
+    int64_t n_params = 0;
+    for (const auto& p : net->parameters()) n_params += p.numel();
     spdlog::info("training {} ({} variant, {} parameters) on {} examples, {} frames per epoch, {} steps per epoch",
-                 run_dir.string(), model::variant_name(mcfg.variant), [&] {
-                   int64_t n = 0;
-                   for (const auto& p : net->parameters()) n += p.numel();
-                   return n;
-                 }(), it.clips().size(), it.frames_per_epoch(), it.steps_per_epoch());
+                 run_dir.string(), model::variant_name(mcfg.variant), n_params, it.clips().size(),
+                 it.frames_per_epoch(), it.steps_per_epoch());
   }
 
   // Every rank starts from rank 0's weights and draws its own dropout masks.
   trainer.broadcast_from_main();
   if (dist.enabled()) torch::manual_seed(rank_seed(opt.seed, dist.rank, st.global_step));
 
-  std::ofstream metrics;
-  if (main_rank) {
-    metrics.open(run_dir / "metrics.jsonl", std::ios::app);
-    if (!metrics) fail(run_dir / "metrics.jsonl", "cannot open for writing");
-  }
-  const int64_t total_steps = opt.epochs * it.steps_per_epoch();
   TrainReport report;
-  const auto t0 = Clock::now();
-  auto window_t0 = Clock::now();
-  double window_frames = 0.0, total_frames = 0.0;
-  const bool tty = main_rank && req.progress && ::isatty(STDERR_FILENO);
-  int64_t steps_this_run = 0;
+  EpochLoop loop(trainer, it, val_it, st, opt, mcfg.seg_len, req, main_rank);
   net->train();
+  const auto loop_t0 = Clock::now();
+  if (!already_finished) loop.run(report);
+  else if (main_rank && req.progress && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
 
-  // Every rank calls it (the memory is gathered); rank 0 writes.
-  auto save = [&](bool with_memory) {
-    TrainingState s = st;
-    s.epoch = it.epoch();
-    s.step = it.step();
-    const fs::path dir = ckpt_dir / step_name(st.global_step);
-    trainer.save(dir, s, with_memory);
-    if (main_rank) set_checkpoint_pointer(run_dir, "last", dir);
-    return dir;
-  };
-
-  while (!already_finished && it.epoch() < opt.epochs) {
-    if (it.at_epoch_start()) trainer.start_epoch();
-    Batch b = it.next();
-    const double lr = opt.lr_at(st.global_step, total_steps);
-    StepResult r;
-    try {
-      r = trainer.step(b, lr);
-    } catch (const NonFiniteStep& e) {
-      const std::string last_good = fs::exists(ckpt_dir / "last")
-                                        ? "; the last good checkpoint is " + resolve_checkpoint(run_dir, "last").string()
-                                        : std::string("; no checkpoint was written yet");
-      throw Error(run_dir.string() + ": step " + std::to_string(st.global_step + 1) + " (epoch " +
-                  std::to_string(b.epoch + 1) + "): " + e.what() + last_good);
-    }
-    ++st.global_step;
-    ++steps_this_run;
-    window_frames += r.frames;
-    total_frames += r.frames;
-    report.last_loss = r.loss;
-    const bool epoch_done = it.at_epoch_start();
-
-    if (main_rank && (st.global_step % opt.log_every == 0 || epoch_done)) {
-      const double fps = window_frames / std::max(1e-9, seconds_since(window_t0));
-      nlohmann::json j;
-      j["step"] = st.global_step;
-      j["epoch"] = b.epoch + 1;
-      j["loss"] = report.last_loss;
-      for (const auto& [k, v] : r.parts) j[k] = v;
-      j["lr"] = lr;
-      j["grad_norm"] = r.grad_norm;
-      j["frames_per_s"] = fps;
-      metrics << j.dump() << "\n" << std::flush;
-      const double eta = (total_steps - st.global_step) * (opt.batch * mcfg.seg_len) / std::max(fps, 1e-9);
-      char line[256];
-      std::snprintf(line, sizeof line, "epoch %lld/%lld step %lld/%lld loss %.4f %.0f frames/s ETA %s",
-                    (long long)(b.epoch + 1), (long long)opt.epochs, (long long)st.global_step, (long long)total_steps,
-                    report.last_loss, fps, format_duration(eta).c_str());
-      if (tty) std::fprintf(stderr, "\r%s\033[K", line);
-      else if (req.progress) spdlog::info("{}", line);
-      window_frames = 0.0;
-      window_t0 = Clock::now();
-    }
-
-    if (epoch_done) {
-      const int64_t done = it.epoch();  // epochs completed
-      std::optional<double> val_loss, selected;
-      if (val_it && (done % opt.val_every == 0 || done == opt.epochs)) {
-        const ValResult v = trainer.validate(*val_it);
-        val_loss = v.loss;
-        report.val_loss = v.loss;
-        report.val_rot = v.parts.at("rot");
-        report.static_loss = v.static_loss;
-        report.static_rot = v.static_parts.at("rot");
-        selected = selection_value(opt.select, v);
-        nlohmann::json j;
-        j["step"] = st.global_step;
-        j["epoch"] = done;
-        j["val_loss"] = v.loss;
-        for (const auto& [k, x] : v.parts) j["val_" + k] = x;
-        j["static_loss"] = v.static_loss;
-        for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
-        if (main_rank) metrics << j.dump() << "\n" << std::flush;
-        if (tty) std::fprintf(stderr, "\n");
-        spdlog::info("epoch {}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", done,
-                     v.loss, v.parts.at("rot"), v.static_loss, v.static_parts.at("rot"));
-      }
-      // With train.select: last, every checkpoint becomes the selected one.
-      const bool improved = opt.select == "last" || (selected && *selected < st.best_val);
-      if (improved && selected) st.best_val = *selected;
-      st.val = val_loss;
-      if ((improved && selected) || done % std::max<int64_t>(1, opt.checkpoint_every) == 0 || done == opt.epochs) {
-        const fs::path dir = save(false);
-        if (main_rank) {
-          if (improved) set_checkpoint_pointer(run_dir, "best", dir);
-          prune_checkpoints(run_dir, opt.keep_checkpoints);
-        }
-      }
-    }
-    if (req.stop_after_steps && steps_this_run >= *req.stop_after_steps && it.epoch() < opt.epochs) {
-      save(/*with_memory=*/!it.at_epoch_start());
-      if (tty) std::fprintf(stderr, "\n");
-      spdlog::info("stopped after {} steps as asked; resume with `llanim train --resume {}`", steps_this_run,
-                   run_dir.string());
-      break;
-    }
-  }
-  if (tty) std::fprintf(stderr, "\n");
-  // Without validation data the last checkpoint is also the best one.
   const int64_t epochs_done = already_finished ? st.epoch : it.epoch();
-  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && epochs_done >= opt.epochs)
-    set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
-  if (opt.overfit_clips > 0 && report.val_rot && main_rank)
-    spdlog::info("fit check: on the training clips the model's loss is {:.4f} ({:.0f}% of a static mean pose's {:.4f}), "
-                 "rot {:.4f} ({:.0f}% of {:.4f})", *report.val_loss, 100.0 * *report.val_loss / *report.static_loss,
-                 *report.static_loss, *report.val_rot, 100.0 * *report.val_rot / *report.static_rot, *report.static_rot);
-  report.main_rank = main_rank;
-  report.global_step = st.global_step;
-  report.epoch = epochs_done;
-  report.finished = epochs_done >= opt.epochs;
-  if (std::isfinite(st.best_val)) report.best_val = st.best_val;
-  report.seconds = seconds_since(t0);
-  report.frames_per_s = total_frames / std::max(1e-9, report.seconds);
+  finish_run(report, st, opt, epochs_done, run_dir, main_rank);
+  report.seconds = seconds_since(loop_t0);
+  report.frames_per_s = loop.frames() / std::max(1e-9, report.seconds);
   spdlog::info("{} {} steps in {:.1f} s ({:.0f} frames/s){}", report.finished ? "finished:" : "paused:",
-               steps_this_run, report.seconds, report.frames_per_s,
+               loop.steps(), report.seconds, report.frames_per_s,
                report.best_val ? fmt::format(", best validation loss {:.5f}", *report.best_val) : "");
   return report;
 }

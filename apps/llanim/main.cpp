@@ -41,7 +41,7 @@ config::Config ConfigOptions::resolve() const {
 
 void apply_threads(int64_t threads) {
   if (threads < 0)
-    throw Error("config key 'runtime.threads': must be >= 0 (0 = the cores other processes leave free), got " +
+    fail_config("runtime.threads", "must be >= 0 (0 = the cores other processes leave free), got " +
                 std::to_string(threads));
   if (threads > 0) model::use_fixed_threads(static_cast<int>(threads));
   else if (!model::adaptive_threads()) model::use_adaptive_threads();   // measured once per process

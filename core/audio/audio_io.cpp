@@ -104,7 +104,7 @@ ResampleQuality parse_resample_quality(const std::string& name) {
   if (name == "sinc_medium") return ResampleQuality::SincMedium;
   if (name == "sinc_fastest") return ResampleQuality::SincFastest;
   if (name == "linear") return ResampleQuality::Linear;
-  throw Error("audio.resample_quality: unknown converter '" + name +
+  fail_config("audio.resample_quality", "unknown converter '" + name +
               "' (sinc_best, sinc_medium, sinc_fastest or linear)");
 }
 

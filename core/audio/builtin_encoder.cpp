@@ -93,7 +93,7 @@ BuiltinOptions BuiltinOptions::from_config(const config::Config& cfg) {
 
 void BuiltinOptions::validate() const {
   const auto bad = [](const std::string& key, const std::string& what) {
-    throw Error("audio.builtin." + key + ": " + what);
+    fail_config("audio.builtin." + key, what);
   };
   const double rate = BuiltinEncoder::kRate;
   if (fft_size < 16 || fft_size > 65536 || (fft_size & (fft_size - 1)) != 0)

@@ -35,8 +35,9 @@ torch::Tensor fit_frame_count(const torch::Tensor& feats, int64_t n, int64_t tol
 }
 
 torch::Tensor to_motion_rate(const torch::Tensor& feats, double seconds, int64_t n, double fps, int64_t stack) {
-  TORCH_CHECK(feats.dim() == 2 && feats.size(0) >= 1, "to_motion_rate: feats must be (T, D) with T >= 1");
-  TORCH_CHECK(stack >= 1 && n >= 0 && seconds > 0 && fps > 0, "to_motion_rate: bad arguments");
+  if (feats.dim() != 2 || feats.size(0) < 1) throw Error("to_motion_rate: feats must be (T, D) with T >= 1");
+  if (!(stack >= 1 && n >= 0 && seconds > 0 && fps > 0))
+    throw Error("to_motion_rate: needs stack >= 1, n >= 0, seconds > 0 and fps > 0");
   const int64_t T = feats.size(0), D = feats.size(1);
   const torch::Tensor f = feats.to(torch::kFloat64);
   const int64_t J = n * stack;

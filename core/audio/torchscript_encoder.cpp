@@ -31,7 +31,7 @@ struct TorchScriptEncoder::Impl {
 
 TorchScriptEncoder::TorchScriptEncoder(const std::filesystem::path& path, int64_t stack, double fps)
     : impl_(std::make_unique<Impl>()), path_(path), stack_(stack), fps_(fps) {
-  if (stack < 1) throw Error("audio.torchscript.stack: must be >= 1, got " + std::to_string(stack));
+  if (stack < 1) fail_config("audio.torchscript.stack", "must be >= 1, got " + std::to_string(stack));
   if (!std::filesystem::is_regular_file(path)) fail(path, "no such TorchScript module");
   try {
     impl_->module = torch::jit::load(path.string(), torch::kCPU);

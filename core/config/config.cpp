@@ -230,7 +230,7 @@ int64_t scalar_int(const YAML::Node& n, const std::string& key) {
   char* end = nullptr;
   const long long v = std::strtoll(t.c_str(), &end, 10);
   if (errno == ERANGE || end != t.c_str() + t.size())
-    throw Error("config key '" + key + "': " + t + " does not fit a 64-bit integer");
+    fail_config(key, t + " does not fit a 64-bit integer");
   return v;
 }
 
@@ -245,7 +245,7 @@ double scalar_double(const YAML::Node& n, const std::string& key) {
   char* end = nullptr;
   const double v = std::strtod(t.c_str(), &end);
   if (end != t.c_str() + t.size() || (errno == ERANGE && std::isinf(v)))
-    throw Error("config key '" + key + "': " + t + " is not a representable number");
+    fail_config(key, t + " is not a representable number");
   return v;
 }
 
@@ -330,39 +330,39 @@ void Config::assign(const std::string& key, const YAML::Node& value, const std::
 
 int64_t Config::get_int(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
-  if (type_of(n) != Type::Int) throw Error("config key '" + key + "' is not an integer");
+  if (type_of(n) != Type::Int) fail_config(key, "not an integer");
   return scalar_int(n, key);
 }
 
 double Config::get_double(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   const Type t = type_of(n);
-  if (t != Type::Int && t != Type::Float) throw Error("config key '" + key + "' is not a number");
+  if (t != Type::Int && t != Type::Float) fail_config(key, "not a number");
   return scalar_double(n, key);
 }
 
 bool Config::get_bool(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
-  if (type_of(n) != Type::Bool) throw Error("config key '" + key + "' is not a boolean");
+  if (type_of(n) != Type::Bool) fail_config(key, "not a boolean");
   const std::string& t = n.Scalar();
   return t == "true" || t == "True" || t == "TRUE";
 }
 
 std::string Config::get_string(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
-  if (type_of(n) == Type::Null) throw Error("config key '" + key + "' is not set");
-  if (!n.IsScalar()) throw Error("config key '" + key + "' is not a string");
+  if (type_of(n) == Type::Null) fail_config(key, "not set");
+  if (!n.IsScalar()) fail_config(key, "not a string");
   return n.Scalar();
 }
 
 std::vector<std::string> Config::get_strings(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
   if (type_of(n) == Type::Null) return {};
-  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  if (!n.IsSequence()) fail_config(key, "not a list");
   std::vector<std::string> out;
   for (size_t i = 0; i < n.size(); ++i) {
     if (!n[i].IsScalar() || type_of(n[i]) == Type::Null)
-      throw Error("config key '" + key + "[" + std::to_string(i) + "]' is not a string");
+      fail_config(key + "[" + std::to_string(i) + "]", "not a string");
     out.push_back(n[i].Scalar());
   }
   return out;
@@ -370,12 +370,12 @@ std::vector<std::string> Config::get_strings(const std::string& key) const {
 
 std::vector<double> Config::get_doubles(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
-  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  if (!n.IsSequence()) fail_config(key, "not a list");
   std::vector<double> out;
   for (size_t i = 0; i < n.size(); ++i) {
     const std::string k = key + "[" + std::to_string(i) + "]";
     const Type t = type_of(n[i]);
-    if (t != Type::Int && t != Type::Float) throw Error("config key '" + k + "' is not a number");
+    if (t != Type::Int && t != Type::Float) fail_config(k, "not a number");
     out.push_back(scalar_double(n[i], k));
   }
   return out;
@@ -383,11 +383,11 @@ std::vector<double> Config::get_doubles(const std::string& key) const {
 
 std::vector<int64_t> Config::get_ints(const std::string& key) const {
   const YAML::Node n = lookup(root_, key);
-  if (!n.IsSequence()) throw Error("config key '" + key + "' is not a list");
+  if (!n.IsSequence()) fail_config(key, "not a list");
   std::vector<int64_t> out;
   for (size_t i = 0; i < n.size(); ++i) {
     const std::string k = key + "[" + std::to_string(i) + "]";
-    if (type_of(n[i]) != Type::Int) throw Error("config key '" + k + "' is not an integer");
+    if (type_of(n[i]) != Type::Int) fail_config(k, "not an integer");
     out.push_back(scalar_int(n[i], k));
   }
   return out;

@@ -16,7 +16,7 @@ LlamaOptions LlamaOptions::from_config(const config::Config& cfg) {
   LlamaOptions o;
   o.resident_mb = cfg.get_int("llm.resident_mb");
   o.chunk_rows = cfg.get_int("llm.chunk_tokens");
-  if (o.chunk_rows <= 0) throw Error("llm.chunk_tokens: must be positive, got " + std::to_string(o.chunk_rows));
+  if (o.chunk_rows <= 0) fail_config("llm.chunk_tokens", "must be positive, got " + std::to_string(o.chunk_rows));
   return o;
 }
 

@@ -18,6 +18,7 @@
 #include "core/llm/llama_weights.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 
 namespace llanim::llm {
 
@@ -28,11 +29,7 @@ using nlohmann::json;
 json read_json(const fs::path& p, const std::string& what) {
   std::error_code ec;
   if (!fs::is_regular_file(p, ec)) fail(p, what + " not found");
-  try {
-    return json::parse(fs_util::read_file(p));
-  } catch (const json::exception& e) {
-    fail(p, "not valid JSON: " + std::string(e.what()));
-  }
+  return read_json_file(p);
 }
 
 // Reads one safetensors file's header into `entries` (only names accepted by `want`, when given).

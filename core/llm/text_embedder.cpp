@@ -88,9 +88,9 @@ TextEmbedOptions TextEmbedOptions::from_config(const config::Config& cfg) {
   o.window = cfg.get_int("llm.window");
   o.window_overlap = cfg.get_double("llm.window_overlap");
   o.batch_tokens = cfg.get_int("llm.batch_tokens");
-  if (o.window != 0 && o.window < 2) throw Error("llm.window: must be 0 (context length) or at least 2");
-  if (o.window_overlap < 0 || o.window_overlap >= 1) throw Error("llm.window_overlap: must be in [0, 1)");
-  if (o.batch_tokens < 1) throw Error("llm.batch_tokens: must be positive");
+  if (o.window != 0 && o.window < 2) fail_config("llm.window", "must be 0 (context length) or at least 2");
+  if (o.window_overlap < 0 || o.window_overlap >= 1) fail_config("llm.window_overlap", "must be in [0, 1)");
+  if (o.batch_tokens < 1) fail_config("llm.batch_tokens", "must be positive");
   return o;
 }
 
@@ -121,10 +121,10 @@ TextEmbedder::TextEmbedder(std::shared_ptr<LlamaModel> model, Tokenizer tokenize
   check_tokenizer_matches(tokenizer_, model_->checkpoint());
   const LlamaConfig& c = model_->config();
   if (options_.layer < -1 || options_.layer > c.n_layers)
-    throw Error("llm.layer: " + std::to_string(options_.layer) + " outside -1.." + std::to_string(c.n_layers) +
+    fail_config("llm.layer", "" + std::to_string(options_.layer) + " outside -1.." + std::to_string(c.n_layers) +
                 " for " + model_->checkpoint().path().string());
   window_ = options_.window == 0 ? c.max_seq_len : std::min(options_.window, c.max_seq_len);
-  if (window_ < 2) throw Error("llm.window: the window must hold BOS and at least one token");
+  if (window_ < 2) fail_config("llm.window", "the window must hold BOS and at least one token");
   left_ = static_cast<int64_t>(std::llround(options_.window_overlap * static_cast<double>(window_ - 1)));
   bos_ = tokenizer_.bos_id() >= 0 ? tokenizer_.bos_id() : c.bos_id;
 }

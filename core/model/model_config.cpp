@@ -18,7 +18,7 @@ const char* variant_name(Variant v) {
 Variant parse_variant(const std::string& name) {
   for (const Variant v : {Variant::Audio, Variant::Text, Variant::Concat, Variant::Cross})
     if (name == variant_name(v)) return v;
-  throw Error("config key 'model.variant': expected audio, text, concat or cross, got '" + name + "'");
+  fail_config("model.variant", "expected audio, text, concat or cross, got '" + name + "'");
 }
 
 ModelConfig ModelConfig::from_config(const config::Config& cfg) {
@@ -42,11 +42,11 @@ ModelConfig ModelConfig::from_config(const config::Config& cfg) {
   const std::string memory = cfg.get_string("model.cross_memory");
   if (memory == "main") m.cross_memory = CrossMemory::Main;
   else if (memory == "interlocutor") m.cross_memory = CrossMemory::Interlocutor;
-  else throw Error("config key 'model.cross_memory': expected main or interlocutor, got '" + memory + "'");
+  else fail_config("model.cross_memory", "expected main or interlocutor, got '" + memory + "'");
   const std::string span = cfg.get_string("model.attention_span");
   if (span == "xl") m.attention_span = AttentionSpan::TransformerXL;
   else if (span == "window") m.attention_span = AttentionSpan::SlidingWindow;
-  else throw Error("config key 'model.attention_span': expected xl or window, got '" + span + "'");
+  else fail_config("model.attention_span", "expected xl or window, got '" + span + "'");
   m.fusion_causal = cfg.get_bool("model.fusion_causal");
   m.init_std = cfg.get_double("model.init_std");
   m.validate();
@@ -55,7 +55,7 @@ ModelConfig ModelConfig::from_config(const config::Config& cfg) {
 
 void ModelConfig::validate() const {
   const auto bad = [](const std::string& key, const std::string& what) {
-    throw Error("config key 'model." + key + "': " + what);
+    fail_config("model." + key, what);
   };
   const auto positive = [&](const char* key, int64_t v) {
     if (v <= 0) bad(key, "must be positive, got " + std::to_string(v));

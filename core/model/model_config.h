@@ -16,6 +16,9 @@ enum class Variant { Audio, Text, Concat, Cross };
 const char* variant_name(Variant v);  // "audio" | "text" | "concat" | "cross", as in the config
 // Error naming model.variant for any other name.
 Variant parse_variant(const std::string& name);
+// Which features a variant reads (docs/method.md "Variants and backbone"): audio all but text, text all but audio.
+inline bool uses_audio(Variant v) { return v != Variant::Text; }
+inline bool uses_text(Variant v) { return v != Variant::Audio; }
 
 struct ModelConfig {
   Variant variant = Variant::Text;  // model.variant
@@ -53,8 +56,8 @@ struct ModelConfig {
   // Error naming the field when sizes or options are invalid.
   void validate() const;
 
-  bool uses_text() const { return variant != Variant::Audio; }
-  bool uses_audio() const { return variant != Variant::Text; }
+  bool uses_text() const { return model::uses_text(variant); }
+  bool uses_audio() const { return model::uses_audio(variant); }
   int64_t n_layers() const { return n_self_layers + n_cross_layers; }
   // attention_mask's window: -1 for Transformer-XL's span, mem_len for the sliding window.
   int64_t attention_window() const { return attention_span == AttentionSpan::TransformerXL ? -1 : mem_len; }

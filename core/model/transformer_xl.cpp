@@ -10,7 +10,7 @@ namespace llanim::model {
 
 TransformerXLImpl::TransformerXLImpl(const ModelConfig& cfg) : cfg_(cfg) {
   cfg.validate();
-  if (cfg.d_model % 2 != 0) throw Error("config key 'model.d_model': must be even (sinusoid positions), got " +
+  if (cfg.d_model % 2 != 0) fail_config("model.d_model", "must be even (sinusoid positions), got " +
                                         std::to_string(cfg.d_model));
   r_w_bias = register_parameter("r_w_bias", torch::empty({cfg.n_head, cfg.d_head}));
   r_r_bias = register_parameter("r_r_bias", torch::empty({cfg.n_head, cfg.d_head}));

@@ -9,6 +9,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/npy.h"
+#include "core/util/json_file.h"
 
 namespace llanim::motion {
 
@@ -136,12 +137,7 @@ void Normalizer::save(const std::filesystem::path& stem) const {
 
 Normalizer Normalizer::load(const std::filesystem::path& stem) {
   const auto jpath = with_suffix(stem, ".json");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(fs_util::read_file(jpath));
-  } catch (const nlohmann::json::exception& e) {
-    fail(jpath, std::string("not valid json: ") + e.what());
-  }
+  const nlohmann::json j = read_json_file(jpath);
   if (!j.is_object() || !j.contains("kind") || !j["kind"].is_string())
     fail(jpath, "expected an object with a string \"kind\" (standard or minmax)");
   Normalizer n;

@@ -19,4 +19,10 @@ class Error : public std::runtime_error {
 // Throws Error("<path>:<line>: <what>").
 [[noreturn]] void fail_at(const std::filesystem::path& path, long line, const std::string& what);
 
+// "config key '<key>': <what>": the one form of every message about a config value, whichever
+// module checks it (Config's own type checks use it too).
+std::string config_message(const std::string& key, const std::string& what);
+// Throws Error(config_message(key, what)).
+[[noreturn]] void fail_config(const std::string& key, const std::string& what);
+
 }  // namespace llanim

@@ -2,9 +2,10 @@
 // order: name, parent name, offset in cm (rounded to 0.1 cm); `true` marks an end site.
 #include "data/synth/genea_skeleton.h"
 
-#include <stdexcept>
 #include <string>
 #include <unordered_map>
+
+#include "core/util/error.h"
 
 namespace llanim::data::synth {
 namespace {
@@ -142,8 +143,8 @@ motion::Skeleton genea2023_skeleton() {
     j.name = n.name;
     if (*n.parent) {
       const auto it = index.find(n.parent);
-      // The table is static: a missing parent is a programming error, not user input.
-      if (it == index.end()) throw std::logic_error(std::string("genea2023_skeleton: bad parent of ") + n.name);
+      // The table is static: a missing parent is a defect of this file, caught by its tests.
+      if (it == index.end()) throw Error(std::string("genea2023_skeleton: bad parent of ") + n.name);
       j.parent = it->second;
     }
     j.offset = {n.offset[0], n.offset[1], n.offset[2]};

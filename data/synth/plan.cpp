@@ -17,7 +17,7 @@ int64_t SynthOptions::samples() const { return std::llround(seconds * sample_rat
 
 void SynthOptions::validate() const {
   auto bad = [](const std::string& key, const std::string& what) {
-    throw Error("synth." + key + ": " + what);
+    fail_config("synth." + key, what);
   };
   if (clips < 1) bad("clips", "must be >= 1, got " + std::to_string(clips));
   if (clips > 9999) bad("clips", "must be <= 9999, got " + std::to_string(clips));

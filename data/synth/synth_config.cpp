@@ -12,11 +12,11 @@ SynthOptions options_from_config(const config::Config& cfg) {
   o.seconds = cfg.get_double("synth.seconds");
   o.speakers = static_cast<int>(cfg.get_int("synth.speakers"));
   const int64_t seed = cfg.get_int("synth.seed");
-  if (seed < 0) throw Error("synth.seed: must be >= 0, got " + std::to_string(seed));
+  if (seed < 0) fail_config("synth.seed", "must be >= 0, got " + std::to_string(seed));
   o.seed = static_cast<uint64_t>(seed);
   o.sample_rate = static_cast<int>(cfg.get_int("synth.sample_rate"));
   const auto turn = cfg.get_doubles("synth.turn_seconds");
-  if (turn.size() != 2) throw Error("synth.turn_seconds: expected [min, max], got " + std::to_string(turn.size()) + " values");
+  if (turn.size() != 2) fail_config("synth.turn_seconds", "expected [min, max], got " + std::to_string(turn.size()) + " values");
   o.turn_min = turn[0];
   o.turn_max = turn[1];
   o.trigger_rate = cfg.get_double("synth.trigger_rate");

@@ -11,7 +11,7 @@
 #include "data/tsv.h"
 #include "eval/report/web_assets.h"
 
-namespace llanim::report {
+namespace llanim::eval::report {
 
 namespace {
 
@@ -22,7 +22,7 @@ bool is_run(const fs::path& d) {
 }  // namespace
 
 void require_web_pages() {
-  if (!web::available())
+  if (!web_pages_built())
     throw Error("this llanim was built without its web pages (web/node_modules missing): run scripts/setup.sh, which "
                 "installs them with npm, then rebuild");
 }
@@ -147,8 +147,8 @@ void SiteDir::write(const std::string& relative, const std::string& bytes) {
 
 void SiteDir::write_page_and_commit(const std::string& index_html, const std::string& data_file,
                                     const std::string& var, const nlohmann::json& data) {
-  write("llanim-web.js", web::bundle_js());
-  write("style.css", web::style_css());
+  write("llanim-web.js", web_bundle_js());
+  write("style.css", style_css());
   write("index.html", index_html);
   write(data_file, js_assignment(var, data));
   commit();
@@ -167,4 +167,4 @@ void SiteDir::commit() {
   if (!old.empty()) fs::remove_all(old);
 }
 
-}  // namespace llanim::report
+}  // namespace llanim::eval::report

@@ -12,7 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace llanim::report {
+namespace llanim::eval::report {
 
 namespace fs = std::filesystem;
 
@@ -78,4 +78,4 @@ class SiteDir {
   bool committed_ = false;
 };
 
-}  // namespace llanim::report
+}  // namespace llanim::eval::report

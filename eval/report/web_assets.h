@@ -5,12 +5,12 @@
 
 #include <string>
 
-namespace llanim::web {
+namespace llanim::eval::report {
 
-bool available();                  // false when the build had no web/node_modules (npm)
-const std::string& bundle_js();    // llanim-web.js: window.LlanimWeb
+bool web_pages_built();            // false when the build had no web/node_modules (npm)
+const std::string& web_bundle_js(); // llanim-web.js: window.LlanimWeb
 const std::string& report_html();  // index.html of `llanim report`
 const std::string& study_html();   // index.html of `llanim study-page`
 const std::string& style_css();    // style.css of both
 
-}  // namespace llanim::web
+}  // namespace llanim::eval::report

@@ -18,6 +18,7 @@
 #include "core/motion/bvh.h"
 #include "core/util/error.h"
 #include "data/synth/genea_skeleton.h"
+#include "data/synth/random_motion.h"
 #include "eval/evaluate.h"
 
 namespace llanim::cli::bench {
@@ -29,28 +30,11 @@ constexpr double kPythonFramesPerSecond = 14.0;
 // Smooth motion: every channel a sum of two sinusoids around a random offset (rotations within
 // about +-40 degrees), so that joint speeds have minima to find.
 motion::BvhMotion smooth_motion(const motion::Skeleton& skeleton, int64_t frames, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  motion::BvhMotion m;
-  m.skeleton = skeleton;
-  m.frame_time = 1.0 / 30.0;
-  m.num_frames = frames;
-  const int C = skeleton.num_channels;
-  m.values.assign(static_cast<size_t>(frames * C), 0.0);
-  for (const auto& j : skeleton.joints)
-    for (size_t k = 0; k < j.channels.size(); ++k) {
-      const bool rot = motion::is_rotation(j.channels[k]);
-      const double off = rot ? 30.0 * (u(rng) - 0.5) : 10.0 * (u(rng) - 0.5);
-      const double a1 = rot ? 15.0 * u(rng) : 5.0 * u(rng), a2 = rot ? 6.0 * u(rng) : 2.0 * u(rng);
-      const double f1 = 0.1 + 0.6 * u(rng), f2 = 0.8 + 2.0 * u(rng), p1 = 6.2832 * u(rng), p2 = 6.2832 * u(rng);
-      const int c = j.first_channel + static_cast<int>(k);
-      for (int64_t f = 0; f < frames; ++f) {
-        const double t = double(f) / 30.0;
-        m.values[static_cast<size_t>(f * C + c)] =
-            off + a1 * std::sin(6.2832 * f1 * t + p1) + a2 * std::sin(6.2832 * f2 * t + p2);
-      }
-    }
-  return m;
+  data::synth::RandomMotionOptions o;
+  o.position_offset_width = 10.0;
+  o.bands = {{/*rotation_amplitude=*/15.0, /*position_amplitude=*/5.0, /*min_hz=*/0.1, /*max_hz=*/0.7},
+             {/*rotation_amplitude=*/6.0, /*position_amplitude=*/2.0, /*min_hz=*/0.8, /*max_hz=*/2.8}};
+  return data::synth::random_smooth_motion(skeleton, frames, seed, o);
 }
 
 // Speech-like test audio: noise bursts with sharp attacks and decaying envelopes at random times.

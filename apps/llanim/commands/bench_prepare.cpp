@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <random>
 #include <unistd.h>
 
 #include "apps/llanim/commands/bench.h"
@@ -16,6 +15,7 @@
 #include "core/util/error.h"
 #include "core/util/median.h"
 #include "data/synth/genea_skeleton.h"
+#include "data/synth/random_motion.h"
 
 namespace llanim::cli::bench {
 namespace {
@@ -24,28 +24,12 @@ namespace fs = std::filesystem;
 constexpr double kPythonFramesPerSecond = 14.0;  // docs/performance.md: official GENEA FGD chain in Python
 
 // Smooth random motion: every channel a sinusoid around a random offset; rotations within about
-// +-40 degrees, the root wandering a few tens of cm.
+// +-40 degrees, the root wandering a few tens of cm at a level height.
 motion::BvhMotion random_motion(const motion::Skeleton& skeleton, int64_t frames, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  motion::BvhMotion m;
-  m.skeleton = skeleton;
-  m.frame_time = 1.0 / 30.0;
-  m.num_frames = frames;
-  const int C = skeleton.num_channels;
-  m.values.assign(static_cast<size_t>(frames * C), 0.0);
-  for (const auto& j : skeleton.joints) {
-    for (size_t k = 0; k < j.channels.size(); ++k) {
-      const bool rot = motion::is_rotation(j.channels[k]);
-      const double offset = rot ? 30.0 * (u(rng) - 0.5) : (j.channels[k] == motion::Channel::Yposition ? 0.0 : 20.0 * (u(rng) - 0.5));
-      const double amp = rot ? 25.0 * u(rng) : 15.0 * u(rng);
-      const double freq = 0.1 + 1.4 * u(rng), phase = 6.2832 * u(rng);
-      const int c = j.first_channel + static_cast<int>(k);
-      for (int64_t f = 0; f < frames; ++f)
-        m.values[static_cast<size_t>(f * C + c)] = offset + amp * std::sin(6.2832 * freq * static_cast<double>(f) / 30.0 + phase);
-    }
-  }
-  return m;
+  data::synth::RandomMotionOptions o;
+  o.bands = {{/*rotation_amplitude=*/25.0, /*position_amplitude=*/15.0, /*min_hz=*/0.1, /*max_hz=*/1.5}};
+  o.level_height = true;
+  return data::synth::random_smooth_motion(skeleton, frames, seed, o);
 }
 
 BenchRegistrar reg("prepare", "BVH parse + forward kinematics + pose vectors of a one-minute GENEA clip", [](CLI::App& sub) {

@@ -18,7 +18,6 @@
 #include <fstream>
 #include <map>
 #include <optional>
-#include <random>
 #include <sstream>
 #include <unistd.h>
 
@@ -36,6 +35,7 @@
 #include "core/util/median.h"
 #include "core/util/system_info.h"
 #include "data/synth/genea_skeleton.h"
+#include "data/synth/random_motion.h"
 #include "train/distributed.h"
 #include "train/loss.h"
 #include "train/trainer.h"
@@ -50,23 +50,7 @@ constexpr double kSpecRooflineFps = 230.0;     // docs/performance.md: the GEMM 
 // Smooth random motion: every channel a sinusoid around a random offset (rotations within about
 // +-35 degrees, the root wandering some tens of cm).
 motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  motion::BvhMotion m;
-  m.skeleton = sk;
-  m.num_frames = frames;
-  m.frame_time = 1.0 / 30.0;
-  m.values.assign(static_cast<size_t>(frames * sk.num_channels), 0.0);
-  for (const auto& j : sk.joints)
-    for (size_t k = 0; k < j.channels.size(); ++k) {
-      const bool rot = motion::is_rotation(j.channels[k]);
-      const double off = rot ? 30.0 * (u(rng) - 0.5) : 20.0 * (u(rng) - 0.5), amp = rot ? 20.0 * u(rng) : 15.0 * u(rng);
-      const double freq = 0.1 + 1.4 * u(rng), phase = 6.2832 * u(rng);
-      for (int64_t f = 0; f < frames; ++f)
-        m.values[static_cast<size_t>(f * sk.num_channels + j.first_channel + static_cast<int>(k))] =
-            off + amp * std::sin(6.2832 * freq * static_cast<double>(f) / 30.0 + phase);
-    }
-  return m;
+  return data::synth::random_smooth_motion(sk, frames, seed);
 }
 
 // The benchmark's workload: random features of the config's dimensions, smooth random motion on

@@ -11,7 +11,6 @@
 namespace llanim::cli {
 namespace {
 
-// A value as a single-quoted YAML scalar, so that ':' or '#' in it survive Config::set.
 struct EmbedAudioArgs {
   std::string data, out, encoder;
   bool quiet = false;

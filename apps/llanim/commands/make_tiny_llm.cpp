@@ -104,10 +104,10 @@ Registrar reg("make-tiny-llm",
                   c.max_seq_len = cfg.get_int("llm.tiny.context");
                   c.bos_id = tok.bos_id();
                   c.eos_id = tok.eos_id();
-                  if (c.n_heads <= 0 || c.dim % c.n_heads != 0) throw Error("llm.tiny.dim must be a multiple of llm.tiny.heads");
+                  if (c.n_heads <= 0 || c.dim % c.n_heads != 0) fail_config("llm.tiny.dim", "must be a multiple of llm.tiny.heads");
                   const std::string dt = cfg.get_string("llm.tiny.dtype");
                   const torch::Dtype dtype = dt == "float32" ? torch::kFloat32 : dt == "float16" ? torch::kFloat16
-                                             : dt == "bfloat16" ? torch::kBFloat16 : throw Error("llm.tiny.dtype: float32, float16 or bfloat16, got " + dt);
+                                             : dt == "bfloat16" ? torch::kBFloat16 : throw Error(config_message("llm.tiny.dtype", "float32, float16 or bfloat16, got " + dt));
                   const uint64_t seed = static_cast<uint64_t>(a->seed >= 0 ? a->seed : cfg.get_int("llm.tiny.seed"));
                   llm::write_random_llama(out, c, dtype, seed, cfg.get_double("llm.tiny.init_std"));
                   cfg.save(out / "make_tiny_llm.yaml");

@@ -8,7 +8,6 @@
 namespace llanim::cli {
 namespace {
 
-// A path as a single-quoted YAML scalar, so that ':' or '#' in it survive Config::set.
 struct PrepareArgs {
   std::string data, out;
   ConfigOptions config;

@@ -14,6 +14,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 #include "eval/report/site.h"
 #include "eval/report/web_assets.h"
 #include "train/metrics_log.h"
@@ -22,6 +23,7 @@ namespace llanim::cli {
 namespace {
 
 namespace fs = std::filesystem;
+namespace report = eval::report;
 
 struct ReportArgs {
   ConfigOptions config;
@@ -77,12 +79,7 @@ nlohmann::json csv_table(const std::string& title, const fs::path& file) {
 
 // One row of the evaluation table from an `llanim evaluate` metrics.json.
 nlohmann::json evaluation_row(const std::string& name, const fs::path& file) {
-  nlohmann::json m;
-  try {
-    m = nlohmann::json::parse(fs_util::read_file(file));
-  } catch (const nlohmann::json::exception& e) {
-    fail(file, std::string("not JSON (") + e.what() + ")");
-  }
+  const nlohmann::json m = read_json_file(file);
   auto cell = [&](const char* key, int digits) -> nlohmann::json {
     if (!m.contains(key) || !m[key].is_number()) return nullptr;
     char buf[64];
@@ -183,7 +180,7 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
     const nlohmann::json page{{"title", cfg.get_string("report.title")}, {"generated_at", when}, {"split", data.split},
                               {"systems", systems}, {"clips", clip_entries}, {"runs", run_entries},
                               {"tables", tables}, {"figures", figures}};
-    site.write_page_and_commit(web::report_html(), "report-data.js", "LLANIM_REPORT", page);
+    site.write_page_and_commit(report::report_html(), "report-data.js", "LLANIM_REPORT", page);
     std::printf("report: %zu run(s), %zu clip(s) of %s, %zu table(s) -> %s/index.html\n", runs.size(), clips.size(),
                 data.split.c_str(), tables.size(), args->out.c_str());
   });

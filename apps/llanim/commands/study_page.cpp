@@ -20,6 +20,7 @@ namespace llanim::cli {
 namespace {
 
 namespace fs = std::filesystem;
+namespace report = eval::report;
 
 struct StudyPageArgs {
   ConfigOptions config;
@@ -59,12 +60,12 @@ Registrar reg("study-page", "Write the pairwise user-study site whose CSV `llani
     report::require_web_pages();
     const auto answers = cfg.get_strings("study_page.answers");
     if (answers.size() != 5)
-      throw Error("config: study_page.answers must list five answers (clear left, slight left, none, slight right, "
-                  "clear right), got " + std::to_string(answers.size()));
+      fail_config("study_page.answers", "must list five answers (clear left, slight left, none, slight right, clear "
+                                        "right), got " + std::to_string(answers.size()));
     const double attention_at = cfg.get_double("study_page.attention_at");
-    if (!(attention_at >= 0.0 && attention_at < 1.0)) throw Error("config: study_page.attention_at must be in [0, 1)");
+    if (!(attention_at >= 0.0 && attention_at < 1.0)) fail_config("study_page.attention_at", "must be in [0, 1)");
     const int64_t checks = cfg.get_int("study_page.attention_checks");
-    if (checks < 0) throw Error("config: study_page.attention_checks must not be negative");
+    if (checks < 0) fail_config("study_page.attention_checks", "must not be negative");
 
     const fs::path runs_dir = args->runs;
     const auto runs = report::find_runs(runs_dir);
@@ -109,7 +110,7 @@ Registrar reg("study-page", "Write the pairwise user-study site whose CSV `llani
         {"attention_checks", checks},
         {"attention_at", attention_at},
         {"require_full_playback", cfg.get_bool("study_page.require_full_playback")}};
-    site.write_page_and_commit(web::study_html(), "study-data.js", "LLANIM_STUDY", page);
+    site.write_page_and_commit(report::study_html(), "study-data.js", "LLANIM_STUDY", page);
     const size_t pairs = chosen.size() * systems.size() * (systems.size() - 1) / 2;
     std::printf("study-page: %zu systems, %zu clip(s): %zu pairs + %lld attention checks per participant -> %s/index.html\n",
                 systems.size(), chosen.size(), pairs, static_cast<long long>(checks), args->out.c_str());

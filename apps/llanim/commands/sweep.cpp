@@ -19,6 +19,7 @@
 #include <spdlog/spdlog.h>
 
 #include "apps/llanim/command.h"
+#include "core/model/model_config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "eval/evaluate.h"
@@ -33,12 +34,14 @@ namespace {
 namespace fs = std::filesystem;
 
 // The paper's names of the four variants (Table 1).
-std::string variant_label(const std::string& v) {
-  if (v == "audio") return "PASE+ (audio)";
-  if (v == "text") return "Llama-2 (text)";
-  if (v == "concat") return "PASE+ + Llama-2 (concat)";
-  if (v == "cross") return "PASE+ x Llama-2 (cross)";
-  return v;
+std::string variant_label(model::Variant v) {
+  switch (v) {
+    case model::Variant::Audio: return "PASE+ (audio)";
+    case model::Variant::Text: return "Llama-2 (text)";
+    case model::Variant::Concat: return "PASE+ + Llama-2 (concat)";
+    case model::Variant::Cross: return "PASE+ x Llama-2 (cross)";
+  }
+  return model::variant_name(v);
 }
 
 // True when the run's last checkpoint has finished every epoch of its config.
@@ -134,15 +137,20 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     const auto seeds = cfg.get_ints("sweep.seeds");
     const std::string split = cfg.get_string("sweep.split");
     const bool do_eval = cfg.get_bool("sweep.evaluate");
-    if (variants.empty() || seeds.empty()) throw Error("config: sweep.variants and sweep.seeds must not be empty");
-    for (const auto& v : variants)
-      if (v != "audio" && v != "text" && v != "concat" && v != "cross")
-        throw Error("config: sweep.variants: unknown variant '" + v + "' (audio, text, concat, cross)");
+    if (variants.empty()) fail_config("sweep.variants", "must not be empty");
+    if (seeds.empty()) fail_config("sweep.seeds", "must not be empty");
+    for (const auto& v : variants) {
+      try {
+        model::parse_variant(v);
+      } catch (const Error&) {
+        fail_config("sweep.variants", "unknown variant '" + v + "' (audio, text, concat, cross)");
+      }
+    }
     fs::path real_dir, audio_dir, manifest;
     if (do_eval) {
       if (cfg.is_null("data.root"))
-        throw Error("config: data.root is not set (the corpus whose real " + split + " motion and audio the "
-                    "generated motion is evaluated against); set it or sweep.evaluate: false");
+        fail_config("data.root", "not set (the corpus whose real " + split + " motion and audio the generated motion is "
+                                 "evaluated against); set it or sweep.evaluate: false");
       const fs::path root = cfg.get_string("data.root");
       real_dir = root / split / "main-agent" / "bvh";
       audio_dir = root / split / "main-agent" / "wav";
@@ -153,7 +161,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     fs::create_directories(out);
     if (do_eval && cfg.is_null("evaluate.fgd_checkpoint") && cfg.get_bool("sweep.train_fgd")) {
       if (cfg.is_null("train.cache"))
-        throw Error("config: sweep.train_fgd needs train.cache (the motion cache the FGD autoencoder is trained on)");
+        fail_config("sweep.train_fgd", "needs train.cache (the motion cache the FGD autoencoder is trained on)");
       const fs::path fgd = out / "fgd_autoencoder.bin";
       if (fs::exists(fgd)) {
         spdlog::info("sweep: FGD autoencoder {} already trained", fgd.string());
@@ -175,7 +183,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     // Training first: with sweep.jobs > 1 the runs train side by side in child processes, then
     // every run is generated and evaluated in this process.
     const int64_t jobs = cfg.get_int("sweep.jobs");
-    if (jobs < 1) throw Error("config key 'sweep.jobs': must be at least 1, got " + std::to_string(jobs));
+    if (jobs < 1) fail_config("sweep.jobs", "must be at least 1, got " + std::to_string(jobs));
     std::vector<TrainJob> todo;
     for (const auto& v : variants)
       for (int64_t seed : seeds) {
@@ -238,7 +246,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         eo.audio_dir = audio_dir;
         eo.manifest = manifest;
         eo.config = cfg;
-        eo.name = variant_label(v) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
+        eo.name = variant_label(model::parse_variant(v)) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
         auto report = eval::evaluate(eo);
         eval::write_reports(report, run / "eval");
         reports.push_back(std::move(report));

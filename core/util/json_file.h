@@ -1,0 +1,15 @@
+// Reading a whole JSON file, with the errors every reader of the project's JSON formats shares.
+#pragma once
+
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+namespace llanim {
+
+// The parsed contents of `path`. Error "<path>: file not found" (or another fs_util::read_file
+// error) when it cannot be read, "<path>: not valid JSON: <parser message>" when it does not parse.
+// What the document must hold is the caller's to check.
+nlohmann::json read_json_file(const std::filesystem::path& path);
+
+}  // namespace llanim
