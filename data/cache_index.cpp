@@ -50,9 +50,12 @@ void remove_dropped_tracks(const std::filesystem::path& cache, const std::set<st
     if (live_keys.count(key)) continue;
     const auto a = key.find('/'), b = key.rfind('/');
     if (a == std::string::npos || a == b) continue;
-    const std::string role = key.substr(b + 1);
+    const std::string split = key.substr(0, a), prefix = key.substr(a + 1, b - a - 1), role = key.substr(b + 1);
     if (role != role_name(Role::MainAgent) && role != role_name(Role::Interlocutor)) continue;
-    const std::string stem = key.substr(0, a) + "/" + key.substr(a + 1, b - a - 1) + "_" + role;
+    // The names come from a file on disk: one that is not a plain clip name ("..", a separator)
+    // must not reach a path outside the cache.
+    if (!clip_name_problem(split).empty() || !clip_name_problem(prefix).empty()) continue;
+    const std::string stem = split + "/" + prefix + "_" + role;
     std::error_code ec;
     for (const auto& suffix : suffixes) std::filesystem::remove(cache / (stem + suffix), ec);
   }

@@ -35,7 +35,8 @@ std::string track_key(const std::string& split, const std::string& prefix, const
 std::set<std::string> index_track_keys(const nlohmann::json& index);
 
 // Removes the files "<cache>/<split>/<prefix>_<role><suffix>" of every track in `old_keys` that is
-// not in `live_keys` (tracks no longer in the corpus). Keys of another shape are passed over.
+// not in `live_keys` (tracks no longer in the corpus). Keys of another shape, or whose names are
+// not plain clip names, are passed over.
 void remove_dropped_tracks(const std::filesystem::path& cache, const std::set<std::string>& old_keys,
                            const std::set<std::string>& live_keys, const std::vector<std::string>& suffixes);
 

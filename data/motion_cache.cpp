@@ -469,10 +469,9 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
   write_index(cache, header, all, true);
 
   // 4. Outputs of tracks no longer in the corpus.
-  std::set<std::string> live, old_keys;
+  std::set<std::string> live;
   for (const auto& t : tracks) live.insert(t.key());
-  for (const auto& [key, o] : prev.tracks) old_keys.insert(key);
-  remove_dropped_tracks(cache, old_keys, live, {".pose.npy", ".positions.npy", ".words.json"});
+  if (prev.index) remove_dropped_tracks(cache, index_track_keys(*prev.index), live, {".pose.npy", ".positions.npy", ".words.json"});
 
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;

@@ -479,14 +479,12 @@ class EpochLoop {
   int64_t steps_ = 0;
 };
 
-// A resume: weights, optimiser, RNG and the iterator position from checkpoints/last, the lines of
-// metrics.jsonl after it dropped. `st` holds this invocation's config hash and world size; a
-// different world size is an error, a different config a warning. Returns true when the run had
-// already done all its epochs (the iterator then stays where it is).
+// A resume: weights, optimiser, RNG and the iterator position from checkpoints/last into `st`,
+// the lines of metrics.jsonl after it dropped. A world size other than the checkpoint's is an
+// error, a config other than its a warning; `st` keeps this invocation's config hash. Returns true
+// when the run had already done all its epochs (the iterator then stays where it is).
 bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const TrainOptions& opt,
-                 const fs::path& run_dir, bool main_rank) {
-  const std::string config_hash = st.config_hash;
-  const int64_t world_size = st.world_size;
+                 const std::string& config_hash, int64_t world_size, const fs::path& run_dir, bool main_rank) {
   const fs::path last = resolve_checkpoint(run_dir, "last");
   st = trainer.restore(last);
   if (st.world_size != world_size)
@@ -592,12 +590,13 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   Trainer trainer(net, GestureLoss(data.trn.skeleton, layout, data.trn.normalizer, weights), opt, group, device, dtype);
   auto [it, val_it] = make_streams(data, opt, mcfg, dist);
 
+  const std::string config_hash = fs_util::hash_bytes(cfg.to_yaml());
   TrainingState st;
-  st.config_hash = fs_util::hash_bytes(cfg.to_yaml());
+  st.config_hash = config_hash;
   st.world_size = dist.world_size;
   bool already_finished = false;   // a resume of a run that has done all its epochs
   if (resume) {
-    already_finished = restore_run(trainer, it, st, opt, run_dir, main_rank);
+    already_finished = restore_run(trainer, it, st, opt, config_hash, dist.world_size, run_dir, main_rank);
   } else {
     int64_t n_params = 0;
     for (const auto& p : net->parameters()) n_params += p.numel();
