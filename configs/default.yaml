@@ -4,6 +4,10 @@
 # marks an optional path or string. A config file may start with `inherit: other.yaml` to
 # start from another config (relative to the file).
 
+profile: ~               # the name of the profile a config belongs to (authors = the authors' code as it ran plus
+                          # the paper's stated changes, configs/llanimation_*.yaml; tuned; demo); logged with the
+                          # run's departures from the authors' profile (docs/method.md "Profiles and departures")
+
 runtime:
   threads: 0              # LibTorch intra-op threads; 0 = as many as cores are free (re-checked every 2 s while
                           # training, generating, embedding; docs/performance.md). `--threads N` overrides.
@@ -21,6 +25,12 @@ data:
   speaker_id_offset: 1    # embedding index = metadata.csv speaker id - this (GENEA 2023 ids 1..17 -> 0..16,
                           # as the UEA code maps them); every index must lie in [0, model.n_speakers)
   exclude: [trn_2023_v0_139, trn_2023_v0_181]   # clips left out of training (empty transcripts)
+  interlocutor_speaker: own  # own = the interlocutor's inputs carry its own speaker id | main = the main agent's
+                          # (the authors' files name both roles from the main agent's metadata columns; docs/data.md)
+  trim_start: 0           # frames dropped at the start of every training and validation clip (the authors'
+                          # loader drops 180; docs/data.md "Frames a run trains on"); generation keeps every frame
+  trim_to_segment: false  # first cut every training and validation clip to a multiple of model.seg_len frames
+                          # (the authors' loader does)
 
 motion:
   normalizer: standard    # standard (mean/std, the paper) | minmax (to [-1, 1], the UEA release)
@@ -90,6 +100,9 @@ llm:
 
 text:
   out: ~                  # text feature cache directory (`llanim embed-text --out`), usually the prepare cache
+  strip_punctuation: ""   # characters removed from every transcript word before it reaches the LLM ("" = none:
+                          # "well," takes the state of its "," token; the authors' word features strip ",.!?";
+                          # docs/method.md "Features")
 
 features:                 # standardisation of the model's inputs (docs/method.md "Input standardisation"):
                           # per-dimension mean and std fitted on the trn split of a feature cache (stored in
@@ -205,10 +218,17 @@ model:                    # the cross-attentive Transformer-XL (docs/method.md);
   dropatt: 0.0            # dropout on attention probabilities
   seg_len: 90             # W: frames per segment (one model call; 3 s at 30 fps)
   mem_len: 180            # frames of cached memory
-  attention_span: xl      # xl: Transformer-XL's span, every memory frame is visible to every frame of the
-                          # segment | window: a frame sees at most mem_len frames back (sliding window)
+  attention_span: xl      # keys a frame sees (docs/method.md "Attention span"): xl = Transformer-XL's span, every
+                          # memory frame and the segment up to itself | window = itself and at most mem_len frames
+                          # back | same_length = itself and mem_len - 1 frames back (the authors' code)
   cross_memory: main      # first cross layer's memory: main (UEA release: the encoder output) | interlocutor (the interlocutor's input)
-  fusion_causal: true     # cross variant: an audio frame attends only to text frames up to itself
+  fusion_axis: time       # cross variant's attention (docs/method.md "Cross-attention fusion"): time = audio frames
+                          # query the text frames of the segment | feature = per frame, a d x d map over the
+                          # feature dimension of its audio and text vectors (the paper's "on the feature dimension")
+  fusion_causal: true     # cross variant, time axis: an audio frame attends only to text frames up to itself
+                          # (false: to every text frame of its segment and clip, the paper's formula has no mask)
+  hold_constant: true     # pose dimensions constant in the training data are held at their value, not predicted
+                          # (docs/method.md "Constant pose dimensions"; false = the authors' code)
   lookahead: 0            # frames: frame t is given both speakers' features of frame t + lookahead, so a causal
                           # model can start a gesture before its word (0 = the paper's causal model)
   init_std: 0.02          # r_w_bias and r_r_bias are drawn from N(0, init_std)
@@ -217,7 +237,7 @@ loss:                     # geometric and kinetic loss (docs/method.md "Loss"); 
                           # Every term trains. With scale: static each term is 1 for a still mean pose, so the
                           # weights are relative importances; the measurements behind these defaults (and why
                           # the paper's L1 with the UEA weights left the demo's models still) are in
-                          # docs/training.md. The paper's own setting: configs/llanimation_paper_loss.yaml.
+                          # docs/training.md. The authors' setting: configs/llanimation_base.yaml (docs/method.md).
   rot: 1.0                # weight of the distance on the normalised pose vector (6D rotations and root xyz)
   pos: 1.0                # ... on joint positions (cm) relative to the root, from forward kinematics
   root_pos: 0.1           # ... on root positions (cm)
@@ -234,6 +254,8 @@ loss:                     # geometric and kinetic loss (docs/method.md "Loss"); 
   end_sites: true         # include the 27 end sites (finger tips, head top, toes) in the position terms
   seams: true             # differences across segment seams count: the previous segment's last 2 frames
                           # (target and detached prediction) are prepended, as the UEA train.py does
+  seam_terms: differences # differences: the prepended frames only start differences | all: they count in every
+                          # term's mean, as the authors' train.py takes it over the joined W + 2 frames
 
 train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight decay 0.01, batch 32, 1300 epochs)
   batch: 32               # streams per step (B)
@@ -252,6 +274,13 @@ train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight de
                           # final one) | val_loss | val_<term> (lowest on the val split; every L1 term is lower
                           # for still motion than for motion with misplaced gestures, so these reward stillness)
   eps: 1.0e-8             # AdamW epsilon
+  shuffle: true           # a new seeded clip order every epoch | false: the clips in name order (the authors' code)
+  last_segment: pad       # pad: every frame trains, a stream's last segment padded | drop: each stream's last
+                          # segment is left out, full or not (Transformer-XL's iterator, the authors' code)
+  clip_boundary: mask     # where a stream moves on to the next clip (docs/method.md "Clip boundaries"): mask =
+                          # memory and earlier frames of the other clip are masked, no loss difference spans
+                          # two clips | zero = the authors' train.py: a stream whose first frame's clip changed
+                          # since the previous step gets zero memory and zero seam targets, nothing is masked
   overfit_clips: 0        # fit check (`llanim train --overfit-clips N`): train on the first N trn clips only and
                           # validate on the same clips; metrics.jsonl's static_* terms are a still mean pose's
   out: ~                  # run directory (`llanim train --out` overrides)

@@ -5,6 +5,8 @@
 # (model.text_dim, model.audio_dim) must match the demo's feature extractors.
 # The loss is configs/default.yaml's: every term training, L2, each term scaled by a still pose's
 # value (docs/training.md has the measurements behind every choice below).
+profile: demo             # llanim's choices at demo size; `llanim train` logs the departures from the authors' profile
+
 runtime:
   seed: 1
 

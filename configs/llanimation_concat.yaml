@@ -1,5 +1,5 @@
 # LLAnimation, audio and text concatenated: X = W [A, T, S] + b (Table 1: FGD 47.56).
-# Paper sizes from llanimation_base.yaml.
+# The authors' profile (llanimation_base.yaml: their code as it ran, the paper's sizes).
 inherit: llanimation_base.yaml
 
 model:

@@ -1,5 +1,5 @@
 # LLAnimation, Llama-2 text only: X = W_t [T, S] + b (Table 1: FGD 61.86).
-# Paper sizes from llanimation_base.yaml.
+# The authors' profile (llanimation_base.yaml: their code as it ran, the paper's sizes).
 inherit: llanimation_base.yaml
 
 model:

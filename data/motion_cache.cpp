@@ -345,7 +345,10 @@ NormaliserPlan plan_normaliser(const std::vector<PrepTrack>& tracks, motion::Nor
                                const std::string& skeleton_hash, const json& old_normalizer, const fs::path& root,
                                const fs::path& norm_stem) {
   NormaliserPlan plan;
-  std::string fit_key_src = motion::Normalizer::kind_name(kind) + "|" + skeleton_hash;
+  // Min-max fits from before 2026-12-18 mapped constant dimensions to 0, not to -1 as
+  // scikit-learn does (core/motion/normalizer.h): the tag makes such caches refit.
+  std::string fit_key_src = motion::Normalizer::kind_name(kind) +
+                            (kind == motion::Normalizer::Kind::MinMax ? "|constant -1" : "") + "|" + skeleton_hash;
   for (const auto& t : tracks)
     if (t.split == "trn" && t.src.has_bvh()) {
       fit_key_src += "|" + t.key() + "=" + t.bvh_hash;
@@ -522,6 +525,19 @@ const MotionCache::Entry* MotionCache::find(const std::string& split, const std:
 const MotionCache::Entry& MotionCache::require(const std::string& split, const std::string& prefix, Role role) const {
   if (const Entry* e = find(split, prefix, role)) return *e;
   fail(dir_ / "index.json", "no track " + track_stem(split, prefix, role));
+}
+
+motion::Normalizer MotionCache::normalizer_of_kind(motion::Normalizer::Kind kind) const {
+  if (normalizer_.kind() == kind) return normalizer_;
+  std::optional<motion::Normalizer::Accumulator> acc;
+  for (const Entry& e : entries_) {
+    if (e.split != "trn" || !e.has_motion()) continue;
+    const torch::Tensor p = pose(e);
+    if (!acc) acc.emplace(kind, p.size(1));
+    acc->add(p.to(torch::kFloat64));
+  }
+  if (!acc) fail(dir_, "no trn motion to fit a " + motion::Normalizer::kind_name(kind) + " normaliser on");
+  return acc->finish();
 }
 
 torch::Tensor MotionCache::pose(const Entry& e) const {

@@ -92,6 +92,9 @@ class MotionCache {
   std::vector<Word> words(const Entry& e) const;
 
   const motion::Normalizer& normalizer() const { return normalizer_; }
+  // The normaliser of `kind` as `prepare` fits it (trn poses of both roles): the cache's own when
+  // it is of that kind, else fitted now from the cached poses (one pass, streamed per track).
+  motion::Normalizer normalizer_of_kind(motion::Normalizer::Kind kind) const;
   const motion::Skeleton& skeleton() const { return skeleton_; }
   double fps() const { return fps_; }
 

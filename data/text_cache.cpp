@@ -85,6 +85,8 @@ TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
     if (settings.contains("layer")) p.layer = settings["layer"].get<int64_t>();
     if (settings.contains("window")) p.window = settings["window"].get<int64_t>();
     if (settings.contains("window_overlap")) p.window_overlap = settings["window_overlap"].get<double>();
+    if (settings.contains("strip_punctuation") && settings["strip_punctuation"].is_string())
+      p.strip_punctuation = settings["strip_punctuation"].get<std::string>();
     if (j.contains("key")) p.key = j["key"].get<std::string>();
     return c;
   } catch (const json::exception& e) {
@@ -199,7 +201,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
         t.role = role;
         t.tsv = c.track(role).tsv;
         t.tsv_hash = fs_util::hash_file(t.tsv);
-        t.words = read_transcript(t.tsv);
+        t.words = strip_word_characters(read_transcript(t.tsv), options.embed.strip_punctuation);
         tracks.push_back(std::move(t));
       }
   }
@@ -232,6 +234,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   index["settings"] = {{"layer", options.embed.layer},
                        {"window", embedder.window()},
                        {"window_overlap", options.embed.window_overlap},
+                       {"strip_punctuation", options.embed.strip_punctuation},
                        {"dtype", "float16"}};
   // Drop entries of tracks that are no longer in the corpus.
   {

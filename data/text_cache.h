@@ -68,6 +68,7 @@ class TextFeatureCache {
     std::string key;                             // TextEmbedder::key(); empty in older indexes
     std::optional<int64_t> layer, window;        // llm.layer, the window used; unset when not recorded
     std::optional<double> window_overlap;
+    std::optional<std::string> strip_punctuation;   // text.strip_punctuation the words were embedded with
   };
   const Provenance& provenance() const { return provenance_; }
   const fs::path& index_path() const { return index_path_; }

@@ -129,4 +129,18 @@ std::vector<Word> read_transcript(const std::filesystem::path& path) {
   return parse_transcript(fs_util::read_file(path), path.string());
 }
 
+std::vector<Word> strip_word_characters(const std::vector<Word>& words, const std::string& strip) {
+  if (strip.empty()) return words;
+  std::vector<Word> out;
+  out.reserve(words.size());
+  for (const Word& w : words) {
+    Word k = w;
+    k.text.clear();
+    for (char c : w.text)
+      if (strip.find(c) == std::string::npos) k.text += c;
+    if (!k.text.empty()) out.push_back(std::move(k));
+  }
+  return out;
+}
+
 }  // namespace llanim::data

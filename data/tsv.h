@@ -23,6 +23,10 @@ struct Word {
 };
 
 std::vector<Word> read_transcript(const std::filesystem::path& path);
+// The words without the characters of `strip` (text.strip_punctuation; bytes, e.g. ",.!?"),
+// anywhere in the word, as the authors' word features remove them; a word left empty is dropped
+// and its time stays without a word (docs/method.md "Features"). `strip` empty: `words` unchanged.
+std::vector<Word> strip_word_characters(const std::vector<Word>& words, const std::string& strip);
 // Parses in-memory TSV text; `name` stands for the file in error messages.
 std::vector<Word> parse_transcript(const std::string& text, const std::string& name);
 

@@ -255,6 +255,7 @@ llm::TextEmbedder run_text_embedder(const AnimateRequest& req, const config::Con
   topt.layer = rec.layer.value_or(topt.layer);
   topt.window = rec.window.value_or(topt.window);
   topt.window_overlap = rec.window_overlap.value_or(topt.window_overlap);
+  topt.strip_punctuation = rec.strip_punctuation.value_or(topt.strip_punctuation);
   llm::TextEmbedder embedder(model, std::move(tokenizer), topt);
   if (!rec.key.empty() && embedder.key() != rec.key)
     fail(index_path, "the text feature settings of the run's cache do not match the model (key " + embedder.key() + ")");
@@ -296,9 +297,11 @@ void add_text_features(const AnimateRequest& req, const config::Config& cfg, con
     return t;
   };
   std::vector<llm::WordAlignment> aligned;
-  aligned.push_back(llm::align_words(embedder.tokenizer(), texts(rec.words)));
-  if (!rec.interlocutor_words.empty())
-    aligned.push_back(llm::align_words(embedder.tokenizer(), texts(rec.interlocutor_words)));
+  const std::string& strip = embedder.options().strip_punctuation;
+  const auto words = data::strip_word_characters(rec.words, strip);
+  const auto inter_words = data::strip_word_characters(rec.interlocutor_words, strip);
+  aligned.push_back(llm::align_words(embedder.tokenizer(), texts(words)));
+  if (!inter_words.empty()) aligned.push_back(llm::align_words(embedder.tokenizer(), texts(inter_words)));
   int64_t tokens = 0;
   for (const auto& a : aligned) tokens += static_cast<int64_t>(a.ids.size()) + 1;
   report.tokens = tokens;
@@ -313,8 +316,8 @@ void add_text_features(const AnimateRequest& req, const config::Config& cfg, con
     t.text_words = emb ? emb->to(torch::kFloat16) : torch::zeros({0, embedder.dim()}, torch::kFloat16);
     t.frame_word = frame_word_index(starts, ends, clip.frames, fps);
   };
-  track_text(clip.main, rec.words, &states[0]);
-  track_text(clip.interlocutor, rec.interlocutor_words, rec.interlocutor_words.empty() ? nullptr : &states[1]);
+  track_text(clip.main, words, &states[0]);
+  track_text(clip.interlocutor, inter_words, inter_words.empty() ? nullptr : &states[1]);
 }
 
 }  // namespace
@@ -360,6 +363,11 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
   report.interlocutor_words = static_cast<int64_t>(rec.interlocutor_words.size());
   report.speaker = speakers.pick(req.speaker, std::nullopt, "--speaker");
   report.interlocutor_speaker = speakers.pick(req.interlocutor_speaker, report.speaker, "--interlocutor-speaker");
+  if (sources.interlocutor_main_speaker && report.interlocutor_speaker != report.speaker) {
+    say("the run was trained with data.interlocutor_speaker: main: the interlocutor takes the main agent's speaker " +
+        std::to_string(report.speaker) + ", not " + std::to_string(report.interlocutor_speaker));
+    report.interlocutor_speaker = report.speaker;
+  }
 
   GenerationClip clip;
   clip.prefix = req.out.stem().string();

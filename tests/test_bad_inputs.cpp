@@ -139,6 +139,10 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"--set fps text", write_then("x", "", train + "--set data.fps=fast"), "key 'data.fps' expects a number"},
       {"--set without value", write_then("x", "", train + "--set train.lr"), "expected KEY=VALUE"},
       {"--set unknown key", write_then("x", "", train + "--set model.layers=3"), "unknown key 'model.layers'"},
+      {"--set unknown clip boundary", write_then("x", "", train + "--set train.clip_boundary=ignore"), "config key 'train.clip_boundary'"},
+      {"--set unknown normaliser", write_then("x", "", train + "--set model.variant=audio --set motion.normalizer=zscore"), "config key 'motion.normalizer'"},
+      {"--set trim past every clip", write_then("x", "", train + "--set model.variant=audio --set data.trim_start=100000"), "data.trim_start (100000 frames)"},
+      {"--set unknown attention span", write_then("x", "", train + "--set model.variant=audio --set model.audio_dim=0 --set model.attention_span=all"), "config key 'model.attention_span'"},
       // The GENEA corpus: BVH, TSV, metadata.csv, WAV.
       {"BVH truncated", break_file(trn_bvh, ".bvh", [](std::string s) { return s.substr(0, s.rfind('\n', s.size() - s.size() / 3) + 1); }), "frame lines (truncated file?)"},
       {"BVH NaN value", break_file(trn_bvh, ".bvh", [](std::string s) { const size_t i = s.rfind('\n', s.size() - 2); return s.substr(0, i + 1) + "nan" + s.substr(s.find(' ', i + 1)); }), "NaN or Inf value"},

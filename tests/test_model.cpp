@@ -2,7 +2,9 @@
 // kernel against the plain-tensor reference (values and gradients), the attention mask, and the
 // model's causality, clip boundaries, memory span, shapes, memory carrying and key/value cache,
 // parameter names, configs and FLOP count.
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "core/config/config.h"
 #include "core/model/attention_kernel.h"
@@ -321,6 +323,53 @@ TEST(GestureModel, MemoryBeyondMemLenIsInvisibleInTheSlidingWindow) {
   const auto [base, out] = oldest_memory_frame_changed(ModelConfig::AttentionSpan::SlidingWindow);
   EXPECT_GT(max_abs_diff(out.narrow(1, 0, 1), base.narrow(1, 0, 1)), 1e-4);
   EXPECT_TENSOR_NEAR(out.narrow(1, 1, 5), base.narrow(1, 1, 5), 1e-6);
+}
+
+TEST(GestureModel, SameLengthSpanSeesExactlyMemLenKeys) {
+  // The authors' mask: every query sees itself and mem_len - 1 = 7 frames back, so already query
+  // 0 (key position 8) misses memory frame 0 (distance 8).
+  const auto [base, out] = oldest_memory_frame_changed(ModelConfig::AttentionSpan::SameLength);
+  EXPECT_TENSOR_NEAR(out, base, 1e-6);
+  ModelConfig c;
+  c.mem_len = 180;
+  c.attention_span = ModelConfig::AttentionSpan::SameLength;
+  EXPECT_EQ(c.attention_window(), 179);
+  const auto clips = torch::zeros({1, 270}, torch::kInt64);
+  const auto mask = attention_mask(clips.narrow(1, 180, 90), clips, c.attention_window())[0];
+  for (int64_t i = 0; i < 90; ++i) EXPECT_EQ(mask[i].sum().item<int64_t>(), 180) << i;
+  c.mem_len = 0;
+  EXPECT_THROW(c.validate(), Error);
+}
+
+TEST(FeatureFusion, FeatureAxisIsAPerFrameAttentionOverFeatures) {
+  // model.fusion_axis: feature: per frame, out_k = sum_l softmax_l(X_a,k X_t,l / sqrt(d)) X_t,l.
+  // The chunked kernel with its own backward against the formula written out with autograd.
+  auto c = tiny_config("cross");
+  c.fusion_axis = ModelConfig::FusionAxis::Feature;
+  torch::manual_seed(21);
+  FeatureFusion fusion(c);
+  fusion->to(torch::kFloat64);
+  const int64_t B = 2, W = 5, d = c.d_model;
+  const auto o = torch::TensorOptions().dtype(torch::kFloat64);
+  const auto audio = torch::randn({B, W, c.audio_dim}, o), text = torch::randn({B, W, c.text_dim}, o);
+  const auto spk = torch::randn({B, W, c.speaker_dim}, o);
+  const auto clips = torch::zeros({B, W}, torch::kInt64);
+  const auto out = fusion->forward(audio, text, spk, clips);
+  const auto xa = fusion->audio_projection(torch::cat({audio, spk}, -1));
+  const auto xt = fusion->text_projection(torch::cat({text, spk}, -1));
+  const auto p = torch::softmax(xa.unsqueeze(-1) * xt.unsqueeze(-2) / std::sqrt(double(d)), -1);   // (B, W, d, d)
+  const auto want = (p * xt.unsqueeze(-2)).sum(-1);
+  EXPECT_TENSOR_NEAR(out, want, 1e-12);
+  // Gradients of a weighted sum, for every parameter.
+  const auto w = torch::randn({B, W, d}, o);
+  const auto params = fusion->parameters();
+  const auto g_kernel = torch::autograd::grad({(out * w).sum()}, params);
+  const auto g_naive = torch::autograd::grad({(want * w).sum()}, params);
+  for (size_t i = 0; i < params.size(); ++i) EXPECT_TENSOR_NEAR(g_kernel[i], g_naive[i], 1e-10);
+  // Each frame depends on itself only.
+  auto later = text.clone();
+  later.narrow(1, 3, 2).add_(1.0);
+  EXPECT_TENSOR_NEAR(fusion->forward(audio, later, spk, clips).narrow(1, 0, 3), out.narrow(1, 0, 3), 1e-12);
 }
 
 TEST(GestureModel, ShapesOfEveryVariant) {

@@ -49,8 +49,12 @@ TEST(Normalizer, MinMaxMapsToUnitRange) {
     EXPECT_NEAR(std::get<0>(z.select(1, d).min(0)).item<double>(), -1.0, 1e-12);
     EXPECT_NEAR(std::get<0>(z.select(1, d).max(0)).item<double>(), 1.0, 1e-12);
   }
-  EXPECT_EQ(n.scale()[3].item<double>(), 1.0);
-  EXPECT_EQ(n.center()[3].item<double>(), 7.25);
+  // A constant dimension maps to -1 with a range of 1, as scikit-learn's MinMaxScaler((-1, 1)).
+  EXPECT_EQ(n.scale()[3].item<double>(), 0.5);
+  EXPECT_EQ(n.center()[3].item<double>(), 7.75);
+  EXPECT_NEAR(z.select(1, 3).max().item<double>(), -1.0, 1e-12);
+  EXPECT_NEAR(z.select(1, 3).min().item<double>(), -1.0, 1e-12);
+  EXPECT_TENSOR_NEAR(n.denormalize(z), x, 1e-9);
 }
 
 TEST(Normalizer, InvertibleInFloat32) {

@@ -114,6 +114,46 @@ TEST(StreamIterator, ShuffleDependsOnlyOnSeedAndEpochAndSeekReproduces) {
   EXPECT_THROW(b.seek(0, b.steps_per_epoch()), Error);
 }
 
+TEST(StreamIterator, UnshuffledDropLastIsTheAuthorsIterator) {
+  // train.shuffle: false, train.last_segment: drop: the clips in their order every epoch, and
+  // Transformer-XL's range(0, L - W, W): streams of L = 40 frames in segments of 10 give 3 steps,
+  // not 4, and L = 41 gives 4 (the 41st frame never trains).
+  std::vector<TrainingClip> clips;
+  for (int64_t c = 0; c < 4; ++c) clips.push_back(make_clip(c, 20));
+  IteratorOptions opt;
+  opt.batch = 2;
+  opt.segment = 10;
+  opt.shuffle = false;
+  opt.drop_last = true;
+  StreamIterator it(clips, opt);
+  EXPECT_EQ(it.stream_length(), 40);
+  EXPECT_EQ(it.steps_per_epoch(), 3);
+  EXPECT_EQ(it.epoch_order(0), (std::vector<int64_t>{0, 1, 2, 3}));
+  EXPECT_EQ(it.epoch_order(7), it.epoch_order(0));
+  for (int64_t step = 0; step < 3; ++step) {
+    const Batch b = it.next();
+    EXPECT_TRUE(b.valid.all().item<bool>()) << "every dropped-last segment is full";
+    // stream 1 starts at frame 40 of the concatenation: clip 2, frame 0.
+    EXPECT_EQ(b.target[1][0][0].item<float>(), 2 + (step * 10) / 20);
+    EXPECT_EQ(b.target[1][0][1].item<float>(), (step * 10) % 20);
+  }
+  EXPECT_TRUE(it.at_epoch_start());
+  clips.push_back(make_clip(4, 2));   // 82 frames: streams of 41
+  StreamIterator longer(clips, opt);
+  EXPECT_EQ(longer.steps_per_epoch(), 4);
+  opt.drop_last = false;
+  EXPECT_EQ(StreamIterator(clips, opt).steps_per_epoch(), 5);
+  // Streams shorter than one segment leave nothing once the last is dropped.
+  opt.drop_last = true;
+  opt.segment = 50;
+  try {
+    StreamIterator none(clips, opt);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("train.last_segment"), std::string::npos) << e.what();
+  }
+}
+
 TEST(StreamIterator, RejectsMisalignedFeatures) {
   std::vector<TrainingClip> clips = {make_clip(0, 20), make_clip(1, 20)};
   clips[1].interlocutor.audio = torch::zeros({19, 3});

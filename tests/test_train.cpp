@@ -8,12 +8,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/config/config.h"
 #include "core/motion/bvh.h"
+#include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/npy.h"
 #include "data/motion_cache.h"
 #include "test_util.h"
 #include "train/checkpoint.h"
+#include "train/training_data.h"
 
 namespace llanim {
 namespace {
@@ -305,6 +308,43 @@ TEST_F(TrainCommand, SpeakerIdsAndSelectionAreChecked) {
   bool has_static = false;
   for (const auto& j : read_jsonl(tmp / "e" / "metrics.jsonl")) has_static |= j.contains("static_rot");
   EXPECT_TRUE(has_static);
+}
+
+TEST_F(TrainCommand, TrimmedClipsAndTheAuthorsIteratorTrain) {
+  // data.trim_start and data.trim_to_segment keep frames [60, 180) of each 240-frame clip with
+  // 90-frame segments; a trim past the kept end leaves no clip, an error naming the key.
+  auto cfg = config::Config::load(std::nullopt, {"train.cache=" + cache().string(), "data.trim_start=60",
+                                                 "data.trim_to_segment=true", "model.seg_len=90"});
+  auto sources = train::DataSources::from_config(cfg, /*use_audio=*/true, /*use_text=*/false);
+  const auto whole = train::load_training_data(train::DataSources::from_config(
+      config::Config::load(std::nullopt, {"train.cache=" + cache().string()}), true, false), "trn", false);
+  const auto trimmed = train::load_training_data(sources, "trn", false);
+  ASSERT_EQ(trimmed.clips.size(), whole.clips.size());
+  for (size_t i = 0; i < whole.clips.size(); ++i) {
+    ASSERT_EQ(whole.clips[i].frames(), 240);
+    EXPECT_EQ(trimmed.clips[i].frames(), 120);
+    EXPECT_TRUE(torch::equal(trimmed.clips[i].pose, whole.clips[i].pose.slice(0, 60, 180)));
+    EXPECT_TRUE(torch::equal(trimmed.clips[i].main.audio, whole.clips[i].main.audio.slice(0, 60, 180)));
+  }
+  sources.trim_start = 200;
+  try {
+    train::load_training_data(sources, "trn", false);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("data.trim_start"), std::string::npos) << e.what();
+  }
+  // A run with every switch of the authors' data path and loss trains and logs its profile.
+  testing::ScratchDir tmp;
+  const auto r = run_llanim(train_args(tmp / "a", 1) +
+                            " --set data.trim_start=30 --set data.trim_to_segment=true --set train.shuffle=false"
+                            " --set train.last_segment=drop --set train.clip_boundary=zero --set loss.seam_terms=all"
+                            " --set model.attention_span=same_length --set model.hold_constant=false"
+                            " --set loss.detach_positions=true --set motion.normalizer=minmax --set profile=test");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string log = fs_util::read_file(tmp / "a" / "train.log");
+  EXPECT_NE(log.find("profile test: "), std::string::npos) << log;
+  EXPECT_EQ(log.find("train.clip_boundary"), std::string::npos) << "zero is the authors' value, not a departure: " << log;
+  EXPECT_NE(log.find("loss.norm l2 (authors: l1)"), std::string::npos) << log;
 }
 
 }  // namespace

@@ -2,6 +2,7 @@
 // sweep: three steps against the same steps written out by hand with LibTorch's AdamW (memory
 // carried, seam frames prepended), and a non-finite loss that leaves everything as it was.
 #include <cmath>
+#include <optional>
 
 #include "core/model/gesture_model.h"
 #include "core/motion/bvh.h"
@@ -136,6 +137,55 @@ TEST(Trainer, StepsEqualTheStepsWrittenOutWithLibTorchsAdamW) {
     SCOPED_TRACE(kv.key());
     EXPECT_TENSOR_NEAR(kv.value(), b[kv.key()], 1e-9);
   }
+}
+
+TEST(Trainer, ZeroClipBoundaryIsTheAuthorsTrainPy) {
+  // train.clip_boundary: zero. Step 1 on clips (0, 1); step 2 where stream 0 has moved on to clip
+  // 2 and stream 1 is still in clip 1: stream 0's memory and seam target frames become zeros,
+  // the model sees one clip everywhere and the loss's differences are not cut at clips. With lr 0
+  // the weights stay, so the trainer's second loss must equal the same computation by hand.
+  Tiny t;
+  ProcessGroup single(DistributedConfig{});
+  TrainOptions o = t.options();
+  o.clip_boundary = TrainOptions::ClipBoundary::Zero;
+  o.weight_decay = 0.0;
+  torch::manual_seed(5);
+  model::GestureModel net(t.mc);
+  Trainer trainer(net, t.loss(), o, single, torch::kCPU, torch::kFloat32);
+  Batch first = t.batch;
+  trainer.step(first, 0.0);
+  Batch second = t.batch;
+  second.target = t.batch.target.flip(1).contiguous();
+  second.clip_ids = torch::tensor({2, 1}, torch::kInt64).unsqueeze(1).expand({Tiny::B, Tiny::W}).contiguous();
+  second.clip_ids[1].narrow(0, 3, 3).fill_(3);   // stream 1 changes clip mid-segment: nothing masked
+  const double got = trainer.step(second, 0.0).loss;
+
+  std::optional<torch::NoGradGuard> no_grad(std::in_place);
+  net->train();   // dropout 0: train mode changes nothing but the key/value cache
+  const auto zeros = torch::zeros({Tiny::B, Tiny::W}, torch::kInt64);
+  auto in = [&](const Batch& b, bool main) {
+    return main ? speaker(b.main_audio, b.main_text, b.main_speaker) : speaker(b.inter_audio, b.inter_text, b.inter_speaker);
+  };
+  auto out1 = net->forward(in(t.batch, true), in(t.batch, false), zeros, model::Memory{});
+  model::Memory mem = out1.memory;
+  for (auto& h : mem.hidden) h = h.clone(), h[0].zero_();
+  const auto out2 = net->forward(in(second, true), in(second, false), zeros, mem);
+  auto seam_target = t.batch.target.narrow(1, Tiny::W - 2, 2).clone();
+  seam_target[0].zero_();
+  const auto pred = torch::cat({out1.pose.narrow(1, Tiny::W - 2, 2), out2.pose}, 1);
+  const auto target = torch::cat({seam_target, second.target}, 1);
+  const auto want = t.loss()(pred, target, torch::ones({Tiny::B, Tiny::W + 2}, torch::kBool), 2).total.item<double>();
+  EXPECT_NEAR(got, want, 1e-5 * std::abs(want));
+  no_grad.reset();
+  // With the mask (the default) the same two steps from the same weights give another loss.
+  EXPECT_EQ(TrainOptions{}.clip_boundary, TrainOptions::ClipBoundary::Mask);
+  torch::manual_seed(5);
+  TrainOptions mo = o;
+  mo.clip_boundary = TrainOptions::ClipBoundary::Mask;
+  Trainer masked(model::GestureModel(t.mc), t.loss(), mo, single, torch::kCPU, torch::kFloat32);
+  Batch a = t.batch, b = second;
+  masked.step(a, 0.0);
+  EXPECT_GT(std::abs(masked.step(b, 0.0).loss - got), 1e-4 * std::abs(got));
 }
 
 TEST(Trainer, NonFiniteLossThrowsAndChangesNothing) {

@@ -108,7 +108,12 @@ void assign_weights(torch::nn::Module& module, const std::map<std::string, torch
   for (auto& b : module.named_buffers()) targets[b.key()] = b.value();
   for (const auto& [name, t] : targets) {
     auto it = weights.find(name);
-    if (it == weights.end()) throw Error(source + ": missing tensor '" + name + "'");
+    if (it == weights.end()) {
+      // The gesture model's `output_hold` buffer came in 2026-12; checkpoints from before it held
+      // every constant dimension at 0, which is its default.
+      if (name == "output_hold") continue;
+      throw Error(source + ": missing tensor '" + name + "'");
+    }
     if (it->second.sizes() != t.sizes()) {
       std::ostringstream os;
       os << source << ": tensor '" << name << "' has shape " << it->second.sizes() << ", the model expects "

@@ -23,6 +23,9 @@ LossWeights LossWeights::from_config(const config::Config& cfg) {
   w.detach_positions = cfg.get_bool("loss.detach_positions");
   w.end_sites = cfg.get_bool("loss.end_sites");
   w.seams = cfg.get_bool("loss.seams");
+  const std::string seam_terms = cfg.get_string("loss.seam_terms");
+  if (seam_terms == "all") w.seam_in_every_term = true;
+  else if (seam_terms != "differences") fail_config("loss.seam_terms", "expected differences or all, got '" + seam_terms + "'");
   const std::string norm = cfg.get_string("loss.norm");
   if (norm == "l1") w.norm = Norm::L1;
   else if (norm == "l2") w.norm = Norm::L2;
@@ -107,7 +110,7 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
   // Frame masks: m0 for per-frame terms, m1 for first and m2 for second differences.
   const auto v = valid.to(pred.scalar_type());
   auto real = torch::ones({T}, v.options());
-  if (context > 0) real.narrow(0, 0, context).zero_();
+  if (context > 0 && !weights_.seam_in_every_term) real.narrow(0, 0, context).zero_();
   const auto m0 = v * real;
   if (clip_ids.defined() && clip_ids.sizes() != torch::IntArrayRef({B, T}))
     throw Error("loss: expected clip ids (" + std::to_string(B) + ", " + std::to_string(T) + "), got " +

@@ -46,6 +46,10 @@ struct LossWeights {
   bool detach_positions = false;
   bool end_sites = true;   // end sites take part in the position terms
   bool seams = true;       // the trainer prepends the previous segment's last 2 frames (docs/method.md "Loss")
+  // loss.seam_terms: the prepended frames count only as the earlier ends of differences
+  // ("differences") or in every term's mean, as the authors' train.py computes it on the joined
+  // W + 2 frames ("all"; their prediction is detached either way).
+  bool seam_in_every_term = false;
   // From the `loss:` section; Error naming the key for a negative weight.
   static LossWeights from_config(const config::Config& cfg);
 };

@@ -90,7 +90,11 @@ StreamIterator::StreamIterator(std::vector<TrainingClip> clips, IteratorOptions 
   if (stream_length_ < 1)
     throw Error("training data: " + std::to_string(total_frames_) + " frames cannot fill " +
                 std::to_string(options_.batch) + " streams");
-  steps_per_epoch_ = (stream_length_ + options_.segment - 1) / options_.segment;
+  steps_per_epoch_ = (stream_length_ + options_.segment - 1) / options_.segment - (options_.drop_last ? 1 : 0);
+  if (steps_per_epoch_ < 1)
+    throw Error("training data: " + std::to_string(total_frames_) + " frames in " + std::to_string(options_.batch) +
+                " streams of " + std::to_string(stream_length_) + " frames leave no segment of " +
+                std::to_string(options_.segment) + " frames once the last one is dropped (train.last_segment: drop)");
 }
 
 std::vector<int64_t> StreamIterator::epoch_order(int64_t epoch) const {

@@ -1,5 +1,5 @@
 // The training data iterator: Transformer-XL's language-model iterator applied to motion. The
-// clips of an epoch (in a seeded per-epoch shuffled order) are concatenated into one long
+// clips of an epoch (in a seeded per-epoch shuffled order, or in their order) are concatenated into one long
 // sequence of frames and cut into B contiguous streams of equal length; each step takes the next
 // W frames of every stream. A stream that crosses a clip boundary inside or between segments
 // keeps its memory: the model masks memory frames of another clip (clip ids), it is not zeroed.
@@ -58,7 +58,12 @@ struct Batch {
 struct IteratorOptions {
   int64_t batch = 32;       // B streams
   int64_t segment = 90;     // W frames per step
-  bool shuffle = true;      // per-epoch shuffle of the clip order
+  bool shuffle = true;      // per-epoch shuffle of the clip order (train.shuffle); false: the clips' order
+  // train.last_segment: drop = the last segment of every stream is left out, full or not, as
+  // Transformer-XL's language-model iterator (and the authors' code) does: steps =
+  // ceil(L / W) - 1 for streams of L frames; pad = every frame is trained, the last segment
+  // padded (invalid frames) when L is not a multiple of W.
+  bool drop_last = false;
   uint64_t seed = 1;        // the order of epoch e depends only on (seed, e)
   bool use_audio = true, use_text = true;
   // Data-parallel shard: the B streams are laid out as for one process and this iterator yields

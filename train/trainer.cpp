@@ -81,11 +81,46 @@ namespace {
 using Seam = Trainer::Seam;
 
 // The loss of one segment, with the previous segment's seam frames as context when there are any.
-GestureLoss::Terms segment_loss(const GestureLoss& loss, const torch::Tensor& pred, const Batch& b, const Seam& seam) {
-  if (seam.empty()) return loss(pred, b.target, b.valid, 0, b.clip_ids);
+// `clip_aware`: differences never span two clips (train.clip_boundary: mask).
+GestureLoss::Terms segment_loss(const GestureLoss& loss, const torch::Tensor& pred, const Batch& b, const Seam& seam,
+                                bool clip_aware) {
+  if (seam.empty()) return loss(pred, b.target, b.valid, 0, clip_aware ? b.clip_ids : torch::Tensor());
   return loss(torch::cat({seam.pred, pred}, 1), torch::cat({seam.target, b.target}, 1),
               torch::cat({seam.valid.to(b.valid.scalar_type()), b.valid}, 1), seam.pred.size(1),
-              torch::cat({seam.clip_ids, b.clip_ids}, 1));
+              clip_aware ? torch::cat({seam.clip_ids, b.clip_ids}, 1) : torch::Tensor());
+}
+
+// What the model and the loss see of a segment's clip boundaries (TrainOptions::ClipBoundary).
+struct SegmentContext {
+  model::Memory memory;      // the memory the model is given
+  Seam seam;                 // the seam frames the loss is given
+  torch::Tensor clip_ids;    // the clip ids the model is given: (B, W)
+  torch::Tensor first_clip;  // (B,) each stream's first-frame clip, for the next step (zero mode)
+  bool clip_aware = true;    // the loss's differences stop at clip boundaries
+};
+
+// mask: everything as it is (the model masks by clip id). zero (the authors' train.py): streams
+// whose first frame's clip differs from the previous step's get zero memory and zero seam targets
+// (their seam predictions stay, as train.py leaves them), and the model sees one clip everywhere.
+// Copies, never changes, `memory` and `seam`, so that a step that throws leaves them as they were.
+SegmentContext segment_context(TrainOptions::ClipBoundary mode, const Batch& b, const model::Memory& memory,
+                               const Seam& seam, const torch::Tensor& prev_first) {
+  SegmentContext c{memory, seam, b.clip_ids, torch::Tensor(), true};
+  if (mode == TrainOptions::ClipBoundary::Mask) return c;
+  c.clip_aware = false;
+  c.clip_ids = torch::zeros_like(b.clip_ids);
+  c.first_clip = b.clip_ids.select(1, 0).contiguous();
+  if (!prev_first.defined() || prev_first.sizes() != c.first_clip.sizes()) return c;
+  const auto changed = c.first_clip.ne(prev_first);
+  if (!changed.any().item<bool>()) return c;
+  const auto keep = changed.logical_not();
+  if (!c.memory.empty()) {
+    for (auto& h : c.memory.hidden) h = h * keep.view({-1, 1, 1}).to(h.scalar_type());
+    c.memory.clip_ids = torch::zeros_like(c.memory.clip_ids);
+    c.memory.kv.clear();   // cached keys/values of the old memory no longer hold
+  }
+  if (!c.seam.empty()) c.seam.target = c.seam.target * keep.view({-1, 1, 1}).to(c.seam.target.scalar_type());
+  return c;
 }
 
 std::map<std::string, torch::Tensor> seam_tensors(const Seam& s) {
@@ -168,6 +203,14 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
   o.select = cfg.get_string("train.select");
   o.overfit_clips = cfg.get_int("train.overfit_clips");
+  o.shuffle = cfg.get_bool("train.shuffle");
+  const std::string last = cfg.get_string("train.last_segment");
+  if (last == "drop") o.drop_last_segment = true;
+  else if (last != "pad") fail_config("train.last_segment", "expected pad or drop, got '" + last + "'");
+  const std::string boundary = cfg.get_string("train.clip_boundary");
+  if (boundary == "mask") o.clip_boundary = ClipBoundary::Mask;
+  else if (boundary == "zero") o.clip_boundary = ClipBoundary::Zero;
+  else fail_config("train.clip_boundary", "expected mask or zero, got '" + boundary + "'");
   if (o.overfit_clips < 0) fail_config("train.overfit_clips", "must be >= 0, got " + std::to_string(o.overfit_clips));
   static const std::set<std::string> selectable = {"last",       "val_loss",     "val_rot", "val_pos",    "val_root_pos",
                                                    "val_vel",    "val_root_vel", "val_acc", "val_kinetic"};
@@ -228,16 +271,18 @@ Trainer::~Trainer() = default;
 void Trainer::start_epoch() {
   memory_ = model::Memory{};
   *seam_ = Seam{};
+  first_clip_ = torch::Tensor();
 }
 
 StepResult Trainer::step(Batch& b, double lr) {
   const auto t0 = Clock::now();
   to_device(b, device_, dtype_);
   for (auto& g : optimizer_->param_groups()) static_cast<torch::optim::AdamWOptions&>(g.options()).lr(lr);
+  const SegmentContext ctx = segment_context(options_.clip_boundary, b, memory_, *seam_, first_clip_);
   auto out = net_->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
-                           inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, memory_);
+                           inputs(b.inter_audio, b.inter_text, b.inter_speaker), ctx.clip_ids, ctx.memory);
   const auto t1 = Clock::now();
-  const auto terms = segment_loss(loss_, out.pose, b, *seam_);
+  const auto terms = segment_loss(loss_, out.pose, b, ctx.seam, ctx.clip_aware);
   // The loss of the whole global batch: the mean over ranks of their means (every rank's streams
   // have the same number of valid frames). Every rank sees the same values, so a NaN stops all
   // of them alike.
@@ -271,6 +316,7 @@ StepResult Trainer::step(Batch& b, double lr) {
   // they were.
   memory_ = std::move(out.memory);
   if (loss_.weights().seams) *seam_ = Seam::of(out.pose, b);
+  first_clip_ = ctx.first_clip;
   r.frames = b.valid.sum().item<double>() * static_cast<double>(world);
   const auto t5 = Clock::now();
   r.times = {seconds_between(t0, t1), seconds_between(t1, t2), seconds_between(t2, t3), seconds_between(t3, t4),
@@ -290,17 +336,21 @@ ValResult Trainer::validate(StreamIterator& it) {
   it.seek(0, 0);
   model::Memory mem;
   Seam seam, static_seam;
+  torch::Tensor first_clip;
   ValResult r;
   double weight = 0.0;
   for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
     Batch b = it.next();
     to_device(b, device_, dtype_);
+    const SegmentContext ctx = segment_context(options_.clip_boundary, b, mem, seam, first_clip);
+    const SegmentContext static_ctx = segment_context(options_.clip_boundary, b, mem, static_seam, first_clip);
     auto out = net->forward(inputs(b.main_audio, b.main_text, b.main_speaker),
-                            inputs(b.inter_audio, b.inter_text, b.inter_speaker), b.clip_ids, mem);
+                            inputs(b.inter_audio, b.inter_text, b.inter_speaker), ctx.clip_ids, ctx.memory);
     mem = out.memory;
+    first_clip = ctx.first_clip;
     const auto still = torch::zeros_like(out.pose);
-    const auto terms = segment_loss(loss, out.pose, b, seam);
-    const auto static_terms = segment_loss(loss, still, b, static_seam);
+    const auto terms = segment_loss(loss, out.pose, b, ctx.seam, ctx.clip_aware);
+    const auto static_terms = segment_loss(loss, still, b, static_ctx.seam, static_ctx.clip_aware);
     if (seams) {
       seam = Seam::of(out.pose, b);
       static_seam = Seam::of(still, b);
@@ -340,6 +390,9 @@ void Trainer::save(const fs::path& dir, TrainingState s, bool with_memory) {
   if (with_memory) {
     s.extra = memory_tensors(gather_memory(memory_, group_));
     for (auto& [k, v] : seam_tensors(gather_seam(*seam_, group_))) s.extra[k] = v;
+    if (first_clip_.defined())
+      s.extra["clip_boundary.first_clip"] =
+          group_.world_size() == 1 ? first_clip_ : group_.all_gather_cat(first_clip_, "gathering the first-frame clips");
   }
   if (group_.is_main()) save_checkpoint(dir, *net_, optimizer_.get(), s);
 }
@@ -353,6 +406,13 @@ TrainingState Trainer::restore(const fs::path& dir) {
   *seam_ = seam_of_shard(seam_from(st.extra), rank, world, dir);
   for (auto* t : {&seam_->pred, &seam_->target, &seam_->valid, &seam_->clip_ids})
     if (t->defined()) *t = t->to(device_);
+  first_clip_ = torch::Tensor();
+  if (const auto f = st.extra.find("clip_boundary.first_clip"); f != st.extra.end()) {
+    const int64_t B = f->second.size(0);
+    if (B % world != 0) fail(dir, "its first-frame clips of " + std::to_string(B) + " streams cannot be split over " +
+                                      std::to_string(world) + " processes");
+    first_clip_ = f->second.slice(0, rank * (B / world), (rank + 1) * (B / world)).contiguous().to(device_);
+  }
   st.extra.clear();
   return st;
 }

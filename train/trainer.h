@@ -55,6 +55,15 @@ struct TrainOptions {
   // clips only and validate on the same clips, so that the validation terms say how well the
   // model fits them against a static mean pose (static_* in metrics.jsonl). 0 = off.
   int64_t overfit_clips = 0;
+  bool shuffle = true;           // train.shuffle: a new clip order every epoch (false: the clips' order)
+  bool drop_last_segment = false;  // train.last_segment: drop (true) | pad (stream_iterator.h)
+  // train.clip_boundary (docs/method.md "Clip boundaries"): where a stream moves from one clip
+  // to the next, `mask`: memory frames and the earlier frames of a segment from another clip are
+  // masked, and no difference of the loss spans two clips; `zero` (the authors' train.py): at a
+  // step whose first frame belongs to another clip than the previous step's first frame, that
+  // stream's memory and seam target frames are set to zero, and nothing else is masked.
+  enum class ClipBoundary { Mask, Zero };
+  ClipBoundary clip_boundary = ClipBoundary::Mask;
   uint64_t seed = 1;             // runtime.seed
   static TrainOptions from_config(const config::Config& cfg);
   // Learning rate at optimiser step `step` (0-based) of `total_steps`.
@@ -135,6 +144,7 @@ class Trainer {
   std::unique_ptr<GradientAverager> averager_;
   model::Memory memory_;
   std::unique_ptr<Seam> seam_;
+  torch::Tensor first_clip_;   // (B,) clip id of each stream's first frame in the previous step (clip_boundary: zero)
 };
 
 }  // namespace llanim::train

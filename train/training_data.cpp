@@ -5,6 +5,8 @@
 #include <map>
 #include <set>
 
+#include <spdlog/spdlog.h>
+
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "data/audio_cache.h"
@@ -27,9 +29,15 @@ DataSources DataSources::from_config(const config::Config& cfg, bool use_audio, 
   s.use_text = use_text;
   s.swap_roles = cfg.get_bool("data.swap_roles");
   s.speaker_id_offset = cfg.get_int("data.speaker_id_offset");
+  const std::string inter = cfg.get_string("data.interlocutor_speaker");
+  if (inter == "main") s.interlocutor_main_speaker = true;
+  else if (inter != "own") fail_config("data.interlocutor_speaker", "expected own or main, got '" + inter + "'");
   s.lookahead = cfg.get_int("model.lookahead");
   if (s.lookahead < 0) fail_config("model.lookahead", "must be >= 0 frames, got " + std::to_string(s.lookahead));
   s.exclude = cfg.get_strings("data.exclude");
+  s.trim_start = cfg.get_int("data.trim_start");
+  if (s.trim_start < 0) fail_config("data.trim_start", "must be >= 0 frames, got " + std::to_string(s.trim_start));
+  s.trim_multiple = cfg.get_bool("data.trim_to_segment") ? cfg.get_int("model.seg_len") : 0;
   return s;
 }
 
@@ -138,12 +146,27 @@ SpeakerTrack speaker_track(const Caches& c, const std::string& split, const std:
   return t;
 }
 
+// The frames [lo, hi) of a clip (after the look-ahead shift, so that a kept frame still sees
+// the features of the frames after it).
+void keep_frames(TrainingClip& c, int64_t lo, int64_t hi) {
+  c.pose = c.pose.slice(0, lo, hi).contiguous();
+  for (SpeakerTrack* t : {&c.main, &c.interlocutor}) {
+    if (t->audio.defined()) t->audio = t->audio.slice(0, lo, hi).contiguous();
+    if (t->frame_word.defined()) t->frame_word = t->frame_word.slice(0, lo, hi).contiguous();
+  }
+}
+
 }  // namespace
+
+std::pair<int64_t, int64_t> kept_frames(const DataSources& s, int64_t n) {
+  const int64_t hi = s.trim_multiple > 0 ? n / s.trim_multiple * s.trim_multiple : n;
+  return {std::min(s.trim_start, hi), hi};
+}
 
 TrainingData load_training_data(const DataSources& sources, const std::string& split, bool with_swaps) {
   const Caches c = open_caches(sources);
   TrainingData out;
-  out.normalizer = c.motion.normalizer();
+  out.normalizer = sources.normalizer ? *sources.normalizer : c.motion.normalizer();
   out.skeleton = c.motion.skeleton();
   out.fps = c.motion.fps();
   out.audio_dim = c.audio ? c.audio->dim() : 0;
@@ -172,16 +195,33 @@ TrainingData load_training_data(const DataSources& sources, const std::string& s
       clip.pose = out.normalizer.normalize(c.motion.pose(me)).to(torch::kFloat32);
       const int64_t n = clip.pose.size(0);
       clip.main = speaker_track(c, split, prefix, me.role, n, speaker_index(sources, split, prefix, me.speaker_id), prefix);
-      clip.interlocutor =
-          speaker_track(c, split, prefix, other.role, n, speaker_index(sources, split, prefix, other.speaker_id), prefix);
+      const int64_t other_id = sources.interlocutor_main_speaker ? me.speaker_id : other.speaker_id;
+      clip.interlocutor = speaker_track(c, split, prefix, other.role, n, speaker_index(sources, split, prefix, other_id), prefix);
       prepare_track(clip.main, sources);
       prepare_track(clip.interlocutor, sources);
-      out.max_speaker = std::max({out.max_speaker, clip.main.speaker, clip.interlocutor.speaker});
+      if (const int64_t top = std::max(clip.main.speaker, clip.interlocutor.speaker); top > out.max_speaker) {
+        out.max_speaker = top;
+        out.max_speaker_clip = split + "/" + clip.name;
+      }
+      if (const auto [lo, hi] = kept_frames(sources, n); lo > 0 || hi < n) {
+        if (lo >= hi) {
+          spdlog::warn("{}: {}/{}: {} frames, no frame left after data.trim_start {}{}: the clip is left out", 
+                       sources.motion_cache.string(), split, clip.name, n, sources.trim_start,
+                       sources.trim_multiple > 0 ? " and data.trim_to_segment (multiples of " +
+                                                       std::to_string(sources.trim_multiple) + " frames)"
+                                                 : std::string());
+          continue;
+        }
+        keep_frames(clip, lo, hi);
+      }
       out.pose_dim = clip.pose.size(1);
       out.clips.push_back(std::move(clip));
     }
   }
-  if (out.clips.empty()) throw Error(sources.motion_cache.string() + ": every clip of '" + split + "' is excluded");
+  if (out.clips.empty())
+    throw Error(sources.motion_cache.string() + ": every clip of '" + split + "' is excluded (data.exclude) or shorter " +
+                "than data.trim_start (" + std::to_string(sources.trim_start) + " frames)" +
+                (sources.trim_multiple > 0 ? " after cutting it to a multiple of model.seg_len" : ""));
   return out;
 }
 
@@ -226,7 +266,8 @@ std::vector<GenerationClip> load_generation_clips(const DataSources& sources, co
       return fit(std::move(t));
     };
     g.main = track(Role::MainAgent, speaker_index(sources, split, prefix, ma.speaker_id));
-    g.interlocutor = track(Role::Interlocutor, speaker_index(sources, split, prefix, il.speaker_id));
+    g.interlocutor = track(Role::Interlocutor, speaker_index(sources, split, prefix,
+                                                             sources.interlocutor_main_speaker ? ma.speaker_id : il.speaker_id));
     prepare_track(g.main, sources);
     prepare_track(g.interlocutor, sources);
     out.push_back(std::move(g));

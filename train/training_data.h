@@ -30,12 +30,23 @@ struct DataSources {
   bool use_audio = true, use_text = true;
   bool swap_roles = false;             // data.swap_roles
   int64_t speaker_id_offset = 1;       // data.speaker_id_offset: model speaker index = metadata id - this
+  // data.interlocutor_speaker: main = the interlocutor's inputs carry the main agent's speaker id
+  // (the authors' files name both roles with the main agent's metadata columns; docs/data.md
+  // "Speaker ids"); own = its own id from metadata.csv.
+  bool interlocutor_main_speaker = false;
   std::vector<std::string> exclude;    // data.exclude
   // Input standardisation (data/feature_stats.h), applied to every track loaded; unset = none.
   std::optional<motion::Normalizer> audio_stats, text_stats;
   // model.lookahead: frame t is given the features of frame t + lookahead (docs/method.md
   // "Look-ahead"); 0 = the paper's causal model.
   int64_t lookahead = 0;
+  // Frames of each training and validation clip that take part (docs/data.md "Frames a run
+  // trains on"): data.trim_start frames are dropped at the start of every clip, and with
+  // data.trim_to_segment the clip is first cut to a multiple of model.seg_len frames (trim_multiple
+  // then holds it; 0 = off). The authors' loader does both (180 frames, multiples of 90).
+  int64_t trim_start = 0, trim_multiple = 0;
+  // The pose normaliser of the run (motion.normalizer); unset = the motion cache's own.
+  std::optional<motion::Normalizer> normalizer;
   static DataSources from_config(const config::Config& cfg, bool use_audio, bool use_text);
 };
 
@@ -63,8 +74,13 @@ struct TrainingData {
   motion::Skeleton skeleton;
   int64_t audio_dim = 0, text_dim = 0, pose_dim = 0;
   int64_t max_speaker = -1;            // largest speaker index seen (metadata id - speaker_id_offset)
+  std::string max_speaker_clip;        // a clip with that speaker
   double fps = 30.0;
 };
+
+// data.trim_start / data.trim_to_segment: the frames [first, second) of an n-frame clip that a
+// run trains and validates on (empty when none is left).
+std::pair<int64_t, int64_t> kept_frames(const DataSources& sources, int64_t n);
 
 // Examples of one split. `with_swaps`: add role-swapped examples (training only). Errors name the
 // cache and the missing track (e.g. audio features not computed for a clip).

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <limits>
 #include <unistd.h>
 
 #include <nlohmann/json.hpp>
@@ -21,9 +22,12 @@
 #include "core/util/fs.h"
 #include "data/audio_cache.h"
 #include "data/feature_stats.h"
+#include "data/motion_cache.h"
+#include "data/text_cache.h"
 #include "train/checkpoint.h"
 #include "train/distributed.h"
 #include "train/loss.h"
+#include "train/method_profile.h"
 #include "train/metrics_log.h"
 #include "train/stream_iterator.h"
 #include "train/training_data.h"
@@ -97,7 +101,7 @@ std::optional<double> selection_value(const std::string& select, const ValResult
   return v.parts.at(select.substr(4));
 }
 
-// A normalised pose dimension whose training values all lie within this of 0 is constant.
+// A normalised pose dimension whose training values all lie within this range is constant.
 constexpr double kConstantTolerance = 1e-6;
 
 // Every loss term of a static mean pose (the normalised prediction 0) on windows of the training
@@ -216,6 +220,40 @@ void resolve_standardisation(config::Config& cfg, DataSources& sources, bool res
         "run `llanim embed-text` on this cache again: it writes them, or set features.text_standardize: false");
 }
 
+// The pose normaliser (motion.normalizer): a new run takes the motion cache's when it is of that
+// kind and fits one on the cache's trn poses otherwise (as `prepare` would have); a resumed run
+// reads its own copy.
+void resolve_normaliser(const config::Config& cfg, DataSources& sources, bool resume, const fs::path& run_dir) {
+  if (resume) {
+    sources.normalizer = motion::Normalizer::load(run_dir / "normalizer");
+    return;
+  }
+  motion::Normalizer::Kind kind;
+  try {
+    kind = motion::Normalizer::parse_kind(cfg.get_string("motion.normalizer"));
+  } catch (const Error&) {
+    fail_config("motion.normalizer", "expected standard or minmax, got '" + cfg.get_string("motion.normalizer") + "'");
+  }
+  const auto cache = data::MotionCache::open(sources.motion_cache);
+  if (cache.normalizer().kind() != kind)
+    spdlog::info("motion.normalizer is {} but {} was prepared with {}: fitting a {} normaliser on its trn poses",
+                 motion::Normalizer::kind_name(kind), sources.motion_cache.string(),
+                 motion::Normalizer::kind_name(cache.normalizer().kind()), motion::Normalizer::kind_name(kind));
+  sources.normalizer = cache.normalizer_of_kind(kind);
+}
+
+// The run's text settings must be those its text cache was embedded with (checked before the
+// data is loaded).
+void check_text_settings(const config::Config& cfg, const DataSources& sources) {
+  if (!sources.use_text) return;
+  const auto prov = data::TextFeatureCache::open(sources.text_cache).provenance();
+  const std::string want = cfg.get_string("text.strip_punctuation"), have = prov.strip_punctuation.value_or("");
+  if (want != have)
+    fail_config("text.strip_punctuation", "is \"" + want + "\" but the words of " + sources.text_cache.string() +
+                                              " were embedded with \"" + have + "\" (run `llanim embed-text` with the "
+                                              "same setting, or set it to \"" + have + "\")");
+}
+
 // The clips a run trains and validates on. A fit check (train.overfit_clips) validates on its
 // training clips; a missing val split only skips validation.
 struct RunData {
@@ -259,7 +297,8 @@ model::ModelConfig resolve_model_config(config::Config& cfg, const TrainingData&
     fail_config("model.n_speakers", "is " + std::to_string(mcfg.n_speakers) + " but the data has speaker index " +
                                         std::to_string(trn.max_speaker) + " (metadata id " +
                                         std::to_string(trn.max_speaker + sources.speaker_id_offset) +
-                                        " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) + ")");
+                                        " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) +
+                                        ", clip " + trn.max_speaker_clip + ")");
   return mcfg;
 }
 
@@ -279,9 +318,18 @@ void write_run_start(const fs::path& run_dir, const TrainingData& trn, const Dat
 // "Constant pose dimensions"). A resumed run reads the mask from its checkpoint.
 void hold_constant_dimensions(model::GestureModel& net, const std::vector<TrainingClip>& clips, int64_t pose_dim) {
   torch::NoGradGuard no_grad;
-  auto moving = torch::zeros({pose_dim}, torch::kBool);
-  for (const auto& c : clips) moving.logical_or_(std::get<0>(c.pose.abs().max(0)).gt(kConstantTolerance));
+  // The normalised value is 0 for a constant dimension under standardisation and -1 under
+  // min-max (core/motion/normalizer.h): the range over all clips tells, and the held value is it.
+  auto lo = torch::full({pose_dim}, std::numeric_limits<float>::infinity());
+  auto hi = torch::full({pose_dim}, -std::numeric_limits<float>::infinity());
+  for (const auto& c : clips) {
+    if (c.frames() == 0) continue;
+    lo = torch::minimum(lo, std::get<0>(c.pose.min(0)));
+    hi = torch::maximum(hi, std::get<0>(c.pose.max(0)));
+  }
+  const auto moving = (hi - lo).gt(kConstantTolerance);
   net->output_mask.copy_(moving.to(torch::kFloat32));
+  net->output_hold.copy_(torch::where(moving, torch::zeros_like(lo), lo));
   spdlog::info("pose: {} of {} dimensions vary in the training data; the others are held constant",
                moving.sum().item<int64_t>(), pose_dim);
 }
@@ -311,6 +359,8 @@ std::pair<StreamIterator, std::optional<StreamIterator>> make_streams(RunData& d
   io.batch = opt.batch;
   io.segment = mcfg.seg_len;
   io.seed = opt.seed;
+  io.shuffle = opt.shuffle;
+  io.drop_last = opt.drop_last_segment;
   io.use_audio = mcfg.uses_audio();
   io.use_text = mcfg.uses_text();
   io.shard = dist.rank;
@@ -570,6 +620,8 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   }
 
   // Data first: a missing feature cache fails before anything is written.
+  check_text_settings(cfg, sources);
+  resolve_normaliser(cfg, sources, resume, run_dir);
   RunData data = load_run_data(sources, opt);
   const model::ModelConfig mcfg = resolve_model_config(cfg, data.trn, sources);
   std::optional<RunLog> log;
@@ -581,7 +633,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);
-  if (!resume) hold_constant_dimensions(net, data.trn.clips, mcfg.pose_dim);
+  if (!resume && mcfg.hold_constant) hold_constant_dimensions(net, data.trn.clips, mcfg.pose_dim);
   net->to(device, dtype);
   const motion::PoseLayout layout = motion::PoseLayout::from(data.trn.skeleton);
   const fs::path scales_file = run_dir / "loss_scales.json";
@@ -598,6 +650,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   if (resume) {
     already_finished = restore_run(trainer, it, st, opt, config_hash, dist.world_size, run_dir, main_rank);
   } else {
+    spdlog::info("{}", describe_departures(cfg));
     int64_t n_params = 0;
     for (const auto& p : net->parameters()) n_params += p.numel();
     spdlog::info("training {} ({} variant, {} parameters) on {} examples, {} frames per epoch, {} steps per epoch",

@@ -91,8 +91,10 @@ TextEmbedOptions TextEmbedOptions::from_config(const config::Config& cfg) {
   if (o.window != 0 && o.window < 2) fail_config("llm.window", "must be 0 (context length) or at least 2");
   if (o.window_overlap < 0 || o.window_overlap >= 1) fail_config("llm.window_overlap", "must be in [0, 1)");
   if (o.batch_tokens < 1) fail_config("llm.batch_tokens", "must be positive");
+  o.strip_punctuation = cfg.get_string("text.strip_punctuation");
   return o;
 }
+
 
 fs::path default_tokenizer_for(const fs::path& model) {
   std::error_code ec;
@@ -133,7 +135,8 @@ std::string TextEmbedder::key() const {
   if (key_.empty())
     key_ = fs_util::hash_bytes(model_->checkpoint().fingerprint() + "|" + tokenizer_.hash() + "|layer " +
                                std::to_string(options_.layer) + "|window " + std::to_string(window_) + "|left " +
-                               std::to_string(left_));
+                               std::to_string(left_) +
+                               (options_.strip_punctuation.empty() ? "" : "|strip " + options_.strip_punctuation));
   return key_;
 }
 

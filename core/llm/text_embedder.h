@@ -53,6 +53,11 @@ struct TextEmbedOptions {
   int64_t window = 0;            // llm.window (0 = context length)
   double window_overlap = 0.5;   // llm.window_overlap
   int64_t batch_tokens = 8192;   // llm.batch_tokens
+  // text.strip_punctuation: characters removed from every word before it reaches the model (the
+  // authors' word features strip ",.!?"; docs/method.md "Features"). The callers strip the words
+  // (data::strip_word_characters, which also drops words left empty); the embedder's key records
+  // the setting so that a cache tells what its words went through. Empty: words as written.
+  std::string strip_punctuation;
   static TextEmbedOptions from_config(const config::Config& cfg);
 };
 
@@ -74,7 +79,8 @@ class TextEmbedder {
   const Tokenizer& tokenizer() const { return tokenizer_; }
   const LlamaModel& model() const { return *model_; }
   const TextEmbedOptions& options() const { return options_; }
-  // Cache key: model fingerprint, tokenizer hash, layer, window and overlap.
+  // Cache key: model fingerprint, tokenizer hash, layer, window and overlap (and the stripped
+  // punctuation when any).
   std::string key() const;
 
   // States of BOS + every token of each sequence of content ids: (1 + n_i, dim) float32.

@@ -6,8 +6,12 @@
 //   cross  (x):           X_a = W_a [A, S] + b_a, X_t = W_t [T, S] + b_t,
 //                         X = softmax(X_a X_t^T / sqrt(d)) X_t   (audio queries, text keys/values)
 // One module serves both speakers (the shared input projection of docs/method.md). In the cross variant
-// the attention runs over the frames of the current segment, never across a clip boundary, and,
-// with `causal` (model.fusion_causal), never to text frames after the audio frame.
+// (docs/method.md "Cross-attention fusion") the attention runs within the current segment, never
+// across a clip boundary, in one of two readings of the paper's formula (model.fusion_axis):
+//   time:    X_a, X_t are (W, d): a W x W map, audio frames query text frames; with `causal`
+//            (model.fusion_causal) never to text frames after the audio frame;
+//   feature: per frame, X_a and X_t are d-vectors: a d x d map over the feature dimension,
+//            out_k = sum_l softmax_l(X_a,k X_t,l / sqrt(d)) X_t,l (no frame sees another).
 #pragma once
 
 #include <string>
@@ -35,6 +39,7 @@ class FeatureFusionImpl : public torch::nn::Module {
   Variant variant_;
   int64_t d_model_;
   bool causal_;
+  ModelConfig::FusionAxis axis_;
 };
 TORCH_MODULE(FeatureFusion);
 

@@ -14,6 +14,7 @@ GestureModelImpl::GestureModelImpl(const ModelConfig& cfg) : cfg_(cfg) {
   transformer = register_module("transformer", TransformerXL(cfg));
   head = register_module("head", torch::nn::Linear(cfg.d_model, cfg.pose_dim));
   output_mask = register_buffer("output_mask", torch::ones({cfg.pose_dim}));
+  output_hold = register_buffer("output_hold", torch::zeros({cfg.pose_dim}));
 }
 
 torch::Tensor GestureModelImpl::embed(const SpeakerInputs& in, const torch::Tensor& clip_ids, const char* who) {
@@ -53,7 +54,7 @@ SegmentOutput GestureModelImpl::forward(const SpeakerInputs& main, const Speaker
   const auto x_main = embed(main, clip_ids, "main agent");
   const auto x_inter = cfg_.n_cross_layers > 0 ? embed(interlocutor, clip_ids, "interlocutor") : torch::Tensor();
   auto out = transformer(x_main, x_inter, clip_ids, memory);
-  return {head(out.hidden) * output_mask, std::move(out.memory)};
+  return {head(out.hidden) * output_mask + output_hold, std::move(out.memory)};
 }
 
 double GestureModelImpl::flops_per_frame(bool training, int64_t batch) const {
@@ -76,7 +77,9 @@ double flops_per_frame(const ModelConfig& cfg, bool training, int64_t batch) {
   if (cfg.variant == Variant::Concat) g += speakers * 2 * (A + T + S) * d;
   if (cfg.variant == Variant::Cross) {
     g += speakers * 2 * (A + S + T + S) * d;
-    f += speakers * 2 * (2 * W * d);   // scores and weighted sum over the segment, per frame
+    // Scores and weighted sum per frame: over the segment's frames (time axis) or the frame's
+    // d x d map (feature axis; its d^2 exponentials are not counted).
+    f += speakers * 2 * (cfg.fusion_axis == ModelConfig::FusionAxis::Time ? 2 * W * d : 2 * d * d);
   }
   const double layers = static_cast<double>(cfg.n_layers());
   // Per layer: q, k, v of the current frames (self: one fused product; cross: q_net + kv_net),

@@ -26,6 +26,8 @@
 //                                                              vary in the training data, 0 for constant ones
 //                                                              (their prediction is exactly the training value;
 //                                                              docs/method.md "Constant pose dimensions")
+//   output_hold                                                (pose_dim) buffer: that value (normalised) where the
+//                                                              mask is 0, else 0 (absent from checkpoints before 2026-12)
 // (UEA's names: feature_embedding = the fusion projection, encoder_layers = self_layers,
 // decoder_layers = cross_layers, dec_attn = attention, pos_ff.CoreNet.0/3 = linear1/linear2,
 // decoder = head.) Head counts and sizes are layer-independent.
@@ -72,6 +74,7 @@ class GestureModelImpl : public torch::nn::Module {
   TransformerXL transformer{nullptr};
   torch::nn::Linear head{nullptr};
   torch::Tensor output_mask;   // (pose_dim), multiplies the head's output; all ones until the trainer sets it
+  torch::Tensor output_hold;   // (pose_dim), added to it: the held dimensions' normalised training value, else 0
 
  private:
   torch::Tensor embed(const SpeakerInputs& in, const torch::Tensor& clip_ids, const char* who);

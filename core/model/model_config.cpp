@@ -46,8 +46,14 @@ ModelConfig ModelConfig::from_config(const config::Config& cfg) {
   const std::string span = cfg.get_string("model.attention_span");
   if (span == "xl") m.attention_span = AttentionSpan::TransformerXL;
   else if (span == "window") m.attention_span = AttentionSpan::SlidingWindow;
-  else fail_config("model.attention_span", "expected xl or window, got '" + span + "'");
+  else if (span == "same_length") m.attention_span = AttentionSpan::SameLength;
+  else fail_config("model.attention_span", "expected xl, window or same_length, got '" + span + "'");
   m.fusion_causal = cfg.get_bool("model.fusion_causal");
+  const std::string axis = cfg.get_string("model.fusion_axis");
+  if (axis == "time") m.fusion_axis = FusionAxis::Time;
+  else if (axis == "feature") m.fusion_axis = FusionAxis::Feature;
+  else fail_config("model.fusion_axis", "expected time or feature, got '" + axis + "'");
+  m.hold_constant = cfg.get_bool("model.hold_constant");
   m.init_std = cfg.get_double("model.init_std");
   m.validate();
   return m;
@@ -76,6 +82,9 @@ void ModelConfig::validate() const {
   if (!(dropout >= 0.0 && dropout < 1.0)) bad("dropout", "must be in [0, 1), got " + std::to_string(dropout));
   if (!(dropatt >= 0.0 && dropatt < 1.0)) bad("dropatt", "must be in [0, 1), got " + std::to_string(dropatt));
   if (!(init_std > 0.0)) bad("init_std", "must be positive, got " + std::to_string(init_std));
+  if (attention_span == AttentionSpan::SameLength && mem_len < 1)
+    bad("attention_span", "same_length needs model.mem_len >= 1 (a query sees itself and mem_len - 1 frames back)");
+
 }
 
 }  // namespace llanim::model

@@ -38,9 +38,11 @@ struct ModelConfig {
   int64_t seg_len = 90;           // W: frames per segment (one model call)
   int64_t mem_len = 180;          // cached frames of memory
   // Which keys a query sees (docs/method.md "Attention span"): Transformer-XL's span ("xl":
-  // all memory frames and the segment up to itself) or a sliding window ("window": at most
-  // mem_len frames back, the behaviour of llanim before 2026-12).
-  enum class AttentionSpan { TransformerXL, SlidingWindow };
+  // all memory frames and the segment up to itself), a sliding window ("window": itself and at
+  // most mem_len frames back, the behaviour of llanim before 2026-12), or the authors' code's
+  // mask ("same_length": itself and mem_len - 1 frames back, exactly mem_len keys once the memory
+  // is full).
+  enum class AttentionSpan { TransformerXL, SlidingWindow, SameLength };
   AttentionSpan attention_span = AttentionSpan::TransformerXL;
   // Memory of the first cross layer (model.cross_memory): "main" (the UEA release: the main
   // agent's encoder output, so memory keys come from the main agent and current keys from the
@@ -48,7 +50,17 @@ struct ModelConfig {
   // keys and values).
   enum class CrossMemory { Main, Interlocutor };
   CrossMemory cross_memory = CrossMemory::Main;
-  bool fusion_causal = true;      // cross variant: text frames after the audio query are masked
+  bool fusion_causal = true;      // cross variant, time axis: text frames after the audio query are masked
+  // The cross variant's attention (docs/method.md "Cross-attention fusion"): over the frames of
+  // the segment ("time": a W x W map per segment, audio frames query text frames) or, per frame,
+  // over the feature dimension ("feature": a d x d map of the frame's two d-vectors, the paper's
+  // "attention on the feature dimension"; fusion_causal does not apply, no frame sees another).
+  enum class FusionAxis { Time, Feature };
+  FusionAxis fusion_axis = FusionAxis::Time;
+  // model.hold_constant: pose dimensions that never vary in the training data are held at their
+  // training value (docs/method.md "Constant pose dimensions"); false = every output is predicted
+  // (the authors' code).
+  bool hold_constant = true;
   double init_std = 0.02;         // std of the N(0, std) init of r_w_bias and r_r_bias
 
   // From the `model:` section; Error naming the key for an invalid value.
@@ -59,8 +71,16 @@ struct ModelConfig {
   bool uses_text() const { return model::uses_text(variant); }
   bool uses_audio() const { return model::uses_audio(variant); }
   int64_t n_layers() const { return n_self_layers + n_cross_layers; }
-  // attention_mask's window: -1 for Transformer-XL's span, mem_len for the sliding window.
-  int64_t attention_window() const { return attention_span == AttentionSpan::TransformerXL ? -1 : mem_len; }
+  // attention_mask's window (the largest distance back a query sees): -1 for Transformer-XL's
+  // span, mem_len for the sliding window, mem_len - 1 for the authors' same-length mask.
+  int64_t attention_window() const {
+    switch (attention_span) {
+      case AttentionSpan::TransformerXL: return -1;
+      case AttentionSpan::SlidingWindow: return mem_len;
+      case AttentionSpan::SameLength: return mem_len - 1;
+    }
+    return -1;
+  }
 };
 
 }  // namespace llanim::model

@@ -15,12 +15,22 @@ namespace llanim::motion {
 
 namespace {
 
-// A dimension whose std / half-range is below this is treated as constant and gets scale 1, so
-// that normalising maps it to 0 (std) / 0 (minmax, centred) instead of amplifying rounding noise.
+// A dimension whose std / half-range is below this is treated as constant instead of amplifying
+// rounding noise: standardisation gives it scale 1 (it maps to 0), min-max maps it to -1.
 constexpr double kConstantScale = 1e-8;
 
 torch::Tensor safe_scale(const torch::Tensor& s) {
   return torch::where(s < kConstantScale, torch::ones_like(s), s);
+}
+
+// Min-max to [-1, 1] as scikit-learn's MinMaxScaler((-1, 1)) computes it (the authors' scaler,
+// docs/method.md "Profiles and departures"): a constant dimension's range counts as 1, so it maps
+// to -1 (center lo + 0.5, half-range 0.5).
+void fit_minmax(const torch::Tensor& lo, const torch::Tensor& hi, torch::Tensor& center, torch::Tensor& scale) {
+  const auto half = (hi - lo) / 2;
+  const auto constant = half < kConstantScale;
+  center = torch::where(constant, lo + 0.5, (lo + hi) / 2);
+  scale = torch::where(constant, torch::full_like(half, 0.5), half);
 }
 
 torch::Tensor as_rows(const torch::Tensor& x, const char* what) {
@@ -43,6 +53,18 @@ Normalizer::Kind Normalizer::parse_kind(const std::string& name) {
 
 std::string Normalizer::kind_name(Kind k) { return k == Kind::Standard ? "standard" : "minmax"; }
 
+Normalizer Normalizer::from(Kind kind, const torch::Tensor& center, const torch::Tensor& scale) {
+  if (center.dim() != 1 || scale.sizes() != center.sizes())
+    throw Error("Normalizer::from: center and scale must be (D), got " + c10::str(center.sizes()) + " and " +
+                c10::str(scale.sizes()));
+  if (!(scale.to(torch::kFloat64) > 0).all().item<bool>()) throw Error("Normalizer::from: every scale must be positive");
+  Normalizer n;
+  n.kind_ = kind;
+  n.center_ = center.detach().to(torch::kFloat64).clone();
+  n.scale_ = scale.detach().to(torch::kFloat64).clone();
+  return n;
+}
+
 Normalizer Normalizer::fit(Kind kind, const torch::Tensor& x) {
   const auto d = as_rows(x, "Normalizer::fit");
   if (d.size(0) == 0) throw Error("Normalizer::fit: no rows to fit");
@@ -52,9 +74,7 @@ Normalizer Normalizer::fit(Kind kind, const torch::Tensor& x) {
     n.center_ = d.mean(0);
     n.scale_ = safe_scale((d - n.center_).square().mean(0).sqrt());
   } else {
-    const auto lo = std::get<0>(d.min(0)), hi = std::get<0>(d.max(0));
-    n.center_ = (lo + hi) / 2;
-    n.scale_ = safe_scale((hi - lo) / 2);
+    fit_minmax(std::get<0>(d.min(0)), std::get<0>(d.max(0)), n.center_, n.scale_);
   }
   return n;
 }
@@ -100,8 +120,7 @@ Normalizer Normalizer::Accumulator::finish() const {
     n.center_ = sum_ / static_cast<double>(count_);
     n.scale_ = safe_scale((sumsq_ / static_cast<double>(count_)).sqrt());
   } else {
-    n.center_ = (min_ + max_) / 2;
-    n.scale_ = safe_scale((max_ - min_) / 2);
+    fit_minmax(min_, max_, n.center_, n.scale_);
   }
   return n;
 }

@@ -15,7 +15,10 @@ class Normalizer {
   enum class Kind { Standard, MinMax };
 
   Normalizer() = default;
-  // x: (N, D) rows of training data. Constant dimensions get scale 1 (std) / half-range 1.
+  // From known statistics (e.g. another tool's fitted scaler): center, scale (D) > 0.
+  static Normalizer from(Kind kind, const torch::Tensor& center, const torch::Tensor& scale);
+  // x: (N, D) rows of training data. Constant dimensions get scale 1 (std: they map to 0) or
+  // map to -1 (minmax, as scikit-learn's MinMaxScaler((-1, 1)) does).
   static Normalizer fit(Kind kind, const torch::Tensor& x);
   // Incremental fit over several clips (one pass, float64 accumulators).
   class Accumulator {

@@ -26,6 +26,7 @@
 #include "eval/fgd_training.h"
 #include "infer/generator.h"
 #include "train/checkpoint.h"
+#include "train/method_profile.h"
 #include "train/training_run.h"
 
 namespace llanim::cli {
@@ -267,7 +268,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     if (!recall.empty()) md += "\nSemantic-gesture recall per gesture:\n\n" + recall;
     md += "\nCheckpoints evaluated: ";
     for (size_t i = 0; i < reports.size(); ++i) md += (i ? "; " : "") + row_variant[i] + " " + row_checkpoint[i];
-    md += "\n";
+    md += "\n\nMethod (every run; docs/method.md \"Profiles and departures\"): " + train::describe_departures(cfg) + "\n";
     std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,movement,checkpoint,clips\n";
     for (size_t i = 0; i < reports.size(); ++i) {
       const auto& r = reports[i];
