@@ -39,8 +39,12 @@ motion:
     order: 2              # Savitzky-Golay polynomial order
 
 synth:
-  clips: 40               # training clips; val and tst get a quarter each (at least 2)
-  seconds: 30.0           # length of each clip
+  clips: 40               # training clips
+  val_clips: 0            # val clips; 0 = a quarter of `clips` (at least 2)
+  tst_clips: 0            # tst clips; 0 = a quarter of `clips` (at least 2)
+  seconds: 30.0           # length of each clip (the mean length with seconds_range)
+  seconds_range: [0.0, 0.0]  # [min, max] clip lengths spread around the mean `seconds`; [0, 0] = one length
+                          # (`llanim synth --genea-size`: GENEA 2023's 56-567 s, mean 183 s)
   speakers: 4             # distinct speaker ids (styles)
   seed: 7                 # corpus seed: the same seed writes the same corpus byte for byte
   sample_rate: 16000      # WAV sample rate
@@ -260,6 +264,8 @@ loss:                     # geometric and kinetic loss (docs/method.md "Loss"); 
 train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight decay 0.01, batch 32, 1300 epochs)
   batch: 32               # streams per step (B)
   epochs: 1300            # passes over the training data
+  max_steps: 0            # end the run after this many optimiser steps in all, mid-epoch if need be (0 = no
+                          # limit; for a budget or a smoke test of the paper's configs, e.g. scripts/paper.sh)
   lr: 1.0e-5              # AdamW learning rate (peak, with a schedule)
   weight_decay: 0.01      # AdamW decoupled weight decay
   betas: [0.9, 0.999]     # AdamW betas
@@ -267,6 +273,8 @@ train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight de
   schedule: constant      # constant | cosine (linear warm-up, then cosine decay to 0)
   warmup: 0               # warm-up steps of the cosine schedule
   val_every: 1            # validation loss every N epochs
+  val_every_steps: 0      # also every N optimiser steps inside an epoch (0 = only at epoch ends; an epoch of
+                          # GENEA 2023 at the paper's size is hours long), with a checkpoint when it improves
   checkpoint_every: 50    # periodic checkpoint every N epochs (the best one is kept as well)
   keep_checkpoints: 3     # periodic checkpoints kept (the best and the last are always kept)
   log_every: 10           # a metrics.jsonl line (and progress update) every N steps
@@ -300,6 +308,8 @@ distributed:              # data-parallel training over processes and machines (
                           # master_addr is loopback, else the address this host's name resolves to
   timeout_s: 300.0        # rendezvous and every collective: a rank that has not answered by then fails the run
   bucket_mb: 25.0         # gradients are all-reduced in buckets of about this many MiB
+  overlap: true           # start a bucket's all-reduce as soon as backward has its gradients, while backward
+                          # goes on (PyTorch DDP's way); false: all buckets after backward
 
 report:                   # `llanim report` (README "Watch the results")
   title: llanim report    # page title

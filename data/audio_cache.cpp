@@ -448,8 +448,9 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   EmbedAudioReport report;
   report.encoder = header.encoder_text;
   report.skipped = static_cast<int64_t>(tracks.size()) - stale;
-  // A new audio cache that fails is removed (its files, and the directory when this run made
-  // it); an existing one keeps an index of what is consistent, so the next run resumes.
+  // A new audio cache that fails on a bad input is removed (its files, and the directory when
+  // this run made it); one whose output could not be written (WriteError: disk full, a file-size
+  // limit), and an existing one, keep an index of what is consistent, so the next run resumes.
   std::error_code ec;
   const bool fresh = !old_index, dir_existed = fs::exists(cache, ec);
   fs::create_directories(cache);
@@ -460,8 +461,9 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
   EncodeTotals totals;
   try {
     totals = encode_stale(tracks, enc, header, options, cache, threads);
-  } catch (...) {
-    if (fresh) {
+  } catch (const std::exception& e) {
+    const bool write_failed = dynamic_cast<const WriteError*>(&e) != nullptr;
+    if (fresh && !write_failed) {
       std::error_code rm;
       for (const auto& t : tracks)
         if (t.done) fs::remove(cache / t.file(), rm);
@@ -473,7 +475,11 @@ EmbedAudioReport embed_audio(const EmbedAudioOptions& options) {
       write_index(cache, header, tracks, false);  // what finished stays usable on the next run
     } catch (...) {
     }
-    throw;
+    if (!write_failed) throw;
+    int64_t done = 0;
+    for (const auto& t : tracks) done += t.done ? 1 : 0;
+    throw WriteError(std::string(e.what()) + "; " + std::to_string(done) + " of " + std::to_string(tracks.size()) +
+                     " track(s) are done in " + cache.string() + ": run `llanim embed-audio` again to resume");
   }
 
   // 4. The complete index; outputs of tracks no longer in the corpus go.
@@ -552,6 +558,17 @@ torch::Tensor AudioFeatureCache::features(const std::string& split, const std::s
                 std::to_string(t.dim()) + "-D " + (t.dim() >= 1 ? std::to_string(t.size(0)) : std::string("")) +
                 " rows");
   return t.to(torch::kFloat32);
+}
+
+RowSource AudioFeatureCache::feature_rows(const std::string& split, const std::string& prefix, Role role) const {
+  const Entry* e = find(split, prefix, role);
+  if (!e) fail(dir_ / kIndexFile, "no audio features for " + split + "/" + prefix + "_" + role_name(role));
+  const fs::path p = dir_ / e->file;
+  RowSource r = RowSource::npy_file(p);
+  if (r.rows() != e->frames || r.cols() != dim_)
+    fail(p, "expected (" + std::to_string(e->frames) + ", " + std::to_string(dim_) + ") features, got (" +
+                std::to_string(r.rows()) + ", " + std::to_string(r.cols()) + ")");
+  return r;
 }
 
 }  // namespace llanim::data

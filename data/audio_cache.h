@@ -31,6 +31,8 @@
 
 #include <torch/torch.h>
 
+#include "core/util/row_source.h"
+
 #include "core/audio/audio_io.h"
 #include "core/audio/builtin_encoder.h"
 #include "data/genea.h"
@@ -108,6 +110,8 @@ class AudioFeatureCache {
   bool has(const std::string& split, const std::string& prefix, Role role) const;
   // (N, D) float32. Error naming the track when absent, or the file when its shape is wrong.
   torch::Tensor features(const std::string& split, const std::string& prefix, Role role) const;
+  // The same rows, read on demand (core/util/row_source.h), the shape checked against the index.
+  RowSource feature_rows(const std::string& split, const std::string& prefix, Role role) const;
 
   // "<split>/<prefix>_<role>.audio.npy"
   static std::string track_file(const std::string& split, const std::string& prefix, Role role);

@@ -407,8 +407,10 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
   if (!(options.fps > 0)) fail_config("data.fps", "must be positive");
   const fs::path root = fs::absolute(options.data_root).lexically_normal();
   const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
-  // A new cache that fails is removed whole (nothing half-made is left); an existing one keeps an
-  // index of what is consistent, marked incomplete, so the next prepare resumes.
+  // A new cache that fails on a bad input is removed whole (nothing half-made is left). A cache
+  // whose output could not be written (WriteError: disk full, a file-size limit), and an existing
+  // cache that fails, keep an index of what is consistent, marked incomplete, so the next
+  // prepare resumes (readers refuse an incomplete index).
   std::error_code ec;
   const bool fresh = !fs::exists(cache, ec) || fs::is_empty(cache, ec);
 
@@ -434,23 +436,27 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
   BackgroundWriter writer(2);
   try {
     compute_stale(tracks, sk, options.fps, cache, acc, writer, report);
-  } catch (...) {
+  } catch (const std::exception& e) {
     writer.drain_quietly();
-    if (fresh) {
+    const bool write_failed = dynamic_cast<const WriteError*>(&e) != nullptr;
+    if (fresh && !write_failed) {
       std::error_code rm;
       fs::remove_all(cache, rm);
       throw;
     }
     // Keep what was done: the next run resumes from an index that matches the files.
+    const size_t before = consistent.size();
     try {
       if (stale > 0) {
         for (const PrepTrack* t : writer.done()) consistent.push_back(t);
         write_index(cache, header, consistent, false);
       }
-    } catch (const std::exception& e) {
-      spdlog::warn("could not write the partial index: {}", e.what());
+    } catch (const std::exception& ie) {
+      spdlog::warn("could not write the partial index: {}", ie.what());
     }
-    throw;
+    if (!write_failed) throw;
+    throw WriteError(std::string(e.what()) + "; " + std::to_string(consistent.size() - before) +
+                     " track(s) finished now are kept in " + cache.string() + ": run `llanim prepare` again to resume");
   }
 
   // 3. Normaliser, skeleton, config, and the index last.
@@ -543,6 +549,16 @@ motion::Normalizer MotionCache::normalizer_of_kind(motion::Normalizer::Kind kind
 torch::Tensor MotionCache::pose(const Entry& e) const {
   if (!e.has_motion()) fail(dir_, track_stem(e.split, e.prefix, e.role) + " has no motion (no BVH)");
   return npy::load(dir_ / (track_stem(e.split, e.prefix, e.role) + ".pose.npy"));
+}
+
+RowSource MotionCache::pose_rows(const Entry& e) const {
+  if (!e.has_motion()) fail(dir_, track_stem(e.split, e.prefix, e.role) + " has no motion (no BVH)");
+  const fs::path p = dir_ / (track_stem(e.split, e.prefix, e.role) + ".pose.npy");
+  RowSource r = RowSource::npy_file(p);
+  if (r.rows() != e.frames || r.cols() != normalizer_.dim())
+    fail(p, "holds (" + std::to_string(r.rows()) + ", " + std::to_string(r.cols()) + ") poses, the index says (" +
+                std::to_string(e.frames) + ", " + std::to_string(normalizer_.dim()) + ") (run `llanim prepare` again)");
+  return r;
 }
 
 torch::Tensor MotionCache::positions(const Entry& e) const {

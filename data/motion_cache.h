@@ -32,6 +32,7 @@
 #include <torch/torch.h>
 
 #include "core/motion/normalizer.h"
+#include "core/util/row_source.h"
 #include "core/motion/skeleton.h"
 #include "data/genea.h"
 #include "data/tsv.h"
@@ -88,6 +89,7 @@ class MotionCache {
   const Entry& require(const std::string& split, const std::string& prefix, Role role) const;
 
   torch::Tensor pose(const Entry& e) const;       // (F, D) float32, not normalised
+  RowSource pose_rows(const Entry& e) const;      // the same, read on demand (core/util/row_source.h)
   torch::Tensor positions(const Entry& e) const;  // (F, J, 3) float32
   std::vector<Word> words(const Entry& e) const;
 

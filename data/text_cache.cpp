@@ -104,11 +104,12 @@ std::vector<std::string> TextFeatureCache::tracks() const {
   return t;
 }
 
-WordEmbeddings TextFeatureCache::words(const std::string& split, const std::string& prefix, Role role) const {
+TextFeatureCache::WordRows TextFeatureCache::word_rows(const std::string& split, const std::string& prefix,
+                                                      Role role) const {
   const std::string stem = text_track_stem(split, prefix, role);
   const auto it = n_words_.find(stem);
   if (it == n_words_.end()) fail(dir_ / "text_index.json", "no text features for " + stem);
-  WordEmbeddings w;
+  WordRows w;
   const fs::path table = with_suffix(dir_, stem, ".text.json");
   try {
     for (const auto& e : read_json_file(table)) {
@@ -119,11 +120,19 @@ WordEmbeddings TextFeatureCache::words(const std::string& split, const std::stri
     fail(table, std::string("bad word table: ") + e.what());
   }
   const fs::path npy_path = with_suffix(dir_, stem, ".text.npy");
-  w.emb = npy::load(npy_path);
-  if (w.emb.dim() != 2 || w.emb.size(0) != it->second || w.emb.size(1) != dim_ ||
-      static_cast<int64_t>(w.starts.size()) != it->second)
+  w.rows = RowSource::npy_file(npy_path);
+  if (w.rows.rows() != it->second || w.rows.cols() != dim_ || static_cast<int64_t>(w.starts.size()) != it->second)
     fail(npy_path, "shape does not match the index (" + std::to_string(it->second) + " words, dim " +
                        std::to_string(dim_) + ")");
+  return w;
+}
+
+WordEmbeddings TextFeatureCache::words(const std::string& split, const std::string& prefix, Role role) const {
+  WordRows r = word_rows(split, prefix, role);
+  WordEmbeddings w;
+  w.starts = std::move(r.starts);
+  w.ends = std::move(r.ends);
+  w.emb = npy::load(with_suffix(dir_, text_track_stem(split, prefix, role), ".text.npy"));
   return w;
 }
 

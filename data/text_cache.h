@@ -27,6 +27,7 @@
 
 #include "core/llm/llama.h"
 #include "core/llm/text_embedder.h"
+#include "core/util/row_source.h"
 #include "data/genea.h"
 
 namespace llanim::config {
@@ -53,6 +54,13 @@ class TextFeatureCache {
   const fs::path& dir() const { return dir_; }
   bool has(const std::string& split, const std::string& prefix, Role role) const;
   WordEmbeddings words(const std::string& split, const std::string& prefix, Role role) const;
+  // The word times, with the vectors left in the file and read on demand
+  // (core/util/row_source.h). Errors as words().
+  struct WordRows {
+    std::vector<double> starts, ends;   // seconds
+    RowSource rows;                     // (n_words, D)
+  };
+  WordRows word_rows(const std::string& split, const std::string& prefix, Role role) const;
   // (num_frames, D) float32 (see expand_words_to_frames).
   torch::Tensor frames(const std::string& split, const std::string& prefix, Role role, int64_t num_frames,
                        double fps = 30.0) const;

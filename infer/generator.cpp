@@ -98,11 +98,11 @@ void GestureGenerator::check(const GenerationClip& c, const std::string& audio_s
     if (t->speaker < 0 || t->speaker >= mcfg.n_speakers)
       throw Error(c.prefix + ": speaker id " + std::to_string(t->speaker) + " is outside the run's " +
                   std::to_string(mcfg.n_speakers) + " speakers");
-    if (mcfg.uses_audio() && t->audio.size(1) != mcfg.audio_dim)
-      throw Error(audio_source + ": " + std::to_string(t->audio.size(1)) +
+    if (mcfg.uses_audio() && t->audio.cols() != mcfg.audio_dim)
+      throw Error(audio_source + ": " + std::to_string(t->audio.cols()) +
                   "-d audio features, the run was trained on " + std::to_string(mcfg.audio_dim));
-    if (mcfg.uses_text() && t->text_words.size(1) != mcfg.text_dim)
-      throw Error(text_source + ": " + std::to_string(t->text_words.size(1)) +
+    if (mcfg.uses_text() && t->text_words.cols() != mcfg.text_dim)
+      throw Error(text_source + ": " + std::to_string(t->text_words.cols()) +
                   "-d text features, the run was trained on " + std::to_string(mcfg.text_dim));
   }
 }

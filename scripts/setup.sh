@@ -19,6 +19,7 @@ PACKAGES=(
   espeak-ng               # optional: speech-like audio for the synthetic corpus
   chromium                # headless browser for the tests of the report and study pages
   clang libclang-rt-14-dev  # fuzz targets (scripts/fuzz.sh): libFuzzer, AddressSanitizer, UBSan
+  time bc                 # GNU time and bc: wall time and peak memory per stage in scripts/rehearsal.sh
 )
 
 missing=()

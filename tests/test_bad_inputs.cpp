@@ -13,6 +13,8 @@
 #include "core/audio/audio_io.h"
 #include "core/llm/llama_weights.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
+#include "data/motion_cache.h"
 #include "test_util.h"
 
 namespace llanim {
@@ -141,7 +143,7 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"--set unknown key", write_then("x", "", train + "--set model.layers=3"), "unknown key 'model.layers'"},
       {"--set unknown clip boundary", write_then("x", "", train + "--set train.clip_boundary=ignore"), "config key 'train.clip_boundary'"},
       {"--set unknown normaliser", write_then("x", "", train + "--set model.variant=audio --set motion.normalizer=zscore"), "config key 'motion.normalizer'"},
-      {"--set trim past every clip", write_then("x", "", train + "--set model.variant=audio --set data.trim_start=100000"), "data.trim_start (100000 frames)"},
+      {"--set trim past every clip", write_then("x", "", train + "--set model.variant=audio --set model.audio_dim=0 --set data.trim_start=100000"), "data.trim_start (100000 frames)"},
       {"--set unknown attention span", write_then("x", "", train + "--set model.variant=audio --set model.audio_dim=0 --set model.attention_span=all"), "config key 'model.attention_span'"},
       // The GENEA corpus: BVH, TSV, metadata.csv, WAV.
       {"BVH truncated", break_file(trn_bvh, ".bvh", [](std::string s) { return s.substr(0, s.rfind('\n', s.size() - s.size() / 3) + 1); }), "frame lines (truncated file?)"},
@@ -158,6 +160,16 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"metadata.csv prefix with a path", break_file("trn", ".csv", [](std::string s) { const size_t i = s.find('\n') + 1; return s.substr(0, i) + "trn_../../x" + s.substr(s.find(',', i)); }), "contains a path separator"},
       {"WAV garbage", embed_broken(trn_wav, ".wav", [](std::string) { return std::string("RIFF not really a wave file"); }), "cannot read audio"},
       {"WAV empty file", embed_broken(trn_wav, ".wav", [](std::string) { return std::string(); }), ".wav"},
+      {"clip without its TSV", [=](const fs::path& d) {
+         const fs::path c = corpus_copy(corpus, d);
+         fs::remove(first_file(c / trn_tsv, ".tsv"));
+         return "prepare --data " + c.string() + " --out " + (d / "out").string();
+       }, "BVH has no matching TSV"},
+      {"file not in metadata.csv", [=](const fs::path& d) {
+         const fs::path c = corpus_copy(corpus, d);
+         fs::copy_file(first_file(c / trn_bvh, ".bvh"), c / trn_bvh / "trn_2023_v0_999_main-agent.bvh");
+         return "prepare --data " + c.string() + " --out " + (d / "out").string();
+       }, "trn_2023_v0_999_main-agent.bvh: file is not listed in"},
       {"WAV at 4 Hz", [=](const fs::path& d) {
          const fs::path c = corpus_copy(corpus, d);
          audio::write_audio(first_file(c / trn_wav, ".wav"), std::vector<float>(40, 0.1f), 1, 4);
@@ -280,6 +292,47 @@ TEST_F(BadInputs, EveryCaseIsOneLineNamingTheFileOrKeyAndLeavesNoOutput) {
     }
     EXPECT_TRUE(files_under(dir / "out").empty()) << "output left behind: " << files_under(dir / "out").front();
   }
+}
+
+TEST_F(BadInputs, AFullDiskKeepsTheFinishedTracksAndTheNextRunResumes) {
+  // A file-size limit (ulimit -f, with SIGXFSZ ignored so that writes fail with EFBIG) stands in
+  // for a disk that fills: the pose files do not fit, the words of the tst main agent (no BVH)
+  // do. The error names the file and says how to resume; the cache keeps an index marked
+  // incomplete (readers refuse it), and the next run skips what was finished.
+  testing::ScratchDir d;
+  const std::string out = (d / "cache").string();
+  const std::string limited = "(trap '' XFSZ; ulimit -f 64; " + std::string(LLANIM_BINARY) + " --threads 1 ";
+  const auto r = testing::run_command(limited + "prepare --data " + corpus().string() + " --out " + out + ")");
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find(".npy: write failed: File too large"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("run `llanim prepare` again to resume"), std::string::npos) << r.output;
+  ASSERT_TRUE(fs::exists(d / "cache" / "index.json")) << r.output;
+  EXPECT_NE(fs_util::read_file(d / "cache" / "index.json").find("\"complete\": false"), std::string::npos);
+  // A disk that fills part way: a directory where the last track's pose file goes makes that
+  // one write fail after the others finished. They are kept, and the next run skips them.
+  const auto index = read_json_file(cache() / "index.json");
+  const auto& last = index["tracks"].back();
+  const fs::path blocker =
+      d / "cache" /
+      (data::MotionCache::track_stem(last["split"], last["prefix"], data::parse_role(last["role"], cache())) +
+       ".pose.npy");
+  fs::remove_all(d / "cache");
+  fs::create_directories(blocker / "x");
+  const auto part = run_llanim("--threads 1 prepare --data " + corpus().string() + " --out " + out);
+  EXPECT_NE(part.status, 0) << part.output;
+  EXPECT_NE(part.output.find("run `llanim prepare` again to resume"), std::string::npos) << part.output;
+  fs::remove_all(blocker);
+  const auto again = run_llanim("--threads 1 prepare --data " + corpus().string() + " --out " + out);
+  ASSERT_EQ(again.status, 0) << again.output;
+  EXPECT_EQ(again.output.find("skipped 0 tracks"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("processed 1, "), std::string::npos) << again.output;
+  // embed-audio: every track's features are too big; the run says so and the next one finishes.
+  const auto a = testing::run_command(limited + "embed-audio --quiet --data " + corpus().string() + " --out " + out + ")");
+  EXPECT_NE(a.status, 0) << a.output;
+  EXPECT_NE(a.output.find("write failed: File too large"), std::string::npos) << a.output;
+  EXPECT_NE(a.output.find("run `llanim embed-audio` again to resume"), std::string::npos) << a.output;
+  const auto b = run_llanim("--threads 1 embed-audio --quiet --data " + corpus().string() + " --out " + out);
+  EXPECT_EQ(b.status, 0) << b.output;
 }
 
 }  // namespace

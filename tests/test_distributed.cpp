@@ -113,6 +113,19 @@ TEST(ProcessGroup, CollectivesAndBucketedGradientAveragingBetweenTwoRanks) {
       EXPECT_TRUE(torch::allclose(a.grad(), torch::arange(6, torch::kFloat32).view({3, 2}) * 1.5));
       EXPECT_TRUE(torch::allclose(b.grad(), torch::full({5}, 2.0f)));
       EXPECT_TRUE(torch::allclose(c.grad(), torch::full({4}, 4.0f)));
+      // With the hooks (distributed.overlap): each bucket starts as backward produces its
+      // gradient; the means are the same.
+      auto x = torch::ones({2}, torch::requires_grad()), y = torch::ones({3}, torch::requires_grad());
+      train::GradientAverager hooked({x, y}, group, /*overlap=*/true);
+      for (int step = 0; step < 2; ++step) {
+        x.mutable_grad() = torch::Tensor();
+        y.mutable_grad() = torch::Tensor();
+        hooked.arm();
+        ((x * (rank + 1.0)).sum() + (y * y * (rank == 0 ? 1.0 : 3.0)).sum()).backward();
+        hooked.average();
+        EXPECT_TRUE(torch::allclose(x.grad(), torch::full({2}, 1.5f))) << x.grad();   // (1 + 2) / 2
+        EXPECT_TRUE(torch::allclose(y.grad(), torch::full({3}, 4.0f))) << y.grad();   // (2 + 6) / 2
+      }
 
       const auto sums = group.all_reduce_sum(std::vector<double>{rank + 1.0, 0.25}, "test sum");
       EXPECT_DOUBLE_EQ(sums[0], 3.0);

@@ -97,7 +97,7 @@ class EvalCorpus : public ::testing::Test {
     const auto o = corpus_options();
     const auto sk = data::synth::genea2023_skeleton();
     fs::create_directories(*dir_ / "nogestures");
-    for (int i = 0; i < o.eval_clips(); ++i) {
+    for (int i = 0; i < o.split_clips(1); ++i) {
       auto cp = data::synth::plan_clip(o, "val", i);
       auto& rp = cp.roles[data::synth::kMainAgent];
       std::vector<data::synth::Gesture> beats;
@@ -106,8 +106,8 @@ class EvalCorpus : public ::testing::Test {
       rp.gestures = beats;
       motion::BvhMotion m;
       m.skeleton = sk;
-      m.num_frames = o.frames();
-      m.values = data::synth::synthesize_motion(sk, rp, o.frames(), 9);
+      m.num_frames = o.clip_frames(1, i);
+      m.values = data::synth::synthesize_motion(sk, rp, o.clip_frames(1, i), 9);
       motion::write_bvh(*dir_ / "nogestures" / (cp.prefix + "_main-agent.bvh"), m, 4);
     }
   }

@@ -86,7 +86,7 @@ Tally run(Variant v) {
         }
         plan.gestures = kept;
       }
-      const GestureDetector det(world_of(plan, o.frames()), sk, 30.0, s);
+      const GestureDetector det(world_of(plan, o.clip_frames(0, c)), sk, 30.0, s);
       const auto r = eval::score_clip(det, triggers, s);
       for (const auto& t : r.triggers) {
         auto& p = tally.per[t.trigger.gesture];
@@ -134,7 +134,7 @@ TEST(SemanticRecall, DetectorStatisticsAndErrors) {
   const ClipPlan cp = plan_clip(o, "trn", 0);
   const auto sk = genea2023_skeleton();
   const SemanticSettings s;
-  const GestureDetector det(world_of(cp.roles[0], o.frames()), sk, 30.0, s);
+  const GestureDetector det(world_of(cp.roles[0], o.clip_frames(0, 0)), sk, 30.0, s);
   const auto d = det.detect("nod", 100.0, 101.0);  // beyond the clip: an empty window
   EXPECT_FALSE(d.detected);
   EXPECT_TRUE(std::isnan(d.statistic));

@@ -29,13 +29,13 @@ TEST(PrepareTrack, LookAheadShiftsFeaturesEarlier) {
   SpeakerTrack t = track();
   prepare_track(t, s);
   // Frame f now has frame f + 2's features; the last two repeat the last audio row, no word.
-  EXPECT_TENSOR_NEAR(t.audio.to(torch::kFloat32).select(1, 0), torch::tensor({4.0f, 6.0f, 8.0f, 10.0f, 10.0f, 10.0f}), 0);
+  EXPECT_TENSOR_NEAR(t.audio.all().select(1, 0), torch::tensor({4.0f, 6.0f, 8.0f, 10.0f, 10.0f, 10.0f}), 0);
   EXPECT_TRUE(t.frame_word.equal(torch::tensor({0, -1, 1, 1, -1, -1}, torch::kInt64)));
   // A look-ahead longer than the clip leaves only the last row and no words.
   SpeakerTrack u = track();
   s.lookahead = 50;
   prepare_track(u, s);
-  EXPECT_EQ(u.audio.size(0), 6);
+  EXPECT_EQ(u.audio.rows(), 6);
   EXPECT_TRUE(u.frame_word.eq(-1).all().item<bool>());
 }
 
@@ -46,8 +46,8 @@ TEST(PrepareTrack, StandardisesAudioRowsAndWordVectorsButNotSilence) {
   SpeakerTrack t = track();
   prepare_track(t, s);
   // audio: (x - (1, 20)) / (1, 10)
-  EXPECT_NEAR(t.audio[0][0].item<float>(), -1.0, 1e-3);
-  EXPECT_NEAR(t.audio[0][1].item<float>(), (1.0 - 20.0) / 10.0, 1e-3);
+  EXPECT_NEAR(t.audio.all()[0][0].item<float>(), -1.0, 1e-3);
+  EXPECT_NEAR(t.audio.all()[0][1].item<float>(), (1.0 - 20.0) / 10.0, 1e-3);
   // words: (x - (2, 4)) / (1, 2); silent frames stay exactly zero.
   const auto frames = text_frames(t, 0, 6);
   EXPECT_TENSOR_NEAR(frames[1], torch::tensor({-1.0f, -1.0f}), 1e-6);

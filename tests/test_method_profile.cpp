@@ -96,5 +96,31 @@ TEST(MethodProfile, DemoAndDefaultsNameTheirProfile) {
   EXPECT_NE(describe_departures(demo).find("profile demo: "), std::string::npos);
 }
 
+TEST(ConfigCommand, PrintsTheResolvedConfigOneKeyOrTheDepartures) {
+  // `llanim config`: what every command sees after inherit and --set; --get for scripts
+  // (scripts/paper.sh reads train.epochs and sweep.variants with it); an unknown key is the usual
+  // config error.
+  const std::string base = "--log-level warn config --config " + config_file("llanimation_concat.yaml").string();
+  auto r = testing::run_llanim(base + " --get train.epochs");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(r.output, "1300\n");
+  r = testing::run_llanim(base + " --set train.epochs=7 --get train.epochs");
+  EXPECT_EQ(r.output, "7\n");
+  r = testing::run_llanim("--log-level warn config --config " + config_file("ablation.yaml").string() +
+                          " --get sweep.variants");
+  EXPECT_EQ(r.output, "[audio, text, concat, cross]\n");
+  r = testing::run_llanim(base + " --departures");
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("profile authors"), std::string::npos) << r.output;
+  r = testing::run_llanim("--log-level warn config --config " + config_file("llanimation_tuned_concat.yaml").string() +
+                          " --departures");
+  EXPECT_NE(r.output.find("loss.norm l2 (authors: l1)"), std::string::npos) << r.output;
+  r = testing::run_llanim(base);
+  EXPECT_NE(r.output.find("epochs: 1300"), std::string::npos) << r.output;
+  r = testing::run_llanim(base + " --get train.epoch");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("unknown key 'train.epoch' (did you mean 'train.epochs'?)"), std::string::npos) << r.output;
+}
+
 }  // namespace
 }  // namespace llanim::train

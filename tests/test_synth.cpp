@@ -576,5 +576,67 @@ TEST(SynthCommand, WritesCorpusAndHonoursFlags) {
   EXPECT_EQ(m2["seconds"], 5.0);
 }
 
+TEST(SynthGeneaSize, ClipLengthsSpreadLikeGenea2023s) {
+  // synth.seconds_range spreads the lengths over [min, max] around the mean `seconds`: with
+  // GENEA 2023's 56-567 s and mean 183 s over 372 clips, every clip is inside the range, the
+  // mean is near 183 s, and short and long clips both occur.
+  SynthOptions o;
+  o.clips = 372;
+  o.val_clips = 41;
+  o.tst_clips = 70;
+  o.seconds = 183.0;
+  o.seconds_min = 56.0;
+  o.seconds_max = 567.0;
+  o.validate();
+  EXPECT_EQ(o.split_clips(0), 372);
+  EXPECT_EQ(o.split_clips(1), 41);
+  EXPECT_EQ(o.split_clips(2), 70);
+  double sum = 0, lo = 1e9, hi = 0;
+  for (int i = 0; i < 372; ++i) {
+    const double s = o.clip_seconds(0, i);
+    sum += s;
+    lo = std::min(lo, s);
+    hi = std::max(hi, s);
+    EXPECT_EQ(o.clip_frames(0, i), std::lround(s * 30));
+  }
+  EXPECT_GE(lo, 56.0);
+  EXPECT_LE(hi, 567.0);
+  EXPECT_LT(lo, 70.0);
+  EXPECT_GT(hi, 450.0);
+  EXPECT_NEAR(sum / 372, 183.0, 12.0);
+  SynthOptions fixed;  // [0, 0]: every clip `seconds` long
+  EXPECT_EQ(fixed.clip_seconds(1, 3), fixed.seconds);
+}
+
+TEST(SynthGeneaSize, CommandWritesGeneaShape) {
+  // --genea-size F: GENEA 2023's clip counts times F (at least 2 per split), 44.1 kHz audio,
+  // lengths within 56-567 s; a fraction outside (0, 1] is an error naming the option.
+  ScratchDir tmp;
+  const fs::path out = tmp / "g";
+  auto r = testing::run_llanim("synth --out " + out.string() + " --genea-size 0.006");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto m = json::parse(fs_util::read_file(out / "manifest.json"));
+  EXPECT_EQ(m["splits"]["trn"], 2);
+  EXPECT_EQ(m["splits"]["val"], 2);
+  EXPECT_EQ(m["splits"]["tst"], 2);
+  int wavs = 0;
+  for (const auto& e : fs::recursive_directory_iterator(out)) {
+    if (e.path().extension() == ".wav") {
+      SF_INFO info{};
+      SNDFILE* f = sf_open(e.path().c_str(), SFM_READ, &info);
+      ASSERT_NE(f, nullptr) << e.path();
+      sf_close(f);
+      EXPECT_EQ(info.samplerate, 44100) << e.path();
+      EXPECT_GE(info.frames, 56LL * 44100) << e.path();
+      EXPECT_LE(info.frames, 567LL * 44100) << e.path();
+      ++wavs;
+    }
+  }
+  EXPECT_EQ(wavs, 12);
+  r = testing::run_llanim("synth --out " + (tmp / "h").string() + " --genea-size 2");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("--genea-size"), std::string::npos) << r.output;
+}
+
 }  // namespace
 }  // namespace llanim::data::synth

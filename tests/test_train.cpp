@@ -323,8 +323,8 @@ TEST_F(TrainCommand, TrimmedClipsAndTheAuthorsIteratorTrain) {
   for (size_t i = 0; i < whole.clips.size(); ++i) {
     ASSERT_EQ(whole.clips[i].frames(), 240);
     EXPECT_EQ(trimmed.clips[i].frames(), 120);
-    EXPECT_TRUE(torch::equal(trimmed.clips[i].pose, whole.clips[i].pose.slice(0, 60, 180)));
-    EXPECT_TRUE(torch::equal(trimmed.clips[i].main.audio, whole.clips[i].main.audio.slice(0, 60, 180)));
+    EXPECT_TRUE(torch::equal(trimmed.clips[i].pose.all(), whole.clips[i].pose.all().slice(0, 60, 180)));
+    EXPECT_TRUE(torch::equal(trimmed.clips[i].main.audio.all(), whole.clips[i].main.audio.all().slice(0, 60, 180)));
   }
   sources.trim_start = 200;
   try {
@@ -345,6 +345,33 @@ TEST_F(TrainCommand, TrimmedClipsAndTheAuthorsIteratorTrain) {
   EXPECT_NE(log.find("profile test: "), std::string::npos) << log;
   EXPECT_EQ(log.find("train.clip_boundary"), std::string::npos) << "zero is the authors' value, not a departure: " << log;
   EXPECT_NE(log.find("loss.norm l2 (authors: l1)"), std::string::npos) << log;
+}
+
+TEST_F(TrainCommand, MaxStepsEndsTheRunAndValidationRunsInsideEpochs) {
+  // 8 steps per epoch here: train.max_steps=5 ends the run in its first epoch, and
+  // train.val_every_steps=2 validates at steps 2 and 4 (select: val_loss keeps the better one
+  // as `best`). A resume of the finished run trains nothing more.
+  testing::ScratchDir tmp;
+  const std::string args = train_args(tmp / "run", 10) +
+                           " --set train.max_steps=5 --set train.val_every_steps=2 --set train.select=val_loss";
+  const auto r = run_llanim(args);
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto lines = read_jsonl(tmp / "run" / "metrics.jsonl");
+  std::vector<int64_t> steps, val_steps;
+  for (const auto& j : lines) (j.contains("val_loss") ? val_steps : steps).push_back(j.value("step", int64_t{-1}));
+  ASSERT_FALSE(steps.empty());
+  EXPECT_EQ(steps.back(), 5);
+  EXPECT_EQ(val_steps, (std::vector<int64_t>{2, 4}));
+  const std::string log = fs_util::read_file(tmp / "run" / "train.log");
+  EXPECT_NE(log.find("train.max_steps: the run ends after 5 steps"), std::string::npos) << log;
+  EXPECT_TRUE(fs::exists(train::resolve_checkpoint(tmp / "run", "best")));
+  EXPECT_TRUE(fs::exists(train::resolve_checkpoint(tmp / "run", "last")));
+  const auto again = run_llanim("--threads 1 train --resume " + (tmp / "run").string() + " --quiet");
+  ASSERT_EQ(again.status, 0) << again.output;
+  EXPECT_EQ(read_jsonl(tmp / "run" / "metrics.jsonl").size(), lines.size()) << again.output;
+  const auto bad = run_llanim(train_args(tmp / "bad", 1) + " --set train.max_steps=-1");
+  EXPECT_NE(bad.status, 0);
+  EXPECT_NE(bad.output.find("config key 'train.max_steps'"), std::string::npos) << bad.output;
 }
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
 #include <cstdlib>
 #include <sstream>
@@ -87,6 +88,7 @@ DistributedConfig DistributedConfig::from_config(const config::Config& cfg) {
   else if (!cfg.is_null("distributed.interface")) c.interface = cfg.get_string("distributed.interface");
   c.timeout_s = cfg.get_double("distributed.timeout_s");
   c.bucket_mb = cfg.get_double("distributed.bucket_mb");
+  c.overlap = cfg.get_bool("distributed.overlap");
   if (c.world_size < 1) throw DistributedError("distributed: world size must be at least 1, not " + std::to_string(c.world_size) + " (WORLD_SIZE or distributed.world_size)");
   if (c.rank < 0 || c.rank >= c.world_size)
     throw DistributedError("distributed: rank " + std::to_string(c.rank) + " is outside [0, " + std::to_string(c.world_size) +
@@ -214,6 +216,25 @@ void ProcessGroup::all_reduce_sum(std::vector<torch::Tensor> tensors, const std:
   });
 }
 
+std::function<void()> ProcessGroup::start_all_reduce_sum(torch::Tensor tensor, const std::string& what) {
+  if (!impl_->pg) return [] {};
+  c10::intrusive_ptr<c10d::Work> work;
+  try {
+    std::vector<at::Tensor> one{tensor};
+    work = impl_->pg->allreduce(one);
+  } catch (const std::exception& e) {
+    throw DistributedError(failure(config_, what, e));
+  }
+  const DistributedConfig config = config_;
+  return [work, config, what] {
+    try {
+      work->wait();
+    } catch (const std::exception& e) {
+      throw DistributedError(failure(config, what, e));
+    }
+  };
+}
+
 std::vector<double> ProcessGroup::all_reduce_sum(const std::vector<double>& values, const std::string& what) {
   if (!impl_->pg) return values;
   auto t = torch::tensor(values, torch::kFloat64).to(impl_->device);
@@ -236,15 +257,18 @@ void ProcessGroup::barrier(const std::string& what) {
   run_collectives(config_, what, [&] { return std::vector<c10::intrusive_ptr<c10d::Work>>{impl_->pg->barrier()}; });
 }
 
-GradientAverager::GradientAverager(std::vector<torch::Tensor> params, ProcessGroup& group)
-    : params_(std::move(params)), group_(group) {
+GradientAverager::GradientAverager(std::vector<torch::Tensor> params, ProcessGroup& group, bool overlap)
+    : params_(std::move(params)), group_(group), overlap_(overlap) {
   const int64_t cap = static_cast<int64_t>(group.config().bucket_mb * 1024.0 * 1024.0);
+  where_.resize(params_.size());
+  has_grad_.assign(params_.size(), 0);
   Bucket current;
   int64_t bytes = 0, numel = 0;
   auto close = [&] {
     if (current.params.empty()) return;
     const auto& p0 = params_[current.params.front()];
     current.flat = torch::zeros({numel}, p0.options().requires_grad(false));
+    for (size_t i = 0; i < current.params.size(); ++i) where_[current.params[i]] = {buckets_.size(), static_cast<int64_t>(i)};
     buckets_.push_back(std::move(current));
     current = Bucket{};
     bytes = numel = 0;
@@ -256,40 +280,80 @@ GradientAverager::GradientAverager(std::vector<torch::Tensor> params, ProcessGro
       if (p.scalar_type() != p0.scalar_type() || p.device() != p0.device()) close();
     }
     current.params.push_back(k);
+    current.offset.push_back(numel);
     bytes += p.numel() * static_cast<int64_t>(p.element_size());
     numel += p.numel();
     if (bytes >= cap) close();
   }
   close();
+  self_ = std::make_shared<GradientAverager*>(this);
+  if (group_.world_size() > 1 && overlap_) {
+    const std::weak_ptr<GradientAverager*> weak = self_;
+    for (size_t k = 0; k < params_.size(); ++k)
+      if (params_[k].requires_grad())
+        params_[k].register_hook([weak, k](const torch::Tensor& g) {
+          if (const auto self = weak.lock()) (*self)->on_gradient(k, g);
+        });
+  }
+}
+
+GradientAverager::~GradientAverager() = default;
+
+void GradientAverager::arm() {
+  if (group_.world_size() == 1) return;
+  for (auto& b : buckets_) {
+    b.ready = 0;
+    b.wait = nullptr;
+  }
+  std::fill(has_grad_.begin(), has_grad_.end(), 0);
+  armed_ = overlap_;
+}
+
+void GradientAverager::on_gradient(size_t param, const torch::Tensor& grad) {
+  if (!armed_) return;   // a backward outside a training step (none today), or overlap off
+  torch::NoGradGuard no_grad;
+  const auto [bi, i] = where_[param];
+  Bucket& b = buckets_[bi];
+  const auto& p = params_[param];
+  b.flat.slice(0, b.offset[static_cast<size_t>(i)], b.offset[static_cast<size_t>(i)] + p.numel()).copy_(grad.reshape({-1}));
+  if (!has_grad_[param]) {
+    has_grad_[param] = 1;
+    if (++b.ready == static_cast<int64_t>(b.params.size())) start(b);
+  }
+}
+
+void GradientAverager::start(Bucket& b) {
+  b.wait = group_.start_all_reduce_sum(b.flat, "all-reduce of the gradients");
 }
 
 void GradientAverager::average() {
   if (group_.world_size() == 1) return;
   torch::NoGradGuard no_grad;
-  std::vector<torch::Tensor> flats;
+  armed_ = false;
+  // What the hooks have not started: filled from .grad now (or zeros), then started.
   for (auto& b : buckets_) {
-    int64_t off = 0;
-    for (size_t k : b.params) {
+    if (b.wait) continue;
+    for (size_t i = 0; i < b.params.size(); ++i) {
+      const size_t k = b.params[i];
+      if (has_grad_[k]) continue;
       const auto& p = params_[k];
-      auto dst = b.flat.slice(0, off, off + p.numel());
+      auto dst = b.flat.slice(0, b.offset[i], b.offset[i] + p.numel());
       if (p.grad().defined()) dst.copy_(p.grad().reshape({-1}));
       else dst.zero_();
-      off += p.numel();
     }
-    flats.push_back(b.flat);
+    start(b);
   }
-  group_.all_reduce_sum(flats, "all-reduce of the gradients");
+  for (auto& b : buckets_) b.wait();
   const double inv = 1.0 / static_cast<double>(group_.world_size());
   for (auto& b : buckets_) {
     b.flat.mul_(inv);
-    int64_t off = 0;
-    for (size_t k : b.params) {
-      auto& p = params_[k];
-      const auto src = b.flat.slice(0, off, off + p.numel()).view(p.sizes());
+    for (size_t i = 0; i < b.params.size(); ++i) {
+      auto& p = params_[b.params[i]];
+      const auto src = b.flat.slice(0, b.offset[i], b.offset[i] + p.numel()).view(p.sizes());
       if (p.grad().defined()) p.mutable_grad().copy_(src);
       else p.mutable_grad() = src.clone();
-      off += p.numel();
     }
+    b.wait = nullptr;
   }
 }
 

@@ -12,6 +12,7 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -40,6 +41,7 @@ struct DistributedConfig {
   std::string interface;       // distributed.interface / GLOO_SOCKET_IFNAME; empty: see gloo_device
   double timeout_s = 300.0;    // distributed.timeout_s: rendezvous and every collective
   double bucket_mb = 25.0;     // distributed.bucket_mb: gradient bucket size
+  bool overlap = true;         // distributed.overlap: all-reduce buckets during backward (GradientAverager)
 
   bool enabled() const { return world_size > 1; }
   // The `distributed:` section, with torchrun's environment variables taking precedence where set.
@@ -73,6 +75,9 @@ class ProcessGroup {
   void broadcast(std::vector<torch::Tensor> tensors, int64_t root, const std::string& what);
   // In place: the sum over ranks.
   void all_reduce_sum(std::vector<torch::Tensor> tensors, const std::string& what);
+  // Starts an in-place sum over ranks of `tensor` and returns at once; the returned function
+  // waits for it (DistributedError on failure). A no-op with one process.
+  std::function<void()> start_all_reduce_sum(torch::Tensor tensor, const std::string& what);
   // Sum over ranks of a few numbers (losses, counts), in float64.
   std::vector<double> all_reduce_sum(const std::vector<double>& values, const std::string& what);
   // x: (n, ...) on every rank, same shape -> (world_size * n, ...): the ranks' tensors in rank order.
@@ -87,25 +92,41 @@ class ProcessGroup {
   std::unique_ptr<Impl> impl_;
 };
 
-// Averages gradients over the ranks, as PyTorch's DistributedDataParallel does after backward:
-// parameters are grouped into buckets of about bucket_mb (in reverse registration order, the order
-// backward produces them), each bucket is flattened into one buffer, all buckets are all-reduced
-// asynchronously and then waited for, divided by the world size and copied back into .grad. A
-// parameter without a gradient on this step counts as zeros (every rank must send every bucket).
+// Averages gradients over the ranks as PyTorch's DistributedDataParallel does: parameters are
+// grouped into buckets of about bucket_mb (in reverse registration order, the order backward
+// produces them), each bucket is one flat buffer. With `overlap` (distributed.overlap) a hook on
+// every parameter copies its gradient into its bucket as soon as backward has computed it, and a
+// bucket whose gradients are all in starts its all-reduce while backward goes on; average(), after
+// backward, starts what is left, waits for every bucket, divides by the world size and copies the
+// means back into .grad. Without overlap every bucket is filled and all-reduced after backward.
+// A parameter without a gradient on this step counts as zeros (every rank sends every bucket).
 class GradientAverager {
  public:
-  GradientAverager(std::vector<torch::Tensor> params, ProcessGroup& group);
+  GradientAverager(std::vector<torch::Tensor> params, ProcessGroup& group, bool overlap = true);
+  ~GradientAverager();   // the parameters' hooks outlive it and then do nothing
+  // Before backward: the hooks of this step may start buckets.
+  void arm();
   void average();
   int64_t buckets() const { return static_cast<int64_t>(buckets_.size()); }
 
  private:
   struct Bucket {
     std::vector<size_t> params;   // indices into params_
+    std::vector<int64_t> offset;  // each one's place in `flat`
     torch::Tensor flat;           // (numel,) of the bucket's dtype and device
+    int64_t ready = 0;            // parameters whose gradient this step is in `flat`
+    std::function<void()> wait;   // the started all-reduce, when it is
   };
+  void on_gradient(size_t param, const torch::Tensor& grad);
+  void start(Bucket& b);
+
   std::vector<torch::Tensor> params_;
   std::vector<Bucket> buckets_;
+  std::vector<std::pair<size_t, int64_t>> where_;   // per parameter: (bucket, index in bucket)
+  std::vector<char> has_grad_;                       // per parameter, this step
   ProcessGroup& group_;
+  bool overlap_ = true, armed_ = false;
+  std::shared_ptr<GradientAverager*> self_;   // the hooks hold a weak reference to it
 };
 
 }  // namespace llanim::train

@@ -27,9 +27,9 @@ torch::Tensor frame_word_index(const std::vector<double>& starts, const std::vec
 }
 
 torch::Tensor audio_frames(const SpeakerTrack& s, int64_t lo, int64_t hi) {
-  const int64_t n = s.audio.size(0), end = std::min(hi, n);
-  auto rows = s.audio.slice(0, std::min(lo, n), end).to(torch::kFloat32);
-  if (end - lo < hi - lo) rows = torch::cat({rows, torch::zeros({hi - std::max(lo, end), s.audio.size(1)})});
+  const int64_t n = s.audio.rows(), end = std::min(hi, n);
+  auto rows = s.audio.read(std::min(lo, n), end);
+  if (end - lo < hi - lo) rows = torch::cat({rows, torch::zeros({hi - std::max(lo, end), s.audio.cols()})});
   return rows;
 }
 
@@ -37,9 +37,11 @@ torch::Tensor text_frames(const SpeakerTrack& s, int64_t lo, int64_t hi) {
   const int64_t n = s.frame_word.size(0), end = std::min(hi, n);
   auto idx = s.frame_word.slice(0, std::min(lo, n), end);
   if (end - lo < hi - lo) idx = torch::cat({idx, torch::full({hi - std::max(lo, end)}, -1, torch::kInt64)});
-  if (s.text_words.size(0) == 0) return torch::zeros({hi - lo, s.text_words.size(1)});
-  auto spoken = idx.ge(0);
-  auto rows = s.text_words.index_select(0, idx.clamp_min(0)).to(torch::kFloat32);
+  const auto spoken = idx.ge(0);
+  if (s.text_words.rows() == 0 || !spoken.any().item<bool>()) return torch::zeros({hi - lo, s.text_words.cols()});
+  // Only the words of these frames are read (they are consecutive).
+  const int64_t first = idx.masked_select(spoken).min().item<int64_t>(), last = idx.max().item<int64_t>();
+  const auto rows = s.text_words.read(first, last + 1).index_select(0, (idx - first).clamp_min(0));
   return rows * spoken.unsqueeze(1).to(torch::kFloat32);
 }
 
@@ -54,33 +56,32 @@ StreamIterator::StreamIterator(std::vector<TrainingClip> clips, IteratorOptions 
   if (options_.batch % options_.shards != 0)
     throw Error("training data: a batch of " + std::to_string(options_.batch) + " streams cannot be split evenly over " +
                 std::to_string(options_.shards) + " processes (make train.batch a multiple of the world size)");
-  pose_dim_ = clips_[0].pose.size(1);
+  pose_dim_ = clips_[0].pose.cols();
   for (const auto& c : clips_) {
     const int64_t n = c.frames();
     auto check_track = [&](const SpeakerTrack& s, const char* who) {
       if (options_.use_audio) {
-        if (!s.audio.defined() || s.audio.dim() != 2 || s.audio.size(0) != n)
+        if (!s.audio.defined() || s.audio.rows() != n)
           throw Error(c.name + ": " + who + " audio features must be (" + std::to_string(n) +
                       ", D) to match the motion's frame count");
-        if (audio_dim_ == 0) audio_dim_ = s.audio.size(1);
-        if (s.audio.size(1) != audio_dim_)
-          throw Error(c.name + ": audio feature dim " + std::to_string(s.audio.size(1)) +
+        if (audio_dim_ == 0) audio_dim_ = s.audio.cols();
+        if (s.audio.cols() != audio_dim_)
+          throw Error(c.name + ": audio feature dim " + std::to_string(s.audio.cols()) +
                       " differs from " + std::to_string(audio_dim_));
       }
       if (options_.use_text) {
-        if (!s.text_words.defined() || s.text_words.dim() != 2 || !s.frame_word.defined() ||
-            s.frame_word.size(0) != n)
+        if (!s.text_words.defined() || !s.frame_word.defined() || s.frame_word.size(0) != n)
           throw Error(c.name + ": " + who + " text features need word embeddings and a frame index of " +
                       std::to_string(n) + " frames");
-        if (text_dim_ == 0) text_dim_ = s.text_words.size(1);
-        if (s.text_words.size(1) != text_dim_)
-          throw Error(c.name + ": text feature dim " + std::to_string(s.text_words.size(1)) +
+        if (text_dim_ == 0) text_dim_ = s.text_words.cols();
+        if (s.text_words.cols() != text_dim_)
+          throw Error(c.name + ": text feature dim " + std::to_string(s.text_words.cols()) +
                       " differs from " + std::to_string(text_dim_));
-        if (s.frame_word.max().item<int64_t>() >= s.text_words.size(0))
+        if (n > 0 && s.frame_word.max().item<int64_t>() >= s.text_words.rows())
           throw Error(c.name + ": frame index points past the word embeddings");
       }
     };
-    if (c.pose.dim() != 2 || c.pose.size(1) != pose_dim_)
+    if (!c.pose.defined() || c.pose.cols() != pose_dim_)
       throw Error(c.name + ": pose must be (N, " + std::to_string(pose_dim_) + ")");
     check_track(c.main, "main agent");
     check_track(c.interlocutor, "interlocutor");
@@ -163,7 +164,7 @@ Batch StreamIterator::next() {
       const int64_t a = g - g0, len = hi - lo;
       const TrainingClip& clip = clips_[static_cast<size_t>(it->clip)];
       auto dst = [&](const torch::Tensor& t) { return t.select(0, s).slice(0, a, a + len); };
-      dst(b.target).copy_(clip.pose.slice(0, lo, hi));
+      dst(b.target).copy_(clip.pose.read(lo, hi));
       dst(b.clip_ids).fill_(it->order);
       dst(b.valid).fill_(true);
       dst(b.main_speaker).fill_(clip.main.speaker);

@@ -5,8 +5,10 @@
 // keeps its memory: the model masks memory frames of another clip (clip ids), it is not zeroed.
 //
 // Features are held per clip at their storage resolution (audio per frame, text per word with a
-// frame -> word index) and expanded to (B, W, D) float32 only for the current segment, so the
-// whole training set's text features stay at word level in memory.
+// frame -> word index) as RowSources (core/util/row_source.h): read from the caches' .npy files a
+// segment at a time (or held in memory) and expanded to (B, W, D) float32 only for the current
+// segment, so that a corpus of GENEA 2023's size is never loaded whole (docs/performance.md
+// "Memory").
 #pragma once
 
 #include <cstdint>
@@ -15,12 +17,14 @@
 
 #include <torch/torch.h>
 
+#include "core/util/row_source.h"
+
 namespace llanim::train {
 
 // One speaker's inputs for a whole clip.
 struct SpeakerTrack {
-  torch::Tensor audio;       // (N, Da) float16 or float32; undefined when audio is not used
-  torch::Tensor text_words;  // (n_words, Dt) float16 or float32; undefined when text is not used
+  RowSource audio;           // (N, Da) rows; undefined when audio is not used
+  RowSource text_words;      // (n_words, Dt) rows; undefined when text is not used
   torch::Tensor frame_word;  // (N,) int64: word index of each frame, -1 where no word is spoken
   int64_t speaker = 0;       // speaker id
 };
@@ -28,9 +32,9 @@ struct SpeakerTrack {
 // One training example: the predicted agent's motion and both speakers' inputs, frame-aligned.
 struct TrainingClip {
   std::string name;          // e.g. "trn_2023_v0_000" or "trn_2023_v0_000 (swapped)"
-  torch::Tensor pose;        // (N, P) float32, normalised
+  RowSource pose;            // (N, P) rows, normalised when read
   SpeakerTrack main, interlocutor;
-  int64_t frames() const { return pose.size(0); }
+  int64_t frames() const { return pose.rows(); }
 };
 
 // Frame -> word index for N frames at `fps`: frame t gets word w when start_w <= t/fps < end_w;

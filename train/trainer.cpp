@@ -184,6 +184,8 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   TrainOptions o;
   o.batch = cfg.get_int("train.batch");
   o.epochs = cfg.get_int("train.epochs");
+  o.max_steps = cfg.get_int("train.max_steps");
+  if (o.max_steps < 0) fail_config("train.max_steps", "must be >= 0 (0: no limit), got " + std::to_string(o.max_steps));
   o.lr = cfg.get_double("train.lr");
   o.weight_decay = cfg.get_double("train.weight_decay");
   const auto betas = cfg.get_doubles("train.betas");
@@ -198,6 +200,10 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   else fail_config("train.schedule", "expected constant or cosine, got '" + schedule + "'");
   o.warmup_steps = cfg.get_int("train.warmup");
   o.val_every = cfg.get_int("train.val_every");
+  if (o.val_every < 0) fail_config("train.val_every", "must be >= 0 (0: never), got " + std::to_string(o.val_every));
+  o.val_every_steps = cfg.get_int("train.val_every_steps");
+  if (o.val_every_steps < 0)
+    fail_config("train.val_every_steps", "must be >= 0 (0: only at epoch ends), got " + std::to_string(o.val_every_steps));
   o.checkpoint_every = cfg.get_int("train.checkpoint_every");
   o.keep_checkpoints = cfg.get_int("train.keep_checkpoints");
   o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
@@ -262,7 +268,7 @@ Trainer::Trainer(model::GestureModel net, GestureLoss loss, const TrainOptions& 
                                                          .betas({options.beta1, options.beta2})
                                                          .weight_decay(options.weight_decay)
                                                          .eps(options.eps));
-  averager_ = std::make_unique<GradientAverager>(params_, group_);
+  averager_ = std::make_unique<GradientAverager>(params_, group_, group_.config().overlap);
   net_->train();
 }
 
@@ -302,6 +308,7 @@ StepResult Trainer::step(Batch& b, double lr) {
     if (!std::isfinite(v)) throw NonFiniteStep("loss term '" + name + "' is " + (std::isnan(v) ? "NaN" : "Inf"));
   const auto t2 = Clock::now();
   for (auto& p : params_) p.mutable_grad() = torch::Tensor();   // set to none: backward writes them fresh
+  averager_->arm();   // buckets may start their all-reduce during backward
   terms.total.backward();
   const auto t3 = Clock::now();
   averager_->average();

@@ -36,6 +36,7 @@ class ProcessGroup;
 struct TrainOptions {
   int64_t batch = 32;            // train.batch: streams per step
   int64_t epochs = 1300;         // train.epochs
+  int64_t max_steps = 0;         // train.max_steps: the run ends after this many optimiser steps in all (0 = train.epochs decide)
   double lr = 1e-5;              // train.lr
   double weight_decay = 0.01;    // train.weight_decay
   double beta1 = 0.9, beta2 = 0.999;  // train.betas
@@ -45,6 +46,7 @@ struct TrainOptions {
   Schedule schedule = Schedule::Constant;
   int64_t warmup_steps = 0;      // train.warmup: linear warm-up steps from 0
   int64_t val_every = 10;        // train.val_every: validation loss every N epochs (0 = never)
+  int64_t val_every_steps = 0;   // train.val_every_steps: also every N optimiser steps inside an epoch (0 = never)
   int64_t checkpoint_every = 10; // train.checkpoint_every: periodic checkpoint every N epochs
   int64_t keep_checkpoints = 3;  // train.keep_checkpoints: periodic checkpoints kept (best kept too)
   int64_t log_every = 10;        // train.log_every: metrics.jsonl line every N steps
@@ -66,6 +68,11 @@ struct TrainOptions {
   ClipBoundary clip_boundary = ClipBoundary::Mask;
   uint64_t seed = 1;             // runtime.seed
   static TrainOptions from_config(const config::Config& cfg);
+  // Whether a run at `global_step` (optimiser steps done) and `epoch` (epochs done) has done
+  // all it was configured for (train.epochs, train.max_steps).
+  bool finished(int64_t epoch, int64_t global_step) const {
+    return epoch >= epochs || (max_steps > 0 && global_step >= max_steps);
+  }
   // Learning rate at optimiser step `step` (0-based) of `total_steps`.
   double lr_at(int64_t step, int64_t total_steps) const;
 };

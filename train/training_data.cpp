@@ -44,19 +44,19 @@ DataSources DataSources::from_config(const config::Config& cfg, bool use_audio, 
 void prepare_track(SpeakerTrack& t, const DataSources& sources) {
   const int64_t L = sources.lookahead;
   if (L > 0) {
-    if (t.audio.defined() && t.audio.size(0) > 0) {
-      const int64_t N = t.audio.size(0), k = std::min(L, N);
-      t.audio = torch::cat({t.audio.slice(0, k, N), t.audio.slice(0, N - 1, N).expand({k, t.audio.size(1)})}).contiguous();
-    }
+    if (t.audio.defined() && t.audio.rows() > 0) t.audio = t.audio.shifted(L);   // the last row repeats
     if (t.frame_word.defined() && t.frame_word.size(0) > 0) {
       const int64_t N = t.frame_word.size(0), k = std::min(L, N);
       t.frame_word = torch::cat({t.frame_word.slice(0, k, N), torch::full({k}, -1, t.frame_word.options())}).contiguous();
     }
   }
+  // Standardised audio is held in float16, the precision the audio cache stores it in; word
+  // vectors in their own precision.
   if (sources.audio_stats && t.audio.defined())
-    t.audio = sources.audio_stats->normalize(t.audio.to(torch::kFloat32)).to(torch::kFloat16);
-  if (sources.text_stats && t.text_words.defined() && t.text_words.size(0) > 0)
-    t.text_words = sources.text_stats->normalize(t.text_words.to(torch::kFloat32)).to(t.text_words.scalar_type());
+    t.audio = t.audio.mapped(sources.audio_stats->center(), sources.audio_stats->scale(), /*round_to_half=*/true);
+  if (sources.text_stats && t.text_words.defined() && t.text_words.rows() > 0)
+    t.text_words = t.text_words.mapped(sources.text_stats->center(), sources.text_stats->scale(),
+                                       /*round_to_half=*/t.text_words.stored_dtype() == torch::kFloat16);
 }
 
 void locate_run_caches(DataSources& sources, const fs::path& run_dir, bool need_motion) {
@@ -131,16 +131,15 @@ SpeakerTrack speaker_track(const Caches& c, const std::string& split, const std:
   SpeakerTrack t;
   t.speaker = speaker;
   if (c.audio) {
-    torch::Tensor a = c.audio->features(split, prefix, role);
-    if (a.size(0) != frames)
+    t.audio = c.audio->feature_rows(split, prefix, role);   // read a segment at a time
+    if (t.audio.rows() != frames)
       throw Error(c.audio->dir().string() + ": " + what + " " + role_name(role) + " has " +
-                  std::to_string(a.size(0)) + " audio frames, the motion has " + std::to_string(frames) +
+                  std::to_string(t.audio.rows()) + " audio frames, the motion has " + std::to_string(frames) +
                   " (re-run `llanim embed-audio`)");
-    t.audio = a.to(torch::kFloat16);  // storage precision; expanded to fp32 per segment
   }
   if (c.text) {
-    const data::WordEmbeddings w = c.text->words(split, prefix, role);
-    t.text_words = w.emb;
+    const auto w = c.text->word_rows(split, prefix, role);
+    t.text_words = w.rows;
     t.frame_word = frame_word_index(w.starts, w.ends, frames, c.motion.fps());
   }
   return t;
@@ -149,9 +148,9 @@ SpeakerTrack speaker_track(const Caches& c, const std::string& split, const std:
 // The frames [lo, hi) of a clip (after the look-ahead shift, so that a kept frame still sees
 // the features of the frames after it).
 void keep_frames(TrainingClip& c, int64_t lo, int64_t hi) {
-  c.pose = c.pose.slice(0, lo, hi).contiguous();
+  c.pose = c.pose.window(lo, hi);
   for (SpeakerTrack* t : {&c.main, &c.interlocutor}) {
-    if (t->audio.defined()) t->audio = t->audio.slice(0, lo, hi).contiguous();
+    if (t->audio.defined()) t->audio = t->audio.window(lo, hi);
     if (t->frame_word.defined()) t->frame_word = t->frame_word.slice(0, lo, hi).contiguous();
   }
 }
@@ -192,8 +191,8 @@ TrainingData load_training_data(const DataSources& sources, const std::string& s
       }
       TrainingClip clip;
       clip.name = prefix + (swapped ? " (swapped)" : "");
-      clip.pose = out.normalizer.normalize(c.motion.pose(me)).to(torch::kFloat32);
-      const int64_t n = clip.pose.size(0);
+      clip.pose = c.motion.pose_rows(me).mapped(out.normalizer.center(), out.normalizer.scale(), /*round_to_half=*/false);
+      const int64_t n = clip.pose.rows();
       clip.main = speaker_track(c, split, prefix, me.role, n, speaker_index(sources, split, prefix, me.speaker_id), prefix);
       const int64_t other_id = sources.interlocutor_main_speaker ? me.speaker_id : other.speaker_id;
       clip.interlocutor = speaker_track(c, split, prefix, other.role, n, speaker_index(sources, split, prefix, other_id), prefix);
@@ -205,7 +204,7 @@ TrainingData load_training_data(const DataSources& sources, const std::string& s
       }
       if (const auto [lo, hi] = kept_frames(sources, n); lo > 0 || hi < n) {
         if (lo >= hi) {
-          spdlog::warn("{}: {}/{}: {} frames, no frame left after data.trim_start {}{}: the clip is left out", 
+          spdlog::warn("{}: {}/{}: {} frames, no frame left after data.trim_start {}{}: the clip is left out",
                        sources.motion_cache.string(), split, clip.name, n, sources.trim_start,
                        sources.trim_multiple > 0 ? " and data.trim_to_segment (multiples of " +
                                                        std::to_string(sources.trim_multiple) + " frames)"
@@ -214,7 +213,7 @@ TrainingData load_training_data(const DataSources& sources, const std::string& s
         }
         keep_frames(clip, lo, hi);
       }
-      out.pose_dim = clip.pose.size(1);
+      out.pose_dim = clip.pose.cols();
       out.clips.push_back(std::move(clip));
     }
   }
@@ -246,21 +245,18 @@ std::vector<GenerationClip> load_generation_clips(const DataSources& sources, co
     else if (il.has_motion()) g.frames = il.frames;
     else throw Error(sources.motion_cache.string() + ": cannot tell the length of " + prefix);
     auto fit = [&](SpeakerTrack t) {
-      // The interlocutor's audio may differ by the rounding of its own duration: pad/crop.
-      if (t.audio.defined() && t.audio.size(0) != g.frames) {
-        const int64_t n = t.audio.size(0);
-        if (n > g.frames) t.audio = t.audio.slice(0, 0, g.frames);
-        else t.audio = torch::cat({t.audio, t.audio.slice(0, n - 1, n).expand({g.frames - n, t.audio.size(1)})});
-      }
+      // The interlocutor's audio may differ by the rounding of its own duration: pad (the last
+      // row repeats) or crop.
+      if (t.audio.defined() && t.audio.rows() != g.frames) t.audio = t.audio.resized(g.frames);
       return t;
     };
     auto track = [&](Role role, int64_t speaker) {
       SpeakerTrack t;
       t.speaker = speaker;
-      if (c.audio) t.audio = c.audio->features(split, prefix, role).to(torch::kFloat16);
+      if (c.audio) t.audio = c.audio->feature_rows(split, prefix, role);
       if (c.text) {
-        const data::WordEmbeddings w = c.text->words(split, prefix, role);
-        t.text_words = w.emb;
+        const auto w = c.text->word_rows(split, prefix, role);
+        t.text_words = w.rows;
         t.frame_word = frame_word_index(w.starts, w.ends, g.frames, c.motion.fps());
       }
       return fit(std::move(t));

@@ -20,6 +20,7 @@
 #include "core/util/duration.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/memory_usage.h"
 #include "data/audio_cache.h"
 #include "data/feature_stats.h"
 #include "data/motion_cache.h"
@@ -115,7 +116,7 @@ std::map<std::string, double> static_term_values(const GestureLoss& loss, const 
   for (const auto& c : clips)
     for (int64_t lo = 0; lo + 3 <= c.frames(); lo += 10 * seg) {
       const int64_t hi = std::min(c.frames(), lo + seg);
-      const auto target = c.pose.slice(0, lo, hi).unsqueeze(0).to(device, dtype);
+      const auto target = c.pose.read(lo, hi).unsqueeze(0).to(device, dtype);
       const auto valid = torch::ones({1, hi - lo}, torch::TensorOptions().dtype(torch::kBool).device(device));
       const auto terms = loss(torch::zeros_like(target), target, valid);
       for (const auto& [k, v] : terms.parts) sum[k] += v.item<double>() * double(hi - lo);
@@ -279,9 +280,9 @@ RunData load_run_data(const DataSources& sources, const TrainOptions& opt) {
   return d;
 }
 
-// Feature dims: 0 in the config takes the cache's; any other value must agree with it. Then the
-// speaker table must hold every speaker of the data.
-model::ModelConfig resolve_model_config(config::Config& cfg, const TrainingData& trn, const DataSources& sources) {
+// Feature dims: 0 in the config takes the cache's; any other value must agree with it. Read
+// from the caches' indexes before any data is loaded, so that a mismatch costs nothing.
+model::ModelConfig resolve_model_config(config::Config& cfg, const DataSources& sources) {
   const auto take_dim = [&](const char* key, int64_t cache_dim, const fs::path& cache) {
     const int64_t dim = cfg.get_int(key);
     if (dim == 0) cfg.set_int(key, cache_dim);
@@ -289,17 +290,20 @@ model::ModelConfig resolve_model_config(config::Config& cfg, const TrainingData&
       fail_config(key, "is " + std::to_string(dim) + " but " + cache.string() + " holds " + std::to_string(cache_dim) +
                            "-d features (set it to 0 to take the cache's)");
   };
-  if (sources.use_audio) take_dim("model.audio_dim", trn.audio_dim, sources.audio_cache);
-  if (sources.use_text) take_dim("model.text_dim", trn.text_dim, sources.text_cache);
-  take_dim("model.pose_dim", trn.pose_dim, sources.motion_cache);
-  model::ModelConfig mcfg = model::ModelConfig::from_config(cfg);
+  if (sources.use_audio) take_dim("model.audio_dim", data::AudioFeatureCache::open(sources.audio_cache).dim(), sources.audio_cache);
+  if (sources.use_text) take_dim("model.text_dim", data::TextFeatureCache::open(sources.text_cache).dim(), sources.text_cache);
+  take_dim("model.pose_dim", data::MotionCache::open(sources.motion_cache).normalizer().dim(), sources.motion_cache);
+  return model::ModelConfig::from_config(cfg);
+}
+
+// The speaker table must hold every speaker of the data.
+void check_speakers(const model::ModelConfig& mcfg, const TrainingData& trn, const DataSources& sources) {
   if (trn.max_speaker >= mcfg.n_speakers)
     fail_config("model.n_speakers", "is " + std::to_string(mcfg.n_speakers) + " but the data has speaker index " +
                                         std::to_string(trn.max_speaker) + " (metadata id " +
                                         std::to_string(trn.max_speaker + sources.speaker_id_offset) +
                                         " - data.speaker_id_offset " + std::to_string(sources.speaker_id_offset) +
                                         ", clip " + trn.max_speaker_clip + ")");
-  return mcfg;
 }
 
 // The run is self-contained: the dims actually used, the normaliser and the skeleton are saved
@@ -322,10 +326,11 @@ void hold_constant_dimensions(model::GestureModel& net, const std::vector<Traini
   // min-max (core/motion/normalizer.h): the range over all clips tells, and the held value is it.
   auto lo = torch::full({pose_dim}, std::numeric_limits<float>::infinity());
   auto hi = torch::full({pose_dim}, -std::numeric_limits<float>::infinity());
-  for (const auto& c : clips) {
+  for (const auto& c : clips) {   // one clip at a time (read from the cache)
     if (c.frames() == 0) continue;
-    lo = torch::minimum(lo, std::get<0>(c.pose.min(0)));
-    hi = torch::maximum(hi, std::get<0>(c.pose.max(0)));
+    const auto p = c.pose.all();
+    lo = torch::minimum(lo, std::get<0>(p.min(0)));
+    hi = torch::maximum(hi, std::get<0>(p.max(0)));
   }
   const auto moving = (hi - lo).gt(kConstantTolerance);
   net->output_mask.copy_(moving.to(torch::kFloat32));
@@ -389,17 +394,19 @@ class EpochLoop {
       : trainer_(trainer), it_(it), val_it_(val_it), st_(st), opt_(opt), seg_len_(seg_len), req_(req),
         run_dir_(req.run_dir), ckpt_dir_(req.run_dir / "checkpoints"), main_rank_(main_rank),
         tty_(main_rank && req.progress && ::isatty(STDERR_FILENO)),
-        total_steps_(opt.epochs * it.steps_per_epoch()) {
+        total_steps_(opt.max_steps > 0 ? std::min(opt.max_steps, opt.epochs * it.steps_per_epoch())
+                                       : opt.epochs * it.steps_per_epoch()) {
     if (main_rank_) {
       metrics_.open(run_dir_ / "metrics.jsonl", std::ios::app);
       if (!metrics_) fail(run_dir_ / "metrics.jsonl", "cannot open for writing");
     }
   }
 
-  // Trains until the last epoch (or req.stop_after_steps); fills the loss fields of `report`.
+  // Trains until the last epoch or train.max_steps (or req.stop_after_steps); fills the loss
+  // fields of `report`.
   void run(TrainReport& report) {
     window_t0_ = Clock::now();
-    while (it_.epoch() < opt_.epochs) {
+    while (!opt_.finished(it_.epoch(), st_.global_step)) {
       if (it_.at_epoch_start()) trainer_.start_epoch();
       Batch b = it_.next();
       const double lr = opt_.lr_at(st_.global_step, total_steps_);
@@ -412,7 +419,15 @@ class EpochLoop {
       const bool epoch_done = it_.at_epoch_start();
       if (main_rank_ && (st_.global_step % opt_.log_every == 0 || epoch_done)) log_step(b, r, lr);
       if (epoch_done) end_epoch(report);
-      if (req_.stop_after_steps && steps_ >= *req_.stop_after_steps && it_.epoch() < opt_.epochs) {
+      else if (opt_.val_every_steps > 0 && st_.global_step % opt_.val_every_steps == 0) mid_epoch_validation(report);
+      if (!epoch_done && opt_.finished(it_.epoch(), st_.global_step)) {   // train.max_steps, mid-epoch
+        const fs::path dir = save(/*with_memory=*/true);
+        if (main_rank_ && opt_.select == "last") set_checkpoint_pointer(run_dir_, "best", dir);
+        spdlog::info("train.max_steps: the run ends after {} steps (epoch {}, step {})", st_.global_step,
+                     it_.epoch() + 1, it_.step());
+        break;
+      }
+      if (req_.stop_after_steps && steps_ >= *req_.stop_after_steps && !opt_.finished(it_.epoch(), st_.global_step)) {
         save(/*with_memory=*/!it_.at_epoch_start());
         if (tty_) std::fprintf(stderr, "\n");
         spdlog::info("stopped after {} steps as asked; resume with `llanim train --resume {}`", steps_,
@@ -464,30 +479,52 @@ class EpochLoop {
     window_t0_ = Clock::now();
   }
 
+  // One validation pass, logged (metrics.jsonl, the log) and into `report`; returns
+  // {validation loss, the value train.select ranks by}.
+  std::pair<double, std::optional<double>> validate(TrainReport& report, const std::string& when) {
+    const ValResult v = trainer_.validate(*val_it_);
+    report.val_loss = v.loss;
+    report.val_rot = v.parts.at("rot");
+    report.static_loss = v.static_loss;
+    report.static_rot = v.static_parts.at("rot");
+    nlohmann::json j;
+    j["step"] = st_.global_step;
+    j["epoch"] = it_.epoch();
+    j["val_loss"] = v.loss;
+    for (const auto& [k, x] : v.parts) j["val_" + k] = x;
+    j["static_loss"] = v.static_loss;
+    for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
+    if (main_rank_) metrics_ << j.dump() << "\n" << std::flush;
+    if (tty_) std::fprintf(stderr, "\n");
+    spdlog::info("{}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", when, v.loss,
+                 v.parts.at("rot"), v.static_loss, v.static_parts.at("rot"));
+    return {v.loss, selection_value(opt_.select, v)};
+  }
+
+  // train.val_every_steps: a validation inside the epoch, and a checkpoint (with the memory, to
+  // resume mid-epoch) when the selected value improved.
+  void mid_epoch_validation(TrainReport& report) {
+    if (!val_it_) return;
+    const auto [loss, selected] = validate(report, "step " + std::to_string(st_.global_step));
+    st_.val = loss;
+    if (!selected || !(*selected < st_.best_val)) return;
+    st_.best_val = *selected;
+    const fs::path dir = save(/*with_memory=*/true);
+    if (main_rank_) {
+      set_checkpoint_pointer(run_dir_, "best", dir);
+      prune_checkpoints(run_dir_, opt_.keep_checkpoints);
+    }
+  }
+
   // Validation when due, then a checkpoint when the selected value improved, every
   // train.checkpoint_every epochs, and after the last epoch.
   void end_epoch(TrainReport& report) {
     const int64_t done = it_.epoch();  // epochs completed
     std::optional<double> val_loss, selected;
-    if (val_it_ && (done % opt_.val_every == 0 || done == opt_.epochs)) {
-      const ValResult v = trainer_.validate(*val_it_);
-      val_loss = v.loss;
-      report.val_loss = v.loss;
-      report.val_rot = v.parts.at("rot");
-      report.static_loss = v.static_loss;
-      report.static_rot = v.static_parts.at("rot");
-      selected = selection_value(opt_.select, v);
-      nlohmann::json j;
-      j["step"] = st_.global_step;
-      j["epoch"] = done;
-      j["val_loss"] = v.loss;
-      for (const auto& [k, x] : v.parts) j["val_" + k] = x;
-      j["static_loss"] = v.static_loss;
-      for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
-      if (main_rank_) metrics_ << j.dump() << "\n" << std::flush;
-      if (tty_) std::fprintf(stderr, "\n");
-      spdlog::info("epoch {}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", done,
-                   v.loss, v.parts.at("rot"), v.static_loss, v.static_parts.at("rot"));
+    if (val_it_ && ((opt_.val_every > 0 && done % opt_.val_every == 0) || done == opt_.epochs)) {
+      const auto [loss, sel] = validate(report, "epoch " + std::to_string(done));
+      val_loss = loss;
+      selected = sel;
     }
     // With train.select: last, every checkpoint becomes the selected one.
     const bool improved = opt_.select == "last" || (selected && *selected < st_.best_val);
@@ -544,7 +581,7 @@ bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const 
     spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
                  "not match an uninterrupted one", (run_dir / "config.yaml").string());
   st.config_hash = config_hash;
-  const bool finished = st.epoch >= opt.epochs;
+  const bool finished = opt.finished(st.epoch, st.global_step);
   if (!finished) it.seek(st.epoch, st.step);
   if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
   spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(), st.epoch,
@@ -558,7 +595,8 @@ bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const 
 void finish_run(TrainReport& report, const TrainingState& st, const TrainOptions& opt, int64_t epochs_done,
                 const fs::path& run_dir, bool main_rank) {
   const fs::path ckpt_dir = run_dir / "checkpoints";
-  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && epochs_done >= opt.epochs)
+  const bool finished = opt.finished(epochs_done, st.global_step);
+  if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && finished)
     set_checkpoint_pointer(run_dir, "best", resolve_checkpoint(run_dir, "last"));
   if (opt.overfit_clips > 0 && report.val_rot && main_rank)
     spdlog::info("fit check: on the training clips the model's loss is {:.4f} ({:.0f}% of a static mean pose's {:.4f}), "
@@ -567,7 +605,7 @@ void finish_run(TrainReport& report, const TrainingState& st, const TrainOptions
   report.main_rank = main_rank;
   report.global_step = st.global_step;
   report.epoch = epochs_done;
-  report.finished = epochs_done >= opt.epochs;
+  report.finished = finished;
   if (std::isfinite(st.best_val)) report.best_val = st.best_val;
 }
 
@@ -622,8 +660,9 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   // Data first: a missing feature cache fails before anything is written.
   check_text_settings(cfg, sources);
   resolve_normaliser(cfg, sources, resume, run_dir);
+  const model::ModelConfig mcfg = resolve_model_config(cfg, sources);
   RunData data = load_run_data(sources, opt);
-  const model::ModelConfig mcfg = resolve_model_config(cfg, data.trn, sources);
+  check_speakers(mcfg, data.trn, sources);
   std::optional<RunLog> log;
   if (main_rank) {
     fs::create_directories(ckpt_dir);
@@ -676,6 +715,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   spdlog::info("{} {} steps in {:.1f} s ({:.0f} frames/s){}", report.finished ? "finished:" : "paused:",
                loop.steps(), report.seconds, report.frames_per_s,
                report.best_val ? fmt::format(", best validation loss {:.5f}", *report.best_val) : "");
+  const auto mem = model::caching_allocator_stats();
+  spdlog::info("memory: peak resident {:.2f} GB; the caching allocator holds {:.2f} GB in use and {:.2f} GB free for reuse",
+               static_cast<double>(sysinfo::peak_rss_bytes()) / 1e9, static_cast<double>(mem.allocated_bytes) / 1e9,
+               static_cast<double>(mem.cached_bytes) / 1e9);
   return report;
 }
 

@@ -14,6 +14,13 @@ class Error : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// An output that could not be written (disk full, a file-size limit, an I/O error): the inputs
+// were fine, so a cache build keeps what it finished and the next run resumes.
+class WriteError : public Error {
+ public:
+  using Error::Error;
+};
+
 // Throws Error("<path>: <what>").
 [[noreturn]] void fail(const std::filesystem::path& path, const std::string& what);
 // Throws Error("<path>:<line>: <what>").

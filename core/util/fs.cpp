@@ -1,6 +1,9 @@
 // File helpers (see fs.h).
 #include "core/util/fs.h"
 
+#include <cerrno>
+#include <cstring>
+
 #include <atomic>
 #include <cstdio>
 #include <fstream>
@@ -39,7 +42,7 @@ void produce_atomic(const fs::path& path, const std::function<void(const fs::pat
   if (path.has_parent_path()) {
     std::error_code ec;
     fs::create_directories(path.parent_path(), ec);
-    if (ec) fail(path.parent_path(), "cannot create directory: " + ec.message());
+    if (ec) throw WriteError(path.parent_path().string() + ": cannot create directory: " + ec.message());
   }
   const fs::path tmp = temp_path_for(path);
   try {
@@ -47,7 +50,7 @@ void produce_atomic(const fs::path& path, const std::function<void(const fs::pat
     std::error_code ec;
     if (fs::is_directory(path) && fs::is_directory(tmp)) fs::remove_all(path, ec);
     fs::rename(tmp, path, ec);
-    if (ec) fail(path, "cannot rename temporary output into place: " + ec.message());
+    if (ec) throw WriteError(path.string() + ": cannot rename temporary output into place: " + ec.message());
   } catch (...) {
     std::error_code ec;
     fs::remove_all(tmp, ec);
@@ -58,11 +61,14 @@ void produce_atomic(const fs::path& path, const std::function<void(const fs::pat
 void write_file_atomic(const fs::path& path, const std::string& bytes) {
   produce_atomic(path, [&](const fs::path& tmp) {
     std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) fail(tmp, "cannot open for writing");
+    if (!f) throw WriteError(tmp.string() + ": cannot open for writing: " + std::strerror(errno));
+    errno = 0;
     const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-    const bool flushed = std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
+    const bool flushed = ok && std::fflush(f) == 0 && ::fsync(fileno(f)) == 0;
+    const int err = errno;
     std::fclose(f);
-    if (!ok || !flushed) fail(path, "write failed (disk full?)");
+    if (!ok || !flushed)
+      throw WriteError(path.string() + ": write failed: " + (err ? std::strerror(err) : "disk full?"));
   });
 }
 

@@ -3,7 +3,12 @@
 #include "core/util/npy.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "core/util/error.h"
 #include "core/util/fs.h"
@@ -44,9 +49,9 @@ std::string dict_value(const std::string& header, const std::string& key, const 
   return header.substr(start, end - start);
 }
 
-}  // namespace
-
-torch::Tensor parse(const std::string& bytes, const std::string& name) {
+// The header at the start of `bytes` (at least the whole header), for a file of `file_size`
+// bytes: dtype, shape and data offset, the data's size checked against the file's.
+Header parse_header(const std::string& bytes, size_t file_size, const std::string& name) {
   if (bytes.size() < 10 || std::memcmp(bytes.data(), "\x93NUMPY", 6) != 0)
     fail(name, "not a .npy file (bad magic)");
   const int major = static_cast<unsigned char>(bytes[6]);
@@ -76,7 +81,10 @@ torch::Tensor parse(const std::string& bytes, const std::string& name) {
   if (dict_value(header, "fortran_order", name) != "False")
     fail(name, "Fortran-order .npy arrays are not supported");
 
-  std::vector<int64_t> shape;
+  Header h;
+  h.dtype = info->type;
+  h.item_size = info->size;
+  h.data_offset = offset;
   const std::string shape_text = dict_value(header, "shape", name);
   size_t pos = 0;
   while (pos < shape_text.size()) {
@@ -85,7 +93,7 @@ torch::Tensor parse(const std::string& bytes, const std::string& name) {
     item.erase(0, item.find_first_not_of(' '));
     if (!item.empty()) {
       try {
-        shape.push_back(std::stoll(item));
+        h.shape.push_back(std::stoll(item));
       } catch (const std::exception&) {
         fail(name, "malformed .npy shape '" + shape_text + "'");
       }
@@ -95,25 +103,83 @@ torch::Tensor parse(const std::string& bytes, const std::string& name) {
   }
   // Checked against the bytes actually there before anything is allocated: a crafted shape must
   // neither overflow nor ask for more than the file holds.
-  const size_t available = bytes.size() - offset;
+  const size_t available = file_size > offset ? file_size - offset : 0;
   uint64_t count = 1;
-  for (auto d : shape)
+  for (auto d : h.shape)
     if (d < 0) fail(name, "negative dimension in .npy shape '" + shape_text + "'");
-  if (std::find(shape.begin(), shape.end(), 0) != shape.end()) count = 0;
-  for (auto d : shape) {
+  if (std::find(h.shape.begin(), h.shape.end(), 0) != h.shape.end()) count = 0;
+  for (auto d : h.shape) {
     if (count == 0) break;
     if (__builtin_mul_overflow(count, static_cast<uint64_t>(d), &count) || count > available)
       fail(name, "truncated .npy data: the shape " + shape_text + " needs more than the " + std::to_string(available) +
                      " bytes the file holds");
   }
   const size_t nbytes = static_cast<size_t>(count) * info->size;
-  if (bytes.size() < offset + nbytes)
-    fail(name, "truncated .npy data: expected " + std::to_string(nbytes) + " bytes, found " +
-                   std::to_string(bytes.size() - offset));
-  auto t = torch::empty(shape, torch::TensorOptions().dtype(info->type));
+  if (file_size < offset + nbytes)
+    fail(name, "truncated .npy data: expected " + std::to_string(nbytes) + " bytes, found " + std::to_string(available));
+  return h;
+}
+
+}  // namespace
+
+torch::Tensor parse(const std::string& bytes, const std::string& name) {
+  const Header h = parse_header(bytes, bytes.size(), name);
+  auto t = torch::empty(h.shape, torch::TensorOptions().dtype(h.dtype));
+  const size_t nbytes = static_cast<size_t>(t.numel()) * h.item_size;
   // An empty tensor has no storage (data_ptr() is null), and memcpy's pointers must never be
   // null, even for 0 bytes (found by fuzz_npy).
-  if (nbytes > 0) std::memcpy(t.data_ptr(), bytes.data() + offset, nbytes);
+  if (nbytes > 0) std::memcpy(t.data_ptr(), bytes.data() + h.data_offset, nbytes);
+  return t;
+}
+
+Header read_header(const std::filesystem::path& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(path, std::string("cannot open: ") + std::strerror(errno));
+  struct stat st {};
+  std::string head(12, '\0');
+  ssize_t got = ::fstat(fd, &st) == 0 ? ::pread(fd, head.data(), head.size(), 0) : -1;
+  if (got >= 10 && std::memcmp(head.data(), "\x93NUMPY", 6) == 0) {
+    // The header's length, then the whole header (at most 4 GB in format 2; bounded by the file).
+    size_t len = static_cast<unsigned char>(head[8]) | (static_cast<unsigned char>(head[9]) << 8), offset = 10;
+    if (head[6] != 1 && got >= 12) {
+      uint32_t l;
+      std::memcpy(&l, head.data() + 8, 4);
+      len = l;
+      offset = 12;
+    }
+    len = std::min<size_t>(len, static_cast<size_t>(st.st_size) - std::min<size_t>(offset, static_cast<size_t>(st.st_size)));
+    head.resize(offset + len);
+    got = ::pread(fd, head.data(), head.size(), 0);
+  }
+  ::close(fd);
+  if (got < 0) fail(path, std::string("cannot read: ") + std::strerror(errno));
+  head.resize(static_cast<size_t>(got));
+  return parse_header(head, static_cast<size_t>(st.st_size), path.string());
+}
+
+torch::Tensor read_rows(const std::filesystem::path& path, const Header& h, int64_t lo, int64_t hi) {
+  if (h.shape.size() != 2 || lo < 0 || hi < lo || hi > h.shape[0])
+    fail(path, "rows [" + std::to_string(lo) + ", " + std::to_string(hi) + ") of a .npy array that is not 2-D or has " +
+                   (h.shape.empty() ? std::string("no") : std::to_string(h.shape[0])) + " rows");
+  auto t = torch::empty({hi - lo, h.shape[1]}, torch::TensorOptions().dtype(h.dtype));
+  const size_t row = static_cast<size_t>(h.shape[1]) * h.item_size, n = static_cast<size_t>(hi - lo) * row;
+  if (n == 0) return t;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) fail(path, std::string("cannot open: ") + std::strerror(errno));
+  size_t done = 0;
+  auto* dst = static_cast<char*>(t.data_ptr());
+  const off_t at = static_cast<off_t>(h.data_offset + static_cast<size_t>(lo) * row);
+  while (done < n) {
+    const ssize_t r = ::pread(fd, dst + done, n - done, at + static_cast<off_t>(done));
+    if (r < 0 && errno == EINTR) continue;
+    if (r <= 0) {
+      const int e = errno;
+      ::close(fd);
+      fail(path, r == 0 ? "shorter than its .npy header says (changed while in use?)" : std::string("cannot read: ") + std::strerror(e));
+    }
+    done += static_cast<size_t>(r);
+  }
+  ::close(fd);
   return t;
 }
 

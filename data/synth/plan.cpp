@@ -12,8 +12,28 @@
 
 namespace llanim::data::synth {
 
-int SynthOptions::frames() const { return static_cast<int>(std::lround(seconds * 30.0)); }
-int64_t SynthOptions::samples() const { return std::llround(seconds * sample_rate); }
+int SynthOptions::split_clips(int split) const {
+  if (split == 0) return clips;
+  const int n = split == 1 ? val_clips : tst_clips;
+  return n > 0 ? n : std::max(2, clips / 4);
+}
+
+double SynthOptions::clip_seconds(int split, int index) const {
+  if (!(seconds_max > seconds_min)) return seconds;
+  Rng rng(derive_seed(seed, {0x5ecdull, static_cast<uint64_t>(split), static_cast<uint64_t>(index)}));
+  // E[u^k] = 1 / (k + 1): k so that the mean is `seconds`.
+  const double k = (seconds_max - seconds_min) / (seconds - seconds_min) - 1.0;
+  const double s = seconds_min + (seconds_max - seconds_min) * std::pow(rng.uniform(0.0, 1.0), k);
+  return std::round(s * 1000.0) / 1000.0;
+}
+
+int SynthOptions::clip_frames(int split, int index) const {
+  return static_cast<int>(std::lround(clip_seconds(split, index) * 30.0));
+}
+
+int64_t SynthOptions::clip_samples(int split, int index) const {
+  return std::llround(clip_seconds(split, index) * sample_rate);
+}
 
 void SynthOptions::validate() const {
   auto bad = [](const std::string& key, const std::string& what) {
@@ -23,6 +43,12 @@ void SynthOptions::validate() const {
   if (clips > 9999) bad("clips", "must be <= 9999, got " + std::to_string(clips));
   if (!(seconds >= 4.0 && seconds <= 3600.0))
     bad("seconds", "must be in [4, 3600], got " + std::to_string(seconds));
+  if (seconds_min != 0.0 || seconds_max != 0.0) {
+    if (!(seconds_min >= 4.0 && seconds_max <= 3600.0 && seconds_min < seconds && seconds < seconds_max))
+      bad("seconds_range", "needs 4 <= min < synth.seconds (the mean) < max <= 3600, or [0, 0] for clips of one length");
+  }
+  if (val_clips < 0 || val_clips > 9999) bad("val_clips", "must be in [0, 9999] (0: clips / 4)");
+  if (tst_clips < 0 || tst_clips > 9999) bad("tst_clips", "must be in [0, 9999] (0: clips / 4)");
   if (speakers < 1 || speakers > 1000) bad("speakers", "must be in [1, 1000], got " + std::to_string(speakers));
   if (sample_rate < 8000 || sample_rate > 48000)
     bad("sample_rate", "must be in [8000, 48000], got " + std::to_string(sample_rate));
@@ -331,12 +357,13 @@ ClipPlan plan_clip(const SynthOptions& opt, const std::string& split, int index)
   const int inter_id = K == 1 ? main_id : (main_id + 1 + rng.below(K - 1)) % K;
   cp.roles[kMainAgent].style = speaker_style(opt.seed, main_id);
   cp.roles[kInterlocutor].style = speaker_style(opt.seed, inter_id);
-  const int n_global = index + (sid == 0 ? 0 : opt.clips + (sid - 1) * opt.eval_clips());
+  const int n_global = index + (sid == 0 ? 0 : opt.clips + (sid - 1) * opt.split_clips(1));
   cp.monologue = opt.monologue_every > 0 && n_global % opt.monologue_every == 3 % opt.monologue_every;
 
   // Turn-taking: alternating turns of a few seconds with short gaps (longer pauses in a
   // monologue).
-  const int64_t T = std::llround(opt.seconds * 1000.0);
+  cp.seconds = opt.clip_seconds(sid, index);
+  const int64_t T = std::llround(cp.seconds * 1000.0);
   Occupancy occ[2];
   int role = cp.monologue ? kMainAgent : rng.below(2);
   int64_t t = ms_uniform(rng, 0.2, 1.0);

@@ -13,8 +13,13 @@ namespace llanim::data::synth {
 
 // Knobs of the generator (config section `synth`, see configs/default.yaml).
 struct SynthOptions {
-  int clips = 40;              // training clips; val and tst get max(2, clips / 4)
-  double seconds = 30.0;       // clip length
+  int clips = 40;              // training clips
+  int val_clips = 0, tst_clips = 0;  // 0: max(2, clips / 4) each
+  double seconds = 30.0;       // clip length; with seconds_min < seconds_max the mean length
+  // Clip lengths spread over [seconds_min, seconds_max] with mean `seconds` (0, 0: every clip
+  // `seconds` long): length = min + (max - min) u^k, u uniform from the clip's seed, k chosen for
+  // the mean (GENEA 2023's clips run from 56 to 567 s, mean 183 s).
+  double seconds_min = 0.0, seconds_max = 0.0;
   int speakers = 4;            // distinct speaker ids
   uint64_t seed = 7;
   int sample_rate = 16000;
@@ -28,9 +33,12 @@ struct SynthOptions {
   int bvh_precision = 4;       // decimals of BVH frame values
   int threads = 1;             // clips generated in parallel
 
-  int eval_clips() const { return clips / 4 < 2 ? 2 : clips / 4; }
-  int frames() const;          // round(seconds * 30)
-  int64_t samples() const;     // round(seconds * sample_rate)
+  int split_clips(int split) const;   // clips of split 0 trn, 1 val, 2 tst
+  // The length of one clip (split 0/1/2), in seconds rounded to whole milliseconds, and its
+  // frames (round(seconds * 30)) and samples (round(seconds * sample_rate)).
+  double clip_seconds(int split, int index) const;
+  int clip_frames(int split, int index) const;
+  int64_t clip_samples(int split, int index) const;
   // Error naming the offending `synth.*` key.
   void validate() const;
 };
@@ -106,6 +114,7 @@ const char* role_name(int role);   // "main-agent", "interloctr"
 struct ClipPlan {
   std::string split;           // trn | val | tst
   int index = 0;
+  double seconds = 0;          // SynthOptions::clip_seconds
   std::string prefix;          // trn_2023_v0_000
   bool monologue = false;      // the interlocutor never speaks
   RolePlan roles[2];

@@ -116,9 +116,9 @@ json clip_manifest(const ClipPlan& cp, const SynthOptions& opt) {
   json c;
   c["prefix"] = cp.prefix;
   c["split"] = cp.split;
-  c["seconds"] = opt.seconds;
-  c["frames"] = opt.frames();
-  c["samples"] = opt.samples();
+  c["seconds"] = cp.seconds;
+  c["frames"] = std::lround(cp.seconds * 30.0);
+  c["samples"] = std::llround(cp.seconds * opt.sample_rate);
   c["monologue"] = cp.monologue;
   json roles = json::object();
   for (int r = 0; r < 2; ++r)
@@ -147,14 +147,11 @@ CorpusSummary write_corpus(const fs::path& out_arg, const SynthOptions& opt, boo
   };
   std::vector<Job> jobs;
   CorpusSummary sum;
-  sum.clips[0] = opt.clips;
-  sum.clips[1] = sum.clips[2] = opt.eval_clips();
+  for (int s = 0; s < 3; ++s) sum.clips[s] = opt.split_clips(s);
   for (int s = 0; s < 3; ++s)
     for (int i = 0; i < sum.clips[s]; ++i) jobs.push_back({s, i});
 
   const motion::Skeleton skeleton = genea2023_skeleton();
-  const int frames = opt.frames();
-  const int64_t samples = opt.samples();
   std::vector<json> entries(jobs.size());
   std::vector<std::string> rows(jobs.size());
   std::vector<int64_t> bytes(jobs.size(), 0);
@@ -172,6 +169,8 @@ CorpusSummary write_corpus(const fs::path& out_arg, const SynthOptions& opt, boo
       const Job& job = jobs[k];
       const std::string split = kSplits[job.split];
       const ClipPlan cp = plan_clip(opt, split, job.index);
+      const int frames = opt.clip_frames(job.split, job.index);
+      const int64_t samples = opt.clip_samples(job.split, job.index);
       for (int r = 0; r < 2; ++r) {
         const RolePlan& rp = cp.roles[r];
         const std::string stem = cp.prefix + "_" + role_name(r);
@@ -225,7 +224,8 @@ CorpusSummary write_corpus(const fs::path& out_arg, const SynthOptions& opt, boo
     manifest["seed"] = opt.seed;
     manifest["fps"] = static_cast<int>(kFps);
     manifest["sample_rate"] = opt.sample_rate;
-    manifest["seconds"] = opt.seconds;
+    manifest["seconds"] = opt.seconds;   // every clip's length, or their mean with seconds_range
+    if (opt.seconds_max > opt.seconds_min) manifest["seconds_range"] = {opt.seconds_min, opt.seconds_max};
     manifest["splits"] = {{"trn", sum.clips[0]}, {"val", sum.clips[1]}, {"tst", sum.clips[2]}};
     manifest["options"] = {{"clips", opt.clips},
                            {"speakers", opt.speakers},

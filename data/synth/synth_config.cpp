@@ -10,6 +10,12 @@ SynthOptions options_from_config(const config::Config& cfg) {
   SynthOptions o;
   o.clips = static_cast<int>(cfg.get_int("synth.clips"));
   o.seconds = cfg.get_double("synth.seconds");
+  const auto range = cfg.get_doubles("synth.seconds_range");
+  if (range.size() != 2) fail_config("synth.seconds_range", "expected [min, max], got " + std::to_string(range.size()) + " values");
+  o.seconds_min = range[0];
+  o.seconds_max = range[1];
+  o.val_clips = static_cast<int>(cfg.get_int("synth.val_clips"));
+  o.tst_clips = static_cast<int>(cfg.get_int("synth.tst_clips"));
   o.speakers = static_cast<int>(cfg.get_int("synth.speakers"));
   const int64_t seed = cfg.get_int("synth.seed");
   if (seed < 0) fail_config("synth.seed", "must be >= 0, got " + std::to_string(seed));

@@ -314,9 +314,14 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
         const int64_t th = std::max<int64_t>(1, threads_total / P);
         const auto [pstep, pcomm] = time_processes(P, th, args);
         const double pfps = static_cast<double>(B * W) / pstep;
-        std::printf("  %lld processes x %lld thread(s): %8.1f frames/s = %.2fx; step %.1f ms of which gradient "
-                    "all-reduce %.1f ms\n",
-                    static_cast<long long>(P), static_cast<long long>(th), pfps, pfps / fps, 1e3 * pstep, 1e3 * pcomm);
+        // Per-thread efficiency: frames/s per thread against the one-process run's (with
+        // `--threads 1` the data-parallel efficiency of P processes of one thread each).
+        const double eff = (pfps / static_cast<double>(P * th)) / (fps / static_cast<double>(threads_total));
+        std::printf("  %lld processes x %lld thread(s): %8.1f frames/s = %.2fx, %.0f%% per-thread efficiency; step "
+                    "%.1f ms of which %.1f ms (%.1f%%) waiting for the gradient all-reduce after backward "
+                    "(distributed.overlap %s)\n",
+                    static_cast<long long>(P), static_cast<long long>(th), pfps, pfps / fps, 100.0 * eff, 1e3 * pstep,
+                    1e3 * pcomm, 100.0 * pcomm / pstep, cfg.get_bool("distributed.overlap") ? "on" : "off");
       }
     }
   });

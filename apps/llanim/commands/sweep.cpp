@@ -27,6 +27,7 @@
 #include "infer/generator.h"
 #include "train/checkpoint.h"
 #include "train/method_profile.h"
+#include "train/trainer.h"
 #include "train/training_run.h"
 
 namespace llanim::cli {
@@ -45,11 +46,11 @@ std::string variant_label(model::Variant v) {
   return model::variant_name(v);
 }
 
-// True when the run's last checkpoint has finished every epoch of its config.
+// True when the run's last checkpoint has done all its config asks (train.epochs, train.max_steps).
 bool run_finished(const fs::path& run) {
   if (!fs::exists(run / "checkpoints" / "last")) return false;
-  const auto cfg = train::load_run_config(run);
-  return train::read_training_state(train::resolve_checkpoint(run, "last")).epoch >= cfg.get_int("train.epochs");
+  const auto st = train::read_training_state(train::resolve_checkpoint(run, "last"));
+  return train::TrainOptions::from_config(train::load_run_config(run)).finished(st.epoch, st.global_step);
 }
 
 // "best = step-00001800 (epoch 12, train.select: last)": the checkpoint a run is generated from.
