@@ -14,6 +14,9 @@ runtime:
   seed: 1                 # global random seed
   device: cpu             # cpu | cuda (training; cuda needs a build against a CUDA LibTorch, README "Scaling out")
   dtype: float32          # float32 | float64: training precision (float64 for reference checks; 2-3x slower)
+  allocator_cache_mb: 0   # MB of freed tensor memory the caching allocator keeps for reuse (training, generation:
+                          # fresh pages cost ~8 ms per MB here, core/model/cpu_runtime.h); 0 = a third of physical
+                          # memory. Lower it where other jobs need the memory; the peak is logged at the end
 
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)

@@ -71,8 +71,8 @@ struct GestureGenerator::State {
 
 GestureGenerator::GestureGenerator(const fs::path& run_dir, const std::string& checkpoint)
     : s_(std::make_shared<State>()) {
-  model::tune_cpu_runtime();
   s_->cfg = load_run_config(run_dir);
+  model::tune_cpu_runtime(model::CpuRuntimeOptions::from_config(s_->cfg));
   s_->mcfg = model::ModelConfig::from_config(s_->cfg);
   s_->checkpoint = resolve_checkpoint(run_dir, checkpoint);
   s_->normalizer = motion::Normalizer::load(run_dir / "normalizer");
@@ -187,6 +187,7 @@ GenerateReport generate(const GenerateRequest& req) {
     if (req.progress) spdlog::info("generated {}/{} clips", report.clips, clips.size());
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("memory: {}", model::memory_summary());
   return report;
 }
 

@@ -69,6 +69,7 @@ words() {  # words of every TSV under $1
 }
 TRN_FRAMES=$(frames "$GENEA/trn/main-agent/bvh")
 ALL_FRAMES=$(frames "$GENEA")
+VAL_FRAMES=$(frames "$GENEA/val/main-agent/bvh")
 WORDS=$(words "$GENEA")
 echo "paper.sh: $GENEA: $TRN_FRAMES trn frames of the main agent ($(echo "$TRN_FRAMES / 108000" | bc -l | xargs printf '%.1f') h), $ALL_FRAMES frames in all, $WORDS words"
 echo "paper.sh: measuring the training rate of $SWEEP_CONFIG (llanim bench train, 2 steps) ..."
@@ -81,14 +82,15 @@ BATCH=$(key train.batch)
 SEG=$(key model.seg_len)
 VARIANTS=$(key sweep.variants | tr -cd ',' | wc -c)
 VARIANTS=$((VARIANTS + 1))
-awk -v trn="$TRN_FRAMES" -v all="$ALL_FRAMES" -v words="$WORDS" -v fps="$FPS" -v epochs="$EPOCHS" \
+awk -v trn="$TRN_FRAMES" -v all="$ALL_FRAMES" -v val="$VAL_FRAMES" -v words="$WORDS" -v fps="$FPS" -v epochs="$EPOCHS" \
     -v max_steps="$MAX_STEPS" -v batch="$BATCH" -v seg="$SEG" -v variants="$VARIANTS" '
   function dur(s) { if (s < 120) return sprintf("%.0f s", s); if (s < 7200) return sprintf("%.0f min", s / 60);
                     if (s < 172800) return sprintf("%.1f h", s / 3600); return sprintf("%.1f days", s / 86400) }
   BEGIN {
     # Rates of docs/performance.md "GENEA-size rehearsal" (2 threads of this 2-core machine): prepare
     # 6,500 frames/s; embed-audio (built-in, 44.1 kHz) 160x real time; Llama-2-7B word features
-    # 9.7 tokens/s (bench llm), about 1.4 tokens per word; generation 700 frames/s.
+    # 9.7 tokens/s (bench llm), about 1.4 tokens per word; generation of a paper-size model about
+    # 200 frames/s and evaluation (FGD, beat alignment with onsets from 44.1 kHz audio) about 100.
     steps = epochs * trn / (batch * seg); if (max_steps > 0 && max_steps < steps) steps = max_steps
     t_train = fps > 0 ? variants * steps * batch * seg / fps : -1
     measured = fps > 0 ? sprintf("training at %.0f frames/s measured now", fps) : "training rate not measured"
@@ -97,7 +99,8 @@ awk -v trn="$TRN_FRAMES" -v all="$ALL_FRAMES" -v words="$WORDS" -v fps="$FPS" -v
     printf "  embed-audio    %s\n", dur(all / 30 / 160)
     printf "  embed-text     %s (Llama-2-7B; a smaller model is faster)\n", dur(words * 1.4 / 9.7)
     if (t_train >= 0) printf "  training       %s (%d variants x %.0f steps of %d x %d frames)\n", dur(t_train), variants, steps, batch, seg
-    printf "  generation     %s (val, every variant)\n", dur(variants * all * 0.1 / 700)
+    printf "  generation     %s (val, every variant)\n", dur(variants * val / 200)
+    printf "  evaluation     %s (val, every variant)\n", dur(variants * val / 100)
   }'
 [ -n "${ESTIMATE_ONLY:-}" ] && exit 0
 

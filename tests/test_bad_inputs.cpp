@@ -165,6 +165,11 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          fs::remove(first_file(c / trn_tsv, ".tsv"));
          return "prepare --data " + c.string() + " --out " + (d / "out").string();
        }, "BVH has no matching TSV"},
+      {"clip without its WAV", [=](const fs::path& d) {
+         const fs::path c = corpus_copy(corpus, d);
+         fs::remove(first_file(c / trn_wav, ".wav"));
+         return "embed-audio --quiet --data " + c.string() + " --out " + (d / "out").string();
+       }, "BVH has no matching WAV"},
       {"file not in metadata.csv", [=](const fs::path& d) {
          const fs::path c = corpus_copy(corpus, d);
          fs::copy_file(first_file(c / trn_bvh, ".bvh"), c / trn_bvh / "trn_2023_v0_999_main-agent.bvh");

@@ -619,7 +619,7 @@ config::Config load_run_config(const fs::path& run_dir, const std::vector<std::s
 }
 
 TrainReport train(config::Config cfg, const TrainRequest& req) {
-  model::tune_cpu_runtime();  // caching allocator + flush-to-zero (core/model/cpu_runtime.h)
+  model::tune_cpu_runtime(model::CpuRuntimeOptions::from_config(cfg));  // caching allocator + flush-to-zero (core/model/cpu_runtime.h)
   const TrainOptions opt = TrainOptions::from_config(cfg);
   const model::Variant variant = model::parse_variant(cfg.get_string("model.variant"));
   DataSources sources = resolve_sources(cfg, req, variant);
@@ -715,10 +715,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   spdlog::info("{} {} steps in {:.1f} s ({:.0f} frames/s){}", report.finished ? "finished:" : "paused:",
                loop.steps(), report.seconds, report.frames_per_s,
                report.best_val ? fmt::format(", best validation loss {:.5f}", *report.best_val) : "");
-  const auto mem = model::caching_allocator_stats();
-  spdlog::info("memory: peak resident {:.2f} GB; the caching allocator holds {:.2f} GB in use and {:.2f} GB free for reuse",
-               static_cast<double>(sysinfo::peak_rss_bytes()) / 1e9, static_cast<double>(mem.allocated_bytes) / 1e9,
-               static_cast<double>(mem.cached_bytes) / 1e9);
+  spdlog::info("memory: {}", model::memory_summary());
   return report;
 }
 

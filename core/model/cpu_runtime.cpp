@@ -11,6 +11,12 @@
 #include <mutex>
 #include <new>
 #include <unordered_map>
+
+#include <fmt/format.h>
+
+#include "core/config/config.h"
+#include "core/util/error.h"
+#include "core/util/memory_usage.h"
 #include <vector>
 
 #include <torch/torch.h>
@@ -137,6 +143,21 @@ void tune_cpu_runtime(const CpuRuntimeOptions& options) {
 
 CachingAllocatorStats caching_allocator_stats() {
   return g_installed ? CachingCpuAllocator::instance()->stats() : CachingAllocatorStats{};
+}
+
+CpuRuntimeOptions CpuRuntimeOptions::from_config(const config::Config& cfg) {
+  CpuRuntimeOptions o;
+  const int64_t mb = cfg.get_int("runtime.allocator_cache_mb");
+  if (mb < 0) fail_config("runtime.allocator_cache_mb", "must be >= 0 (0: a third of physical memory), got " + std::to_string(mb));
+  o.max_cached_bytes = static_cast<size_t>(mb) << 20;
+  return o;
+}
+
+std::string memory_summary() {
+  const CachingAllocatorStats mem = caching_allocator_stats();
+  return fmt::format("peak resident {:.2f} GB; the caching allocator holds {:.2f} GB in use and {:.2f} GB free for reuse",
+                     static_cast<double>(sysinfo::peak_rss_bytes()) / 1e9, static_cast<double>(mem.allocated_bytes) / 1e9,
+                     static_cast<double>(mem.cached_bytes) / 1e9);
 }
 
 }  // namespace llanim::model

@@ -16,6 +16,11 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
+
+namespace llanim::config {
+class Config;
+}
 
 namespace llanim::model {
 
@@ -23,6 +28,8 @@ struct CpuRuntimeOptions {
   bool caching_allocator = true;
   size_t max_cached_bytes = 0;   // 0 = a third of physical memory
   bool flush_denormal = true;
+  // runtime.allocator_cache_mb (0 = a third of physical memory).
+  static CpuRuntimeOptions from_config(const config::Config& cfg);
 };
 
 // Installs the settings (idempotent; call after the thread count is set, before the models).
@@ -35,5 +42,9 @@ struct CachingAllocatorStats {
   int64_t hits = 0, misses = 0; // large allocations served from the cache / from the system
 };
 CachingAllocatorStats caching_allocator_stats();
+
+// "peak resident X GB; the caching allocator holds Y GB in use and Z GB free for reuse": what a
+// command logs at its end (train, generate), so that a run's memory is on record.
+std::string memory_summary();
 
 }  // namespace llanim::model

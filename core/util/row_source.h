@@ -1,6 +1,6 @@
 // Rows of a 2-D array (a clip's poses, audio feature frames or word vectors) that a training or
 // generation stream reads a segment at a time: held in memory, or read on demand from a .npy file
-// of a cache (docs/performance.md "Memory"), so that a corpus of GENEA 2023's size is not loaded
+// of a cache (docs/data.md "Training data held in memory"), so that a corpus of GENEA 2023's size is not loaded
 // whole. A source may be a window of another (frames dropped at the start or end of a clip),
 // shifted with its last row repeated past the end (the look-ahead), and carry a per-column
 // affine map (x - center) / scale applied on reading (pose normalisation, feature
