@@ -14,6 +14,10 @@ runtime:
   seed: 1                 # global random seed
   device: cpu             # cpu | cuda (training; cuda needs a build against a CUDA LibTorch, README "Scaling out")
   dtype: float32          # float32 | float64: training precision (float64 for reference checks; 2-3x slower)
+  precision: auto         # matrix products: auto (bf16-mixed where the processor has AVX512_BF16 or AMX-BF16,
+                          # else 32, with a log line saying why) | 32 (also 32-true, fp32, float32) | bf16-mixed
+                          # (also bf16): bf16 operands, float32 sums, weights, optimiser state, norms, softmax,
+                          # loss (training, generate, animate, embed-text; docs/performance.md "bfloat16")
 
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)

@@ -345,9 +345,9 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
     throw Error("animate: --interlocutor-transcript needs --interlocutor-wav (the interlocutor's speech)");
 
   // 1. The run (model, skeleton; an error here names the run directory) and its config.
-  const GestureGenerator gen(req.run_dir, req.checkpoint);
-  config::Config cfg = gen.config();
-  for (const auto& o : req.overrides) cfg.set(o);
+  const GestureGenerator gen(req.run_dir, req.checkpoint, req.overrides);
+  const config::Config& cfg = gen.config();
+  say(gen.precision_reason());
   const model::ModelConfig& mcfg = gen.model_config();
   const double fps = gen.fps();
   DataSources sources = DataSources::from_config(cfg, mcfg.uses_audio(), mcfg.uses_text());

@@ -12,6 +12,7 @@
 #include "core/config/config.h"
 #include "core/model/cpu_runtime.h"
 #include "core/model/gesture_model.h"
+#include "core/model/precision.h"
 #include "core/motion/bvh.h"
 #include "core/motion/normalizer.h"
 #include "core/motion/pose.h"
@@ -67,12 +68,15 @@ struct GestureGenerator::State {
   model::GestureModel net{nullptr};
   std::optional<motion::SavitzkyGolay> smooth;
   double fps = 30.0;
+  model::PrecisionChoice precision;
 };
 
-GestureGenerator::GestureGenerator(const fs::path& run_dir, const std::string& checkpoint)
+GestureGenerator::GestureGenerator(const fs::path& run_dir, const std::string& checkpoint,
+                                   const std::vector<std::string>& overrides)
     : s_(std::make_shared<State>()) {
   model::tune_cpu_runtime();
-  s_->cfg = load_run_config(run_dir);
+  s_->cfg = load_run_config(run_dir, overrides);
+  s_->precision = model::choose_precision(s_->cfg);
   s_->mcfg = model::ModelConfig::from_config(s_->cfg);
   s_->checkpoint = resolve_checkpoint(run_dir, checkpoint);
   s_->normalizer = motion::Normalizer::load(run_dir / "normalizer");
@@ -90,6 +94,7 @@ const model::ModelConfig& GestureGenerator::model_config() const { return s_->mc
 const motion::Skeleton& GestureGenerator::skeleton() const { return s_->skeleton; }
 const fs::path& GestureGenerator::checkpoint() const { return s_->checkpoint; }
 double GestureGenerator::fps() const { return s_->fps; }
+const std::string& GestureGenerator::precision_reason() const { return s_->precision.reason; }
 
 void GestureGenerator::check(const GenerationClip& c, const std::string& audio_source,
                              const std::string& text_source) const {
@@ -111,6 +116,7 @@ std::vector<motion::BvhMotion> GestureGenerator::run(const std::vector<const Gen
                                                      int64_t* model_calls) const {
   const model::ModelConfig& mcfg = s_->mcfg;
   torch::NoGradGuard no_grad;
+  const model::PrecisionScope precision(s_->precision.precision);
   const int64_t W = mcfg.seg_len;
   const int64_t B = static_cast<int64_t>(batch.size());
   int64_t n_max = 0;
@@ -153,7 +159,8 @@ std::vector<motion::BvhMotion> GestureGenerator::run(const std::vector<const Gen
 
 GenerateReport generate(const GenerateRequest& req) {
   const auto t0 = std::chrono::steady_clock::now();
-  const GestureGenerator gen(req.run_dir, req.checkpoint);
+  const GestureGenerator gen(req.run_dir, req.checkpoint, req.overrides);
+  if (req.progress) spdlog::info("{}", gen.precision_reason());
   DataSources sources =
       DataSources::from_config(gen.config(), gen.model_config().uses_audio(), gen.model_config().uses_text());
   if (req.cache) {

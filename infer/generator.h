@@ -41,6 +41,7 @@ struct GenerateRequest {
   std::string split = "tst";
   fs::path out_dir;
   int64_t batch_clips = 16;                 // clips generated together
+  std::vector<std::string> overrides;       // "key=value" on top of the run's config (runtime.precision, ...)
   bool progress = true;
 };
 
@@ -59,12 +60,17 @@ using train::GenerationClip;
 class GestureGenerator {
  public:
   // Errors name the run directory (no checkpoint, no normaliser or skeleton) or the checkpoint.
-  GestureGenerator(const fs::path& run_dir, const std::string& checkpoint);
+  // `overrides` ("key=value") apply on top of the run's config; its runtime.precision is the
+  // precision of the model's products (core/model/precision.h).
+  GestureGenerator(const fs::path& run_dir, const std::string& checkpoint,
+                   const std::vector<std::string>& overrides = {});
   const config::Config& config() const;
   const model::ModelConfig& model_config() const;
   const motion::Skeleton& skeleton() const;
   const fs::path& checkpoint() const;
   double fps() const;
+  // The precision the model runs in, with the reason (runtime.precision of the run's config).
+  const std::string& precision_reason() const;
   // Checks a clip's inputs against the run: speaker ids, feature sizes. `source` names the input
   // (the cache or the file) in the error.
   void check(const GenerationClip& clip, const std::string& audio_source, const std::string& text_source) const;

@@ -142,6 +142,7 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"--set unknown clip boundary", write_then("x", "", train + "--set train.clip_boundary=ignore"), "config key 'train.clip_boundary'"},
       {"--set unknown normaliser", write_then("x", "", train + "--set model.variant=audio --set motion.normalizer=zscore"), "config key 'motion.normalizer'"},
       {"--set trim past every clip", write_then("x", "", train + "--set model.variant=audio --set data.trim_start=100000"), "data.trim_start (100000 frames)"},
+      {"--set unknown precision", write_then("x", "", train + "--set runtime.precision=fp16"), "config key 'runtime.precision': unknown precision 'fp16'; valid: auto, 32"},
       {"--set unknown attention span", write_then("x", "", train + "--set model.variant=audio --set model.audio_dim=0 --set model.attention_span=all"), "config key 'model.attention_span'"},
       // The GENEA corpus: BVH, TSV, metadata.csv, WAV.
       {"BVH truncated", break_file(trn_bvh, ".bvh", [](std::string s) { return s.substr(0, s.rfind('\n', s.size() - s.size() / 3) + 1); }), "frame lines (truncated file?)"},

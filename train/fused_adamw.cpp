@@ -4,7 +4,9 @@
 #include <ATen/Parallel.h>
 
 #include <cmath>
+#include <cstring>
 
+#include "core/model/mixed_linear.h"
 #include "core/util/error.h"
 
 namespace llanim::train {
@@ -29,6 +31,31 @@ __attribute__((target_clones("avx2", "default"))) void adamw_update(T* p, const 
     p[i] = p[i] * decay + neg_step * mi / denom;
     m[i] = mi;
     v[i] = vi;
+  }
+}
+
+// The same for float32 with the new weight's bf16 copy written in the same pass (the copy the
+// bf16-mixed linear layers use, core/model/mixed_linear.h), rounded to nearest even as
+// model::to_bf16 rounds.
+__attribute__((target_clones("avx2", "default"))) void adamw_update_bf16_copy(float* p, const float* g, float* m,
+                                                                             float* v, uint16_t* copy, int64_t n,
+                                                                             Coefficients c) {
+  const float decay = static_cast<float>(c.decay), b1 = static_cast<float>(c.beta1), ob1 = static_cast<float>(1.0 - c.beta1);
+  const float b2 = static_cast<float>(c.beta2), ob2 = static_cast<float>(1.0 - c.beta2);
+  const float sqrt_bc2 = static_cast<float>(c.sqrt_bc2), eps = static_cast<float>(c.eps), neg_step = static_cast<float>(c.neg_step);
+  for (int64_t i = 0; i < n; ++i) {
+    const float gi = g[i];
+    const float mi = m[i] * b1 + gi * ob1;
+    const float vi = v[i] * b2 + gi * gi * ob2;
+    const float denom = std::sqrt(vi) / sqrt_bc2 + eps;
+    const float pi = p[i] * decay + neg_step * mi / denom;
+    p[i] = pi;
+    m[i] = mi;
+    v[i] = vi;
+    uint32_t u;
+    std::memcpy(&u, &pi, sizeof u);
+    const uint32_t rounded = (u + 0x7FFFu + ((u >> 16) & 1u)) >> 16;
+    copy[i] = static_cast<uint16_t>((u & 0x7FFFFFFFu) > 0x7F800000u ? (u >> 16) | 0x40u : rounded);
   }
 }
 
@@ -72,6 +99,22 @@ torch::Tensor FusedAdamW::step(LossClosure closure) {
       if (!options.amsgrad() && fusable(p, grad) && exp_avg.is_contiguous() && exp_avg_sq.is_contiguous()) {
         const Coefficients c{1 - options.lr() * options.weight_decay(), beta1, beta2, std::sqrt(bc2), options.eps(),
                              -step_size};
+        // The update bypasses autograd's version counter; bump it, so that caches keyed by it (the
+        // bf16 copies of mixed_linear.h, the positional keys of inference) see the new weights.
+        p.unsafeGetTensorImpl()->bump_version();
+        const auto copy = p.scalar_type() == torch::kFloat32 ? model::bf16_weights().cached_copy(p) : torch::Tensor();
+        if (copy.defined()) {
+          float* pp = p.data_ptr<float>();
+          const float* pg = grad.data_ptr<float>();
+          float* pm = exp_avg.data_ptr<float>();
+          float* pv = exp_avg_sq.data_ptr<float>();
+          auto* pc = reinterpret_cast<uint16_t*>(copy.data_ptr<at::BFloat16>());
+          at::parallel_for(0, p.numel(), 1 << 15, [&](int64_t b, int64_t e) {
+            adamw_update_bf16_copy(pp + b, pg + b, pm + b, pv + b, pc + b, e - b, c);
+          });
+          model::bf16_weights().mark_current(p);
+          continue;
+        }
         AT_DISPATCH_FLOATING_TYPES(p.scalar_type(), "llanim_fused_adamw", [&] {
           scalar_t* pp = p.data_ptr<scalar_t>();
           const scalar_t* pg = grad.data_ptr<scalar_t>();

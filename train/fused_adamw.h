@@ -8,7 +8,10 @@
 // reading p, g, m, v once. It is a torch::optim::AdamW: same options, param groups and state
 // (AdamWParamState: step, exp_avg, exp_avg_sq), so optimizer checkpoints (torch::save of the
 // optimizer) are interchangeable with LibTorch's. Parameters that are not contiguous float32 or
-// float64 CPU tensors, and amsgrad, take LibTorch's path.
+// float64 CPU tensors, and amsgrad, take LibTorch's path. Under bf16-mixed precision the master
+// weights and both moments stay float32; a weight with a bf16 copy in model::bf16_weights() (the
+// linear layers' operands, core/model/mixed_linear.h) gets the copy written in the same pass, so
+// no separate conversion pass over the weights is needed before the next step.
 #pragma once
 
 #include <torch/torch.h>

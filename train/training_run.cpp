@@ -15,6 +15,7 @@
 #include "core/config/config.h"
 #include "core/model/cpu_runtime.h"
 #include "core/model/gesture_model.h"
+#include "core/model/precision.h"
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
 #include "core/util/duration.h"
@@ -603,6 +604,10 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   const DistributedConfig dist = DistributedConfig::from_config(cfg);
   const torch::Device device = runtime_device(cfg, dist);
   const torch::ScalarType dtype = runtime_dtype(cfg);
+  // runtime.precision: bf16 products with float32 master weights where the processor has them
+  // (core/model/precision.h), for as long as this run trains.
+  const model::PrecisionChoice precision = model::choose_precision(cfg);
+  const model::PrecisionScope precision_scope(device.is_cpu() ? precision.precision : model::Precision::Float32);
   ProcessGroup group(dist, device);
   const bool main_rank = group.is_main();
   if (opt.batch % dist.world_size != 0)
@@ -630,6 +635,7 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
     if (!resume) write_run_start(run_dir, data.trn, sources, cfg);
     log.emplace(run_dir / "train.log");
   }
+  spdlog::info("{}", precision.reason);
 
   torch::manual_seed(opt.seed);
   model::GestureModel net(mcfg);

@@ -3,6 +3,7 @@
 #include "core/model/cross_attention_layer.h"
 
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 
 namespace llanim::model {
 
@@ -27,14 +28,14 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
   if (cached.defined()) {
     kv_mem = cached;
   } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = kv_net(mem);
+    kv_mem = mixed_linear(mem, kv_net);
   }
-  const auto kv = join_memory(kv_mem, kv_net(c));   // (B, K, 2 hd)
+  const auto kv = join_memory(kv_mem, mixed_linear(c, kv_net));   // (B, K, 2 hd)
   if (kv_out) *kv_out = kv;
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
-  const auto attn = relative_attention(q_net(h), kv, r_cache_.get(r_net, r_emb, inference), r_w_bias, r_r_bias, mask,
+  const auto attn = relative_attention(mixed_linear(h, q_net), kv, r_cache_.get(r_net, r_emb, inference), r_w_bias, r_r_bias, mask,
                                        dropatt_, is_training());
-  return layer_norm(dropout_add(h, o_net(attn), dropout_, is_training()));
+  return layer_norm(dropout_add(h, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 
 CrossAttentionLayerImpl::CrossAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner,

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <limits>
 
+#include "core/model/mixed_linear.h"
 #include "core/util/error.h"
 
 namespace llanim::model {
@@ -80,12 +81,12 @@ FeatureFusionImpl::FeatureFusionImpl(const ModelConfig& cfg)
 
 torch::Tensor FeatureFusionImpl::forward(const torch::Tensor& audio, const torch::Tensor& text,
                                          const torch::Tensor& speaker, const torch::Tensor& clip_ids) {
-  if (variant_ == Variant::Audio) return audio_projection(torch::cat({audio, speaker}, -1));
-  if (variant_ == Variant::Text) return text_projection(torch::cat({text, speaker}, -1));
-  if (variant_ == Variant::Concat) return joint_projection(torch::cat({audio, text, speaker}, -1));
+  if (variant_ == Variant::Audio) return mixed_linear(torch::cat({audio, speaker}, -1), audio_projection);
+  if (variant_ == Variant::Text) return mixed_linear(torch::cat({text, speaker}, -1), text_projection);
+  if (variant_ == Variant::Concat) return mixed_linear(torch::cat({audio, text, speaker}, -1), joint_projection);
   // cross: one attention head, audio as query, text as key and value.
-  const auto xa = audio_projection(torch::cat({audio, speaker}, -1));   // (B, W, d)
-  const auto xt = text_projection(torch::cat({text, speaker}, -1));     // (B, W, d)
+  const auto xa = mixed_linear(torch::cat({audio, speaker}, -1), audio_projection);   // (B, W, d)
+  const auto xt = mixed_linear(torch::cat({text, speaker}, -1), text_projection);     // (B, W, d)
   if (axis_ == ModelConfig::FusionAxis::Feature) {
     const int64_t B = xa.size(0), W = xa.size(1);
     return FeatureAxisAttention::apply(xa.reshape({B * W, d_model_}), xt.reshape({B * W, d_model_}),

@@ -3,6 +3,7 @@
 #include "core/model/feed_forward.h"
 
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 
 namespace llanim::model {
 
@@ -14,8 +15,8 @@ PositionwiseFeedForwardImpl::PositionwiseFeedForwardImpl(int64_t d_model, int64_
 }
 
 torch::Tensor PositionwiseFeedForwardImpl::forward(const torch::Tensor& x) {
-  const auto hidden = relu_dropout(linear1(x), dropout_, is_training());
-  return layer_norm(dropout_add(x, linear2(hidden), dropout_, is_training()));
+  const auto hidden = relu_dropout(mixed_linear(x, linear1), dropout_, is_training());
+  return layer_norm(dropout_add(x, mixed_linear(hidden, linear2), dropout_, is_training()));
 }
 
 }  // namespace llanim::model

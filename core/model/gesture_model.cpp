@@ -2,6 +2,7 @@
 // and the FLOP count used by the benchmarks.
 #include "core/model/gesture_model.h"
 
+#include "core/model/mixed_linear.h"
 #include "core/model/thread_governor.h"
 #include "core/util/error.h"
 
@@ -54,7 +55,7 @@ SegmentOutput GestureModelImpl::forward(const SpeakerInputs& main, const Speaker
   const auto x_main = embed(main, clip_ids, "main agent");
   const auto x_inter = cfg_.n_cross_layers > 0 ? embed(interlocutor, clip_ids, "interlocutor") : torch::Tensor();
   auto out = transformer(x_main, x_inter, clip_ids, memory);
-  return {head(out.hidden) * output_mask + output_hold, std::move(out.memory)};
+  return {mixed_linear(out.hidden, head) * output_mask + output_hold, std::move(out.memory)};
 }
 
 double GestureModelImpl::flops_per_frame(bool training, int64_t batch) const {

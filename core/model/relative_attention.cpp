@@ -6,6 +6,7 @@
 
 #include "core/model/attention_kernel.h"
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 #include "core/util/error.h"
 
 namespace llanim::model {
@@ -83,12 +84,12 @@ torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv
 torch::Tensor PositionalKeyCache::get(torch::nn::Linear& r_net, const torch::Tensor& r_emb, bool inference) {
   if (!inference) {
     value_ = torch::Tensor();
-    return r_net(r_emb);
+    return mixed_linear(r_emb, r_net);
   }
   const auto& w = r_net->weight;
   if (!value_.defined() || table_ != r_emb.data_ptr() || rows_ != r_emb.size(0) || weight_ != w.data_ptr() ||
       version_ != static_cast<int64_t>(w._version())) {
-    value_ = r_net(r_emb);
+    value_ = mixed_linear(r_emb, r_net);
     table_ = r_emb.data_ptr();
     rows_ = r_emb.size(0);
     weight_ = w.data_ptr();
@@ -114,12 +115,12 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   const int64_t hd = n_head_ * d_head_;
   // One product for q, k and v of the current frames; the memory (detached) only needs k and v,
   // from the same weights (rows hd .. 3 hd of qkv_net), with no gradient towards its input.
-  const auto qkv = qkv_net(w);                                         // (B, Q, 3 hd)
+  const auto qkv = mixed_linear(w, qkv_net);                                         // (B, Q, 3 hd)
   torch::Tensor kv_mem;
   if (cached.defined()) {
     kv_mem = cached;
   } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = torch::nn::functional::linear(mem, qkv_net->weight.narrow(0, hd, 2 * hd));
+    kv_mem = mixed_linear(mem, qkv_net->weight.narrow(0, hd, 2 * hd));
   }
   const auto kv = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));      // (B, K, 2 hd)
   if (kv_out) *kv_out = kv;
@@ -127,7 +128,7 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   const auto r_head = r_cache_.get(r_net, r_emb, inference);            // (K + 1, hd)
   const auto attn = relative_attention(qkv.narrow(2, 0, hd), kv, r_head, r_w_bias, r_r_bias, mask, dropatt_,
                                        is_training());
-  return layer_norm(dropout_add(w, o_net(attn), dropout_, is_training()));
+  return layer_norm(dropout_add(w, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 
 }  // namespace llanim::model

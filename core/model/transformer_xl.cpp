@@ -2,6 +2,7 @@
 #include "core/model/transformer_xl.h"
 
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 #include "core/model/positional_embedding.h"
 #include "core/model/relative_attention.h"
 #include "core/util/error.h"
@@ -96,7 +97,7 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
       inputs.push_back(mixed ? enc_out : stream);
       auto& layer = *cross_layers[c]->as<CrossAttentionLayer>();
       if (mixed && inference) {
-        const auto kv_enc = layer.attention->kv_net(enc_out);
+        const auto kv_enc = mixed_linear(enc_out, layer.attention->kv_net);
         const auto cached = cache_of(l);
         kvs[l] = cached.defined() ? torch::cat({cached, kv_enc}, 1) : (M > 0 ? torch::Tensor() : kv_enc);
       }

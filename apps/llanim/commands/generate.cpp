@@ -10,6 +10,7 @@ namespace {
 struct GenerateArgs {
   std::string run, checkpoint = "best", data, split = "tst", out;
   int64_t batch = 16;
+  std::vector<std::string> overrides;
   bool quiet = false;
 };
 
@@ -23,6 +24,8 @@ Registrar reg("generate", "Generate BVH motion for a split with a trained run", 
   sub.add_option("--split", args->split, "trn, val or tst")->capture_default_str();
   sub.add_option("--out", args->out, "output directory for <prefix>_main-agent.bvh files")->required();
   sub.add_option("--batch", args->batch, "clips generated together")->capture_default_str();
+  sub.add_option("--set", args->overrides, "override a key of the run's config, e.g. --set runtime.precision=32")
+      ->type_name("KEY=VALUE");
   sub.add_flag("--quiet", args->quiet, "no progress lines");
   sub.callback([args] {
     infer::GenerateRequest req;
@@ -32,6 +35,7 @@ Registrar reg("generate", "Generate BVH motion for a split with a trained run", 
     req.split = args->split;
     req.out_dir = args->out;
     req.batch_clips = args->batch;
+    req.overrides = args->overrides;
     req.progress = !args->quiet;
     const auto r = infer::generate(req);
     std::printf("generate: %s -> %s\n", r.summary().c_str(), req.out_dir.string().c_str());
