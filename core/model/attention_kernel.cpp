@@ -24,7 +24,9 @@
 #include <limits>
 #include <vector>
 
+#include "core/model/bf16_gemm.h"
 #include "core/model/dropout.h"
+#include "core/model/precision.h"
 #include "core/util/error.h"
 
 // Floating-point exceptions are never enabled here; without this GCC keeps the selects and
@@ -377,6 +379,169 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
   return g;
 }
 
+// ---- bf16 products (runtime.precision bf16-mixed, precision.h) -----------------------------
+// The same computation on float32 inputs with every product taking bf16 operands and
+// accumulating in float32 (bf16_gemm.h): keys, values and positional keys are rounded once per
+// call (packed (B, K, H, D) and (R, H, D) copies), the biased queries, probabilities, output
+// gradients and score gradients per task in cache. Scores, the softmax, its backward, the
+// dropout and every gradient stay float32.
+using bf16 = at::BFloat16;
+
+// k, v (B, K, H, D) and r (R, H, D) as packed bf16 copies.
+struct Bf16Keys {
+  torch::Tensor k, v, r;
+};
+Bf16Keys bf16_keys(const ForwardArgs& a) {
+  return {to_bf16(a.k), to_bf16(a.v), to_bf16(a.r)};
+}
+
+void biased_queries_bf16(const float* q, int64_t sq, const float* u, const float* w, float scale, int64_t Q, int64_t D,
+                         bf16* qa, bf16* qb) {
+  float* fa = scratch<float>(5, Q * D);
+  float* fb = scratch<float>(6, Q * D);
+  biased_queries(q, sq, u, w, scale, Q, D, fa, fb);
+  to_bf16(fa, qa, Q * D);
+  to_bf16(fb, qb, Q * D);
+}
+
+torch::Tensor forward_bf16(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
+  const auto [B, Q, K, H, D, R] = s;
+  const int64_t HD = H * D;
+  auto out = torch::empty({B, Q, H, D}, a.q.options());
+  const Bf16Keys kb = bf16_keys(a);
+  const float* q = a.q.data_ptr<float>();
+  const bf16* k = kb.k.data_ptr<bf16>();
+  const bf16* v = kb.v.data_ptr<bf16>();
+  const bf16* r = kb.r.data_ptr<bf16>();
+  const float* rw = a.rw.data_ptr<float>();
+  const float* rr = a.rr.data_ptr<float>();
+  const float* bias = a.bias.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  float* p_all = P.defined() ? P.data_ptr<float>() : nullptr;
+  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1);
+  const float scale = static_cast<float>(a.scale);
+  const bool drop = a.dropatt > 0.0;
+  at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
+    bf16* qa = scratch<bf16>(0, Q * D);
+    bf16* qb = scratch<bf16>(1, Q * D);
+    bf16* pb = scratch<bf16>(2, Q * K);
+    float* raw = scratch<float>(2, Q * R);
+    float* local = p_all ? nullptr : scratch<float>(3, Q * K);
+    float* dropped = drop ? scratch<float>(4, Q * K) : nullptr;
+    for (int64_t t = begin; t < end; ++t) {
+      const int64_t b = t / H, h = t % H;
+      biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+      float* p = p_all ? p_all + t * Q * K : local;
+      gemm_bf16(false, true, Q, K, D, 1.0f, qa, D, k + b * K * HD + h * D, HD, 0.0f, p, K);
+      gemm_bf16(false, true, Q, R, D, 1.0f, qb, D, r + h * D, HD, 0.0f, raw, R);
+      const float* shifted = raw + (Q - 1);
+      for (int64_t i = 0; i < Q; ++i) softmax_row<float>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
+      const float* pv = p;
+      if (drop) {
+        for (int64_t i = 0; i < Q; ++i)
+          drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+        pv = dropped;
+      }
+      to_bf16(pv, pb, Q * K);
+      gemm_bf16(false, false, Q, D, K, 1.0f, pb, K, v + b * K * HD + h * D, HD, 0.0f, o + b * Q * HD + h * D, HD);
+    }
+  });
+  return out;
+}
+
+Grads backward_bf16(const ForwardArgs& a, const Shapes& s, const torch::Tensor& P, const torch::Tensor& dout_in) {
+  const auto [B, Q, K, H, D, R] = s;
+  const auto dout = dout_in.contiguous();
+  const auto opts = a.q.options();
+  Grads g{torch::empty({B, Q, H, D}, opts), torch::empty({B, K, H, D}, opts), torch::empty({B, K, H, D}, opts),
+          torch::empty({R, H, D}, opts), torch::empty({H, D}, opts), torch::empty({H, D}, opts)};
+  const Bf16Keys kb = bf16_keys(a);
+  const float* q = a.q.data_ptr<float>();
+  const bf16* k = kb.k.data_ptr<bf16>();
+  const bf16* v = kb.v.data_ptr<bf16>();
+  const bf16* r = kb.r.data_ptr<bf16>();
+  const float* rw = a.rw.data_ptr<float>();
+  const float* rr = a.rr.data_ptr<float>();
+  const float* p_all = P.data_ptr<float>();
+  const float* dO = dout.data_ptr<float>();
+  float* dq = g.dq.data_ptr<float>();
+  float* dk = g.dk.data_ptr<float>();
+  float* dv = g.dv.data_ptr<float>();
+  float* dr = g.dr.data_ptr<float>();
+  float* drw = g.drw.data_ptr<float>();
+  float* drr = g.drr.data_ptr<float>();
+  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1);
+  const int64_t HD = H * D, off = Q - 1;
+  const float scale = static_cast<float>(a.scale);
+  const bool drop = a.dropatt > 0.0;
+  const float keep_scale = static_cast<float>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
+  at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
+    bf16* qa = scratch<bf16>(0, Q * D);
+    bf16* qb = scratch<bf16>(1, Q * D);
+    bf16* pb = scratch<bf16>(2, Q * K);
+    bf16* dob = scratch<bf16>(3, Q * D);
+    bf16* drawb = scratch<bf16>(4, Q * R);
+    float* dP = scratch<float>(3, Q * K);
+    float* dropped = drop ? scratch<float>(4, Q * K) : nullptr;
+    float* dqa = scratch<float>(7, Q * D);
+    float* dqb = scratch<float>(2, Q * D);
+    float* su = scratch<float>(0, 2 * D);
+    float* sw = su + D;
+    for (int64_t h = begin; h < end; ++h) {
+      std::fill(su, su + 2 * D, 0.0f);
+      for (int64_t b = 0; b < B; ++b) {
+        const int64_t t = b * H + h;
+        const float* p = p_all + t * Q * K;
+        const float* dO_bh = dO + b * Q * HD + h * D;
+        const bf16* k_bh = k + b * K * HD + h * D;
+        const bf16* v_bh = v + b * K * HD + h * D;
+        const float* pv = p;
+        if (drop) {
+          for (int64_t i = 0; i < Q; ++i)
+            drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+          pv = dropped;
+        }
+        to_bf16_rows(dO_bh, HD, Q, D, dob);
+        to_bf16(pv, pb, Q * K);
+        gemm_bf16(false, true, Q, K, D, 1.0f, dob, D, v_bh, HD, 0.0f, dP, K);
+        gemm_bf16(true, false, K, D, Q, 1.0f, pb, K, dob, D, 0.0f, dv + b * K * HD + h * D, HD);
+        if (drop) {
+          for (int64_t i = 0; i < Q; ++i)
+            for (int64_t j = 0; j < K; ++j)
+              dP[i * K + j] = dropout_keeps(a.seed, static_cast<uint64_t>((t * Q + i) * K + j), a.dropatt)
+                                  ? dP[i * K + j] * keep_scale
+                                  : 0.0f;
+        }
+        for (int64_t i = 0; i < Q; ++i) softmax_backward_row<float>(p + i * K, dP + i * K, K);
+        biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+        // dS in bf16, written straight into the shifted positional layout (offset Q - 1, zeros
+        // around it), whose (Q x K) block at that offset is dS itself.
+        std::fill(drawb, drawb + off, bf16(0.0f));
+        to_bf16(dP, drawb + off, Q * K);
+        std::fill(drawb + off + Q * K, drawb + Q * R, bf16(0.0f));
+        const bf16* dsb = drawb + off;
+        gemm_bf16(false, false, Q, D, K, 1.0f, dsb, K, k_bh, HD, 0.0f, dqa, D);
+        gemm_bf16(true, false, K, D, Q, 1.0f, dsb, K, qa, D, 0.0f, dk + b * K * HD + h * D, HD);
+        gemm_bf16(false, false, Q, D, R, 1.0f, drawb, R, r + h * D, HD, 0.0f, dqb, D);
+        gemm_bf16(true, false, R, D, Q, 1.0f, drawb, R, qb, D, b == 0 ? 0.0f : 1.0f, dr + h * D, HD);
+        float* dq_bh = dq + b * Q * HD + h * D;
+        for (int64_t i = 0; i < Q; ++i)
+          for (int64_t d = 0; d < D; ++d) {
+            const float x = dqa[i * D + d], y = dqb[i * D + d];
+            dq_bh[i * HD + d] = scale * (x + y);
+            su[d] += x;
+            sw[d] += y;
+          }
+      }
+      for (int64_t d = 0; d < D; ++d) {
+        drw[h * D + d] = scale * su[d];
+        drr[h * D + d] = scale * sw[d];
+      }
+    }
+  });
+  return g;
+}
+
 using torch::autograd::AutogradContext;
 using torch::autograd::tensor_list;
 
@@ -389,7 +554,11 @@ ForwardArgs prepare(const torch::Tensor& q, const torch::Tensor& k, const torch:
           m, bias, scale, dropatt, seed};
 }
 
-torch::Tensor run_forward(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
+// bf16 products for float32 inputs under runtime.precision bf16-mixed (precision.h).
+bool use_bf16(const torch::Tensor& q) { return q.scalar_type() == torch::kFloat32 && bf16_products(); }
+
+torch::Tensor run_forward(const ForwardArgs& a, const Shapes& s, torch::Tensor& P, bool bf16_products) {
+  if (bf16_products) return forward_bf16(a, s, P);
   return a.q.scalar_type() == torch::kFloat32 ? forward_impl<float>(a, s, P) : forward_impl<double>(a, s, P);
 }
 
@@ -401,7 +570,9 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
     const Shapes s = check_inputs(q, k, v, r, rw, rr, mask);
     ForwardArgs a = prepare(q, k, v, r, rw, rr, mask, scale, dropatt, static_cast<uint64_t>(seed));
     torch::Tensor P = torch::empty({s.B, s.H, s.Q, s.K}, q.options());
-    auto out = run_forward(a, s, P);
+    const bool bf16 = use_bf16(q);
+    auto out = run_forward(a, s, P, bf16);
+    ctx->saved_data["bf16"] = bf16;
     ctx->save_for_backward({a.q, a.k, a.v, a.r, a.rw, a.rr});
     ctx->saved_data["mask"] = a.mask;
     ctx->saved_data["P"] = P;
@@ -417,8 +588,9 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
                   ctx->saved_data["dropatt"].toDouble(), static_cast<uint64_t>(ctx->saved_data["seed"].toInt())};
     const Shapes s = check_inputs(a.q, a.k, a.v, a.r, a.rw, a.rr, a.mask);
     const auto P = ctx->saved_data["P"].toTensor();
-    const Grads g = a.q.scalar_type() == torch::kFloat32 ? backward_impl<float>(a, s, P, grads[0])
-                                                         : backward_impl<double>(a, s, P, grads[0]);
+    const Grads g = ctx->saved_data["bf16"].toBool()      ? backward_bf16(a, s, P, grads[0])
+                    : a.q.scalar_type() == torch::kFloat32 ? backward_impl<float>(a, s, P, grads[0])
+                                                           : backward_impl<double>(a, s, P, grads[0]);
     return {g.dq, g.dk, g.dv, g.dr, g.drw, g.drr, torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
   }
 };
@@ -427,7 +599,10 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
 
 bool attention_blas_available() { return blas_gemm<float>() != nullptr && blas_gemm<double>() != nullptr; }
 
-const char* attention_gemm_library() { return onednn_sgemm() ? "oneDNN (dnnl_sgemm)" : blas_gemm<float>() ? "OpenBLAS" : "LibTorch"; }
+const char* attention_gemm_library() {
+  if (bf16_products()) return "oneDNN (dnnl_gemm_bf16bf16f32)";
+  return onednn_sgemm() ? "oneDNN (dnnl_sgemm)" : blas_gemm<float>() ? "OpenBLAS" : "LibTorch";
+}
 
 torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                        const torch::Tensor& r, const torch::Tensor& r_w_bias,
@@ -449,7 +624,7 @@ torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tens
   torch::NoGradGuard no_grad;
   const ForwardArgs a = prepare(q, k, v, r, r_w_bias, r_r_bias, mask, scale, rate, seed);
   torch::Tensor none;
-  return run_forward(a, s, none);
+  return run_forward(a, s, none, use_bf16(q));
 }
 
 }  // namespace llanim::model

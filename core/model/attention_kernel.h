@@ -19,7 +19,9 @@ namespace llanim::model {
 // -> (B, Q, H, D) contiguous: sum_j p_ij v_j with
 //    p_i = softmax_j(scale * ((q_i + r_w_bias) . k_j + (q_i + r_r_bias) . r_{d(i, j)})) over the
 //    allowed keys, d(i, j) = K - Q + i - j; with dropatt > 0 in training the probabilities are
-//    dropped (counter-based, see dropout.h) and rescaled. float32 or float64, CPU.
+//    dropped (counter-based, see dropout.h) and rescaled. float32 or float64, CPU. Under
+//    runtime.precision bf16-mixed (precision.h) the products of float32 inputs take bf16 operands
+//    and accumulate in float32; scores, softmax, output and gradients stay float32.
 // Differentiable in q, k, v, r, r_w_bias and r_r_bias. Inner dims (H, D) must be packed
 // (stride(-1) == 1, stride(-2) == D); time and batch strides are free (views of fused
 // projections pass without copies); other layouts are copied.
@@ -31,7 +33,8 @@ torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tens
 // Whether the BLAS routines (sgemm_/dgemm_ of the libblas LibTorch loaded) were found; without
 // them the kernel falls back to LibTorch matrix products (slower, same results).
 bool attention_blas_available();
-// Which library runs the float32 products: "oneDNN (dnnl_sgemm)", "OpenBLAS" or "LibTorch".
+// Which library runs the float32 products: "oneDNN (dnnl_sgemm)", "OpenBLAS" or "LibTorch"; under
+// bf16-mixed "oneDNN (dnnl_gemm_bf16bf16f32)".
 const char* attention_gemm_library();
 
 }  // namespace llanim::model
