@@ -235,7 +235,10 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
                        {"window", embedder.window()},
                        {"window_overlap", options.embed.window_overlap},
                        {"strip_punctuation", options.embed.strip_punctuation},
-                       {"dtype", "float16"}};
+                       {"dtype", "float16"},
+                       // the Llama's products (runtime.precision); not part of the key, so a cache
+                       // serves machines of either precision (their features agree, docs/performance.md)
+                       {"precision", model->bf16() ? "bf16-mixed" : "32"}};
   // Drop entries of tracks that are no longer in the corpus.
   {
     json kept = json::object();

@@ -7,6 +7,8 @@
 #include <cmath>
 
 #include "core/config/config.h"
+#include "core/model/bf16_gemm.h"
+#include "core/model/precision.h"
 #include "core/model/thread_governor.h"
 #include "core/util/error.h"
 
@@ -17,13 +19,15 @@ LlamaOptions LlamaOptions::from_config(const config::Config& cfg) {
   o.resident_mb = cfg.get_int("llm.resident_mb");
   o.chunk_rows = cfg.get_int("llm.chunk_tokens");
   if (o.chunk_rows <= 0) fail_config("llm.chunk_tokens", "must be positive, got " + std::to_string(o.chunk_rows));
+  o.bf16 = model::choose_precision(cfg).precision == model::Precision::BF16Mixed;
   return o;
 }
 
 LlamaModel::LlamaModel(std::shared_ptr<LlamaWeights> checkpoint, LlamaOptions options)
     : ckpt_(std::move(checkpoint)), options_(options) {
-  const double fp32_mb = static_cast<double>(config().parameters()) * 4.0 / (1024.0 * 1024.0);
-  resident_ = fp32_mb <= static_cast<double>(options_.resident_mb);
+  const double bytes = options_.bf16 ? 2.0 : 4.0;
+  const double mb = static_cast<double>(config().parameters()) * bytes / (1024.0 * 1024.0);
+  resident_ = mb <= static_cast<double>(options_.resident_mb);
 }
 
 std::shared_ptr<LlamaModel> LlamaModel::open(const fs::path& path, LlamaOptions options) {
@@ -33,14 +37,17 @@ std::shared_ptr<LlamaModel> LlamaModel::open(const fs::path& path, LlamaOptions 
 LlamaModel::LayerWeights LlamaModel::load_layer(int64_t l) const {
   const auto t0 = std::chrono::steady_clock::now();
   const LlamaWeights& c = *ckpt_;
-  auto g = [&](const char* s) {
+  auto norm = [&](const char* s) {
     torch::Tensor t = c.get(layer_tensor(l, s));
-    // Resident weights must not stay views of the mapping (its pages would count twice).
+    // Resident float32 weights must not stay views of the mapping (its pages would count twice).
     return resident_ && c.entry(layer_tensor(l, s)).type == StoredType::F32 ? t.clone() : t;
   };
+  // In bf16 a bf16 checkpoint's projections stay views of the mapping: resident, its pages are the
+  // weights (nothing is converted or copied).
+  auto g = [&](const char* s) { return options_.bf16 ? c.get_bf16(layer_tensor(l, s)) : norm(s); };
   LayerWeights w;
-  w.attn_norm = g("input_layernorm.weight");
-  w.ffn_norm = g("post_attention_layernorm.weight");
+  w.attn_norm = norm("input_layernorm.weight");
+  w.ffn_norm = norm("post_attention_layernorm.weight");
   w.wq = g("self_attn.q_proj.weight");
   w.wk = g("self_attn.k_proj.weight");
   w.wv = g("self_attn.v_proj.weight");
@@ -80,6 +87,27 @@ const LlamaModel::LayerWeights& LlamaModel::layer_weights(int64_t l, LayerWeight
 torch::Tensor LlamaModel::final_norm_weight() const { return ckpt_->get("model.norm.weight"); }
 
 namespace {
+
+// out (n, rows of w) = beta out + x w^T: x (n, in) float32, w (out, in) float32 or bf16; with a bf16
+// weight x is rounded to bf16 and the product accumulates in float32 (bf16_gemm.h). `out` is a
+// contiguous row block.
+void project(torch::Tensor& out, const torch::Tensor& x, const torch::Tensor& w, float beta = 0.0f) {
+  if (w.scalar_type() != torch::kBFloat16) {
+    if (beta == 0.0f) torch::mm_out(out, x, w.t());
+    else out.addmm_(x, w.t(), beta);
+    return;
+  }
+  const int64_t n = x.size(0), in = x.size(1), rows = w.size(0);
+  const auto xb = model::to_bf16(x);
+  model::gemm_bf16(false, true, n, rows, in, 1.0f, xb.data_ptr<at::BFloat16>(), in, w.data_ptr<at::BFloat16>(),
+                   w.stride(0), beta, out.data_ptr<float>(), out.stride(0));
+}
+
+torch::Tensor project(const torch::Tensor& x, const torch::Tensor& w) {
+  auto out = torch::empty({x.size(0), w.size(0)}, x.options().dtype(torch::kFloat32));
+  project(out, x, w);
+  return out;
+}
 
 // x: (N, D); w: (D,). Hugging Face LlamaRMSNorm in float32.
 torch::Tensor rms_norm(const torch::Tensor& x, const torch::Tensor& w, double eps) {
@@ -151,9 +179,9 @@ std::vector<torch::Tensor> LlamaModel::hidden_states(const std::vector<std::vect
       const int64_t n = std::min(chunk, N - r);
       const auto h = rms_norm(x.narrow(0, r, n), w.attn_norm, c.rms_eps);
       auto qr = qa.narrow(0, r, n), kr = ka.narrow(0, r, n), vr = va.narrow(0, r, n);
-      torch::mm_out(qr, h, w.wq.t());
-      torch::mm_out(kr, h, w.wk.t());
-      torch::mm_out(vr, h, w.wv.t());
+      project(qr, h, w.wq);
+      project(kr, h, w.wk);
+      project(vr, h, w.wv);
     }
     torch::Tensor attn = torch::empty({N, Q}, torch::kFloat32);
     for (size_t s = 0; s + 1 < offsets.size(); ++s) {
@@ -182,12 +210,12 @@ std::vector<torch::Tensor> LlamaModel::hidden_states(const std::vector<std::vect
     for (int64_t r = 0; r < N; r += chunk) {
       const int64_t n = std::min(chunk, N - r);
       auto xr = x.narrow(0, r, n);
-      xr.addmm_(attn.narrow(0, r, n), w.wo.t());
+      project(xr, attn.narrow(0, r, n), w.wo, 1.0f);
       // SwiGLU feed-forward: down(silu(gate(h)) * up(h)).
       const auto h = rms_norm(xr, w.ffn_norm, c.rms_eps);
-      auto a = torch::mm(h, w.w_gate.t());
-      torch::silu_(a).mul_(torch::mm(h, w.w_up.t()));
-      xr.addmm_(a, w.w_down.t());
+      auto a = project(h, w.w_gate);
+      torch::silu_(a).mul_(project(h, w.w_up));
+      project(xr, a, w.w_down, 1.0f);
     }
     timing_.compute_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!resident_) {

@@ -1,12 +1,16 @@
-// The Llama-2 forward pass in LibTorch (fp32 compute on CPU) over any LlamaWeights: RMSNorm,
-// grouped-query attention with rotate-half RoPE (rope theta and rms eps from the checkpoint),
-// SwiGLU feed-forward, tied or separate classifier.
+// The Llama-2 forward pass in LibTorch on CPU over any LlamaWeights: RMSNorm, grouped-query
+// attention with rotate-half RoPE (rope theta and rms eps from the checkpoint), SwiGLU
+// feed-forward, tied or separate classifier. The residual stream, norms, RoPE, attention scores
+// and softmax are float32; the seven projections of each layer run in the model's precision
+// (runtime.precision, core/model/precision.h): float32 weights, or bf16 weights (a bf16
+// checkpoint's bytes as stored, no conversion) with bf16 activations and float32 sums
+// (core/model/bf16_gemm.h).
 //
-// Big models are evaluated layer by layer: when the float32 weights exceed `resident_mb`, each
-// call reads one layer (converted to float32), pushes every sequence of the batch through it,
-// drops it (and tells the OS to drop its mapped pages), and moves on, so peak memory is about
-// one layer of weights plus the activations of the batch. Small models keep their converted
-// weights for the model's lifetime.
+// Big models are evaluated layer by layer: when the weights in the compute precision (4 or 2
+// bytes a parameter) exceed `resident_mb`, each call reads one layer, pushes every sequence of
+// the batch through it, drops it (and tells the OS to drop its mapped pages), and moves on, so
+// peak memory is about one layer of weights plus the activations of the batch. Smaller models
+// keep their weights for the model's lifetime (in bf16, a bf16 checkpoint's mapped pages).
 #pragma once
 
 #include <cstdint>
@@ -25,9 +29,10 @@ class Config;
 namespace llanim::llm {
 
 struct LlamaOptions {
-  int64_t resident_mb = 4096;  // llm.resident_mb: keep float32 weights when they fit in this
+  int64_t resident_mb = 4096;  // llm.resident_mb: keep the weights (in the compute precision) when they fit in this
   int64_t chunk_rows = 2048;   // llm.chunk_tokens: tokens per matrix-product chunk (bounds activations)
   int64_t attention_block = 256;  // query rows per attention block (bounds the score matrix)
+  bool bf16 = false;           // runtime.precision resolved to bf16-mixed: bf16 weights and products
   static LlamaOptions from_config(const config::Config& cfg);
 };
 
@@ -39,6 +44,7 @@ class LlamaModel {
   const LlamaConfig& config() const { return ckpt_->config(); }
   const LlamaWeights& checkpoint() const { return *ckpt_; }
   bool resident() const { return resident_; }
+  bool bf16() const { return options_.bf16; }
 
   // Hidden states of a batch of token sequences (ids include BOS where wanted; positions start
   // at 0 in every sequence): one (T_i, dim) float32 tensor per sequence. `layer` follows
@@ -58,7 +64,7 @@ class LlamaModel {
   std::vector<int64_t> generate_greedy(const std::vector<int64_t>& prompt, int64_t steps, int64_t stop_id = -1) const;
 
  private:
-  struct LayerWeights {  // float32; q/k rows in the rotate-half order
+  struct LayerWeights {  // norms float32, projections float32 or bf16 (options_.bf16); q/k rows in the rotate-half order
     torch::Tensor attn_norm, wq, wk, wv, wo, ffn_norm, w_gate, w_up, w_down;
   };
   LayerWeights load_layer(int64_t l) const;

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/model/bf16_gemm.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 
@@ -248,6 +249,16 @@ torch::Tensor LlamaWeights::get(const std::string& name) const {
   const TensorEntry& e = entry(name);
   torch::Tensor t = e.type == StoredType::BF16 ? bf16_to_f32(e.file->data() + e.offset, e.shape) : stored_view(e);
   if (t.scalar_type() != torch::kFloat32) t = t.to(torch::kFloat32);
+  if (e.rope_permute_heads > 0) t = interleaved_to_half(t, e.rope_permute_heads);
+  return t;
+}
+
+torch::Tensor LlamaWeights::get_bf16(const std::string& name) const {
+  const TensorEntry& e = entry(name);
+  if (e.type != StoredType::BF16) return model::to_bf16(get(name));
+  const uint8_t* p = e.file->data() + e.offset;
+  torch::Tensor t = stored_view(e);
+  if (reinterpret_cast<uintptr_t>(p) % 2 != 0) t = t.clone();
   if (e.rope_permute_heads > 0) t = interleaved_to_half(t, e.rope_permute_heads);
   return t;
 }

@@ -101,6 +101,10 @@ class LlamaWeights {
   // The weight as float32. For aligned F32 storage this is a zero-copy view of the read-only
   // mapping: never write into it.
   torch::Tensor get(const std::string& name) const;
+  // The weight as bfloat16 (runtime.precision bf16-mixed): for BF16 storage a zero-copy view of
+  // the read-only mapping (never write into it) unless its rows need the RoPE permutation or its
+  // bytes are unaligned; other stored types are converted (rounded to nearest even).
+  torch::Tensor get_bf16(const std::string& name) const;
   // Rows `ids` (int64, any shape) of a 2-D weight, as float32 (ids.sizes() + [cols]).
   torch::Tensor rows(const std::string& name, const torch::Tensor& ids) const;
   // Lets the OS drop the mapped pages of a tensor (layer-by-layer evaluation of big models).
