@@ -4,9 +4,12 @@ PyTorch cross-attentive Transformer-XL of the LLAnimation shape trained with Ada
 way the public Transformer-XL code does it (relative attention with einsum and a padded relative
 shift, the memory concatenated to each layer's input, nn.LayerNorm, nn.Linear). Prints training
 frames/s and the GEMM roofline measured in the same process, so that the C++ trainer can be
-compared with it on the same machine, minutes apart.
+compared with it on the same machine, minutes apart (`llanim bench train --python-reference
+/usr/bin/python3` runs it in the same run). `--precision bf16` is PyTorch's mixed precision on the
+CPU: the forward pass and the loss under torch.autocast("cpu", dtype=torch.bfloat16), float32
+weights and AdamW, the GEMM rate then that of bf16 products.
 
-    /usr/bin/python3 scripts/python_reference_train.py [--batch 4] [--steps 5] [--threads 2]
+    /usr/bin/python3 scripts/python_reference_train.py [--batch 4] [--steps 5] [--threads 2] [--precision 32|bf16]
 
 Needs Debian's python3-torch (apt-get install python3-torch), hence /usr/bin/python3 rather than
 whatever python3 comes first on the PATH; nothing else.
@@ -109,8 +112,8 @@ class CrossTransformerXL(nn.Module):
         return self.head(x), new_mems, new_inter
 
 
-def gemm_gflops(threads):
-    a, b = torch.randn(720, 1024), torch.randn(1024, 4096)
+def gemm_gflops(threads, dtype=torch.float32):
+    a, b = torch.randn(720, 1024, dtype=dtype), torch.randn(1024, 4096, dtype=dtype)
     torch.mm(a, b)
     best = 1e9
     for _ in range(5):
@@ -127,7 +130,10 @@ def main():
     ap.add_argument("--warmup", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--pose-dim", type=int, default=498)
+    ap.add_argument("--precision", choices=["32", "bf16"], default="32")
     args = ap.parse_args()
+    bf16 = args.precision == "bf16"
+    gemm_dtype = torch.bfloat16 if bf16 else torch.float32
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
     B, W, T = args.batch, 90, 4096
@@ -137,23 +143,25 @@ def main():
     spk, ispk = torch.randint(0, 17, (B, W)), torch.randint(0, 17, (B, W))
     target = torch.randn(B, W, args.pose_dim)
     mems, inter_mem = [None] * 8, None
-    times, rates = [], [gemm_gflops(args.threads)]
+    times, rates = [], [gemm_gflops(args.threads, gemm_dtype)]
     for s in range(args.warmup + args.steps):
         t = time.perf_counter()
-        out, mems, inter_mem = model(text, inter, spk, ispk, mems, inter_mem)
-        loss = F.l1_loss(out, target)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            out, mems, inter_mem = model(text, inter, spk, ispk, mems, inter_mem)
+            loss = F.l1_loss(out.float(), target)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
         if s >= args.warmup:
             times.append(time.perf_counter() - t)
-            rates.append(gemm_gflops(args.threads))
+            rates.append(gemm_gflops(args.threads, gemm_dtype))
     times.sort()
     step = times[len(times) // 2]
     fps = B * W / step
     gemm = sum(rates) / len(rates)
-    print(f"python reference  batch {B}, {args.threads} threads, torch {torch.__version__}: median step {step:.3f} s, "
-          f"{fps:.1f} training frames/s; GEMM {gemm:.1f} GFLOP/s (mean of {len(rates)} samples, "
+    print(f"python reference  batch {B}, {args.threads} threads, torch {torch.__version__}, precision {args.precision}"
+          f"{' (torch.autocast cpu bfloat16)' if bf16 else ''}: median step {step:.3f} s, "
+          f"{fps:.1f} training frames/s; GEMM {gemm:.1f} GFLOP/s {'bf16' if bf16 else 'float32'} (mean of {len(rates)} samples, "
           f"{min(rates):.1f}-{max(rates):.1f})")
 
 

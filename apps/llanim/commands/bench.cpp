@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <torch/csrc/autograd/profiler_legacy.h>
 
+#include "core/model/bf16_gemm.h"
 #include "core/model/thread_governor.h"
 #include "core/util/cpu_load.h"
 #include "core/util/error.h"
@@ -95,7 +96,36 @@ Registrar reg("bench", "Measure the speed of a pipeline stage against the Python
 }, 90);
 
 }  // namespace
-void GemmRateSamples::sample() { rates_.push_back(sysinfo::measure_matmul_gflops(720, 1024, 4096, 3)); }
+void GemmRateSamples::sample() {
+  rates_.push_back(precision_ == model::Precision::BF16Mixed ? model::measure_bf16_gemm_gflops(720, 1024, 4096, 3)
+                                                            : sysinfo::measure_matmul_gflops(720, 1024, 4096, 3));
+}
+const char* GemmRateSamples::kind() const { return precision_ == model::Precision::BF16Mixed ? "bf16" : "float32"; }
+
+std::vector<model::Precision> bench_precisions(const std::vector<std::string>& names) {
+  std::vector<model::Precision> out;
+  if (names.empty()) {
+    out.push_back(model::Precision::Float32);
+    if (model::bf16_support().usable()) out.push_back(model::Precision::BF16Mixed);
+    return out;
+  }
+  for (const auto& n : names) {
+    try {
+      out.push_back(model::choose_precision(n, false, model::bf16_support(), "runtime.precision").precision);
+    } catch (const Error& e) {   // the same message, naming the option rather than the config key
+      const std::string what = e.what(), prefix = config_message("runtime.precision", "");
+      throw Error("--precision: " + (what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what));
+    }
+  }
+  return out;
+}
+
+void add_precision_option(CLI::App& sub, std::vector<std::string>& names) {
+  sub.add_option("--precision", names,
+                 "precisions to time one after the other (32, bf16-mixed, auto; default: 32 then bf16-mixed where "
+                 "the processor has bf16 products)")
+      ->delimiter(',');
+}
 double GemmRateSamples::mean() const {
   double sum = 0;
   for (double r : rates_) sum += r;

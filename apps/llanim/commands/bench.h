@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "apps/llanim/command.h"
+#include "core/model/precision.h"
 
 namespace llanim::cli::bench {
 
@@ -47,22 +48,36 @@ class BusyProcesses {
 // the throughput as a fraction of `idle`, measured just before in the same run.
 void report_contention(int k, const std::string& unit, double idle, const std::function<double()>& measure);
 
-// The machine's float32 GEMM rate (720x1024 by 1024x4096, the paper model's feed-forward shape)
-// sampled between a benchmark's timed steps. On a shared or virtual machine the rate moves from
-// second to second (83-166 GFLOP/s within one minute here), so one sample before and one after
-// a run can miss what the run itself had; the mean of samples taken between its steps is the
-// roofline, and the range shows how much the machine moved.
+// The machine's GEMM rate (720x1024 by 1024x4096, the paper model's feed-forward shape) sampled
+// between a benchmark's timed steps: float32 torch::mm, or for bf16-mixed the bf16 product with
+// float32 sums that the mixed-precision layers run (core/model/bf16_gemm.h). On a shared or
+// virtual machine the rate moves from second to second (83-166 GFLOP/s within one minute here),
+// so one sample before and one after a run can miss what the run itself had; the mean of samples
+// taken between its steps is the roofline, and the range shows how much the machine moved.
 class GemmRateSamples {
  public:
+  explicit GemmRateSamples(model::Precision precision = model::Precision::Float32) : precision_(precision) {}
   void sample();
+  model::Precision precision() const { return precision_; }
+  // "float32" or "bf16".
+  const char* kind() const;
   double mean() const;
   double min() const;
   double max() const;
   size_t count() const { return rates_.size(); }
 
  private:
+  model::Precision precision_;
   std::vector<double> rates_;
 };
+
+// `--precision LIST` of the benchmarks: the precisions to time one after the other in one run
+// (names as runtime.precision; "auto" is this machine's default). Empty: float32, then bf16-mixed
+// where this machine has bf16 products (the last one listed is the machine's default, which
+// `--contend` and the data-parallel runs use). An unknown or unsupported name is an error
+// naming --precision.
+std::vector<model::Precision> bench_precisions(const std::vector<std::string>& names);
+void add_precision_option(CLI::App& sub, std::vector<std::string>& names);
 
 // `--profile FILE` of a benchmark: LibTorch's (legacy) autograd profiler records every operator
 // run between construction and finish(), which returns the chrome trace (chrome://tracing).

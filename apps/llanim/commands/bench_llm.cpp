@@ -1,9 +1,11 @@
 // `llanim bench llm --shape 7b --layers 2`: speed and memory of layer-by-layer Llama evaluation.
 // Writes a random model of the chosen shape (only --layers decoder layers) as bfloat16
 // safetensors to a temporary directory, evaluates a batch of sequences through it the way
-// embed-text does for a model too big for memory (one layer at a time, converted to float32),
-// and prints tokens/s, achieved GFLOP/s against this machine's measured float32 matrix-product
-// peak, and the peak resident memory of the evaluation.
+// embed-text does for a model too big for memory (one layer at a time), in each precision of
+// --precision one after the other (float32: each layer converted to float32; bf16-mixed: the
+// stored bf16 weights used as they are), and prints tokens/s, achieved GFLOP/s against this
+// machine's measured matrix-product peak of that precision, the peak resident memory of the
+// evaluation, and the ratio between the precisions.
 #include <unistd.h>
 
 #include <chrono>
@@ -13,6 +15,7 @@
 
 #include "apps/llanim/commands/bench.h"
 #include "core/llm/llama.h"
+#include "core/model/bf16_gemm.h"
 #include "core/util/error.h"
 #include "core/util/system_info.h"
 
@@ -64,6 +67,13 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
   auto contend = std::make_shared<int>(0);
   sub.add_option("--contend", *contend, "then time the forward again next to K busy processes")
       ->check(CLI::NonNegativeNumber);
+  auto precision_names = std::make_shared<std::vector<std::string>>();
+  add_precision_option(sub, *precision_names);
+  auto resident_mb = std::make_shared<int64_t>(0);
+  sub.add_option("--resident-mb", *resident_mb,
+                 "llm.resident_mb for the evaluation (default 0: layer by layer, as for a model that does not fit)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   sub.callback([=] {
     llm::LlamaConfig c = shape_config(*shape);
     const int64_t full_layers = c.n_layers;
@@ -81,12 +91,6 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
     std::printf("written      %s (%.2f GB %s) in %.1f s\n", dir.c_str(),
                 static_cast<double>(fs::file_size(dir / "model.safetensors")) / 1e9, dtype->c_str(), secs(w0, w1));
     try {
-      // The peak: the best of the doctor's product and one of this model's feed-forward shape.
-      const double peak_gemm = std::max(sysinfo::measure_matmul_gflops(720, 1024, 4096),
-                                        sysinfo::measure_matmul_gflops(2048, c.dim, c.hidden_dim, 2));
-      llm::LlamaOptions opts;
-      opts.resident_mb = 0;  // layer by layer, as for a model that does not fit in memory
-      const auto model = llm::LlamaModel::open(dir, opts);
       std::vector<std::vector<int64_t>> batch;
       int64_t left = *tokens, id = 7;
       while (left > 0) {
@@ -96,36 +100,65 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
         batch.push_back(s);
         left -= n;
       }
-      model->hidden_states({{1, 2, 3}});  // warm-up: thread pools, page cache
-      reset_peak();
-      const auto tm0 = model->timing();
-      const int64_t rss0 = peak_rss();
-      const auto t0 = clock::now();
-      const auto out = model->hidden_states(batch);
-      const auto t1 = clock::now();
-      const int64_t rss = peak_rss();
-      const auto tm1 = model->timing();
-      const double s = secs(t0, t1);
-      const double flops = c.flops_per_token(std::min(*seq, c.max_seq_len)) * static_cast<double>(*tokens);
-      const double gflops = flops / s / 1e9;
       std::printf("threads      %d\n", torch::get_num_threads());
       std::printf("batch        %lld tokens in %zu sequences of <= %lld\n", static_cast<long long>(*tokens), batch.size(),
                   static_cast<long long>(*seq));
-      std::printf("forward      %.2f s: %.1f tokens/s through %lld layers (%.2f tokens/s for all %lld layers)\n", s,
-                  static_cast<double>(*tokens) / s, static_cast<long long>(*layers),
-                  static_cast<double>(*tokens) / s * static_cast<double>(*layers) / static_cast<double>(full_layers),
-                  static_cast<long long>(full_layers));
-      std::printf("split        %.2f s reading + converting weights, %.2f s computing (%.1f GFLOP/s while computing)\n",
-                  tm1.weights_seconds - tm0.weights_seconds, tm1.compute_seconds - tm0.compute_seconds,
-                  flops / (tm1.compute_seconds - tm0.compute_seconds) / 1e9);
-      std::printf("compute      %.1f GFLOP/s = %.0f%% of the measured float32 GEMM peak %.1f GFLOP/s (target 70%%)\n", gflops,
-                  100.0 * gflops / peak_gemm, peak_gemm);
-      std::printf("peak RSS     %.2f GB during the forward pass (%.2f GB before it; limit 8 GB for the 7B shape)\n",
-                  static_cast<double>(rss) / 1e9, static_cast<double>(rss0) / 1e9);
-      if (!torch::isfinite(out.front()).all().item<bool>()) throw Error("bench llm: non-finite hidden states");
-      report_contention(*contend, "tokens/s", static_cast<double>(*tokens) / s, [&] {
+      // Each precision in turn on the same file: float32 converts each layer's stored weights,
+      // bf16-mixed uses a bf16 file's bytes as stored (core/llm/llama.h).
+      const auto precisions = bench_precisions(*precision_names);
+      std::vector<double> rates;
+      std::shared_ptr<llm::LlamaModel> last_model;
+      for (const auto precision : precisions) {
+        const bool bf16 = precision == model::Precision::BF16Mixed;
+        // The peak: the best of the doctor's product and one of this model's feed-forward shape,
+        // in the precision's own products.
+        const auto peak_of = [&](int64_t m, int64_t k, int64_t n, int reps) {
+          return bf16 ? model::measure_bf16_gemm_gflops(m, k, n, reps) : sysinfo::measure_matmul_gflops(m, k, n, reps);
+        };
+        const double peak_gemm = std::max(peak_of(720, 1024, 4096, 5), peak_of(2048, c.dim, c.hidden_dim, 2));
+        llm::LlamaOptions opts;
+        opts.resident_mb = *resident_mb;   // 0: layer by layer, as for a model that does not fit in memory
+        opts.bf16 = bf16;
+        const auto llama = llm::LlamaModel::open(dir, opts);
+        llama->hidden_states({{1, 2, 3}});  // warm-up: thread pools, page cache
+        reset_peak();
+        const auto tm0 = llama->timing();
+        const int64_t rss0 = peak_rss();
+        const auto t0 = clock::now();
+        const auto out = llama->hidden_states(batch);
+        const auto t1 = clock::now();
+        const int64_t rss = peak_rss();
+        const auto tm1 = llama->timing();
+        const double s = secs(t0, t1);
+        const double flops = c.flops_per_token(std::min(*seq, c.max_seq_len)) * static_cast<double>(*tokens);
+        const double gflops = flops / s / 1e9;
+        rates.push_back(static_cast<double>(*tokens) / s);
+        std::printf("\n== precision %s (%s)\n", model::precision_name(precision),
+                    bf16 ? "bf16 weights as stored, bf16 products with float32 sums" : "weights converted to float32");
+        std::printf("forward      %.2f s: %.1f tokens/s through %lld layers (%.2f tokens/s for all %lld layers); %s\n", s,
+                    static_cast<double>(*tokens) / s, static_cast<long long>(*layers),
+                    static_cast<double>(*tokens) / s * static_cast<double>(*layers) / static_cast<double>(full_layers),
+                    static_cast<long long>(full_layers), llama->resident() ? "resident" : "layer by layer");
+        std::printf("split        %.2f s reading%s weights, %.2f s computing (%.1f GFLOP/s while computing)\n",
+                    tm1.weights_seconds - tm0.weights_seconds, bf16 ? "" : " + converting",
+                    tm1.compute_seconds - tm0.compute_seconds, flops / (tm1.compute_seconds - tm0.compute_seconds) / 1e9);
+        std::printf("compute      %.1f GFLOP/s = %.0f%% of the measured %s GEMM peak %.1f GFLOP/s (target 70%%)\n", gflops,
+                    100.0 * gflops / peak_gemm, bf16 ? "bf16" : "float32", peak_gemm);
+        std::printf("peak RSS     %.2f GB during the forward pass (%.2f GB before it; limit 8 GB for the 7B shape)\n",
+                    static_cast<double>(rss) / 1e9, static_cast<double>(rss0) / 1e9);
+        if (!torch::isfinite(out.front()).all().item<bool>()) throw Error("bench llm: non-finite hidden states");
+        last_model = llama;
+      }
+      if (rates.size() > 1) {
+        std::printf("\n");
+        for (size_t i = 1; i < rates.size(); ++i)
+          std::printf("ratio        %s: %.2fx the %s tokens/s of the same run (target 2.5x for bf16-mixed)\n",
+                      model::precision_name(precisions[i]), rates[i] / rates[0], model::precision_name(precisions[0]));
+      }
+      const model::PrecisionScope default_precision(precisions.back());
+      report_contention(*contend, "tokens/s", rates.back(), [&] {
         const auto a = clock::now();
-        model->hidden_states(batch);
+        last_model->hidden_states(batch);
         return static_cast<double>(*tokens) / secs(a, clock::now());
       });
     } catch (...) {

@@ -45,7 +45,6 @@ namespace {
 
 namespace fs = std::filesystem;
 constexpr double kPythonTrainFps = 120.0;      // docs/performance.md: PyTorch at the LLAnimation shape, batch 4, 2 threads
-constexpr double kSpecRooflineFps = 230.0;     // docs/performance.md: the GEMM roofline of that work on two threads
 
 // Smooth random motion: every channel a sinusoid around a random offset (rotations within about
 // +-35 degrees, the root wandering some tens of cm).
@@ -185,6 +184,43 @@ std::pair<double, double> time_processes(int64_t P, int64_t threads, const std::
   return {step, comm};
 }
 
+// Training frames/s of scripts/python_reference_train.py (docs/performance.md "Reference figures")
+// run by `python` at the same batch, threads and step counts; bf16-mixed runs it under
+// torch.autocast("cpu", dtype=torch.bfloat16).
+double run_python_reference(const std::string& python, int64_t batch, int threads, int steps, int warmup,
+                            model::Precision precision) {
+  std::vector<fs::path> candidates{fs::current_path() / "scripts" / "python_reference_train.py"};
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) candidates.push_back(exe.parent_path().parent_path() / "scripts" / "python_reference_train.py");
+  fs::path script;
+  for (const auto& c : candidates)
+    if (fs::is_regular_file(c, ec)) {
+      script = c;
+      break;
+    }
+  if (script.empty()) throw Error("bench train: --python-reference: scripts/python_reference_train.py not found "
+                                  "(run from the repository root)");
+  const std::string cmd = shell_quoted(python) + " " + shell_quoted(script.string()) + " --batch " + std::to_string(batch) +
+                          " --threads " + std::to_string(threads) + " --steps " + std::to_string(steps) + " --warmup " +
+                          std::to_string(warmup) + " --precision " +
+                          (precision == model::Precision::BF16Mixed ? "bf16" : "32") + " 2>&1";
+  std::fflush(stdout);
+  FILE* f = ::popen(cmd.c_str(), "r");
+  if (!f) throw Error("bench train: cannot start " + python);
+  std::string out;
+  char buf[4096];
+  size_t k;
+  while ((k = std::fread(buf, 1, sizeof buf, f)) > 0) out.append(buf, k);
+  const int status = ::pclose(f);
+  const auto at = out.find(" training frames/s");
+  if (status != 0 || at == std::string::npos)
+    throw Error("bench train: the Python reference failed (" + cmd + "):\n" + out);
+  std::printf("%s", out.c_str());
+  const auto from = out.rfind(' ', at - 1);
+  return std::stod(out.substr(from + 1, at - from - 1));
+}
+
 BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model (AdamW steps on random data)", [](CLI::App& sub) {
   auto opts = std::make_shared<ConfigOptions>();
   auto batch = std::make_shared<int64_t>(8);
@@ -195,7 +231,13 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
   auto plain_runtime = std::make_shared<bool>(false);
   auto profile = std::make_shared<std::string>();
   auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1, 2});
+  auto precision_names = std::make_shared<std::vector<std::string>>();
+  auto python_reference = std::make_shared<std::string>();
   add_config_options(sub, *opts);
+  add_precision_option(sub, *precision_names);
+  sub.add_option("--python-reference", *python_reference,
+                 "also time scripts/python_reference_train.py with this Python (e.g. /usr/bin/python3) in the same run, "
+                 "each precision with its PyTorch counterpart (float32; torch.autocast bf16)");
   sub.add_option("--batch", *batch, "streams per step (B)")->check(CLI::PositiveNumber);
   sub.add_option("--steps", *steps, "timed steps (the median is reported)")->check(CLI::PositiveNumber);
   sub.add_option("--warmup", *warmup, "untimed steps first (2 fill the memory to mem_len at the paper's sizes)")
@@ -211,7 +253,8 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
                  "1 alone skips the data-parallel runs)")
       ->delimiter(',')
       ->check(CLI::PositiveNumber);
-  sub.callback([opts, batch, steps, warmup, header, contend, plain_runtime, profile, processes] {
+  sub.callback([opts, batch, steps, warmup, header, contend, plain_runtime, profile, processes, precision_names,
+                python_reference] {
     const auto cfg = opts->resolve();
     model::CpuRuntimeOptions rt;
     rt.caching_allocator = !*plain_runtime;
@@ -225,6 +268,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       if (B % dist.world_size != 0)
         throw Error("bench train: --batch " + std::to_string(B) + " cannot be split over " +
                     std::to_string(dist.world_size) + " processes");
+      const model::PrecisionScope scope(bench_precisions(*precision_names).back());
       Workload w(cfg, *header, B, group);
       w.trainer->broadcast_from_main();
       const StepTimes t = run_steps(w, *warmup, *steps);
@@ -236,57 +280,91 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
     Workload w(cfg, *header, B, single);
     const auto& mc = w.mc;
     const int64_t W = mc.seg_len;
-    // The GEMM rate sampled before every timed step and after the last (bench.h,
-    // GemmRateSamples): its mean is the roofline the achieved rate is compared with.
-    GemmRateSamples gemm_samples;
-    const StepTimes t = run_steps(w, *warmup, *steps, 0.0, *profile, &gemm_samples);
-    gemm_samples.sample();
-    const double gemm = gemm_samples.mean();
-    const double step = median(t.step), fps = static_cast<double>(B * W) / step;
     const double flops = w.trainer->model()->flops_per_frame(true, B);
-    const double gflops = fps * flops / 1e9;
-    const double roofline = gemm * 1e9 / flops;
     std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
                 "W %lld, memory %lld; %.1f M parameters\n",
                 model::variant_name(mc.variant), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
                 static_cast<long long>(mc.d_model), static_cast<long long>(mc.n_head), static_cast<long long>(mc.d_head),
                 static_cast<long long>(mc.d_inner), static_cast<long long>(W), static_cast<long long>(mc.mem_len),
                 static_cast<double>(w.n_params) / 1e6);
-    std::printf("data         batch %lld x %lld frames, text %lld / audio %lld features, pose %lld (%s), memory %lld frames\n",
-                static_cast<long long>(B), static_cast<long long>(W), static_cast<long long>(mc.uses_text() ? mc.text_dim : 0),
-                static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
-                w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
-                static_cast<long long>(t.memory));
-    std::printf("runtime      %d threads (%s); attention products on %s; %s allocator; train::Trainer::step with "
-                "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
-                t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
-                model::attention_gemm_library(),
-                *plain_runtime ? "LibTorch's" : "caching", *steps, *warmup, t.last_loss);
-    std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
-                1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
-    // On a shared machine the wall time includes time the threads spent descheduled; the process
-    // CPU time per step (all threads) shows how much of the machine the run actually had.
-    const double cpu = median(t.cpu), threads = static_cast<double>(torch::get_num_threads());
-    std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
-                1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
     std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
-    std::printf("GEMM         %.1f GFLOP/s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
-                "-> roofline %.0f frames/s\n",
-                gemm, gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
-    std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.2fx the Python reference (%.0f frames/s on the reference "
-                "day; scripts/python_reference_train.py measures today's; target 1.5x), %.0f%% of the measured roofline "
-                "(target 75%%), %.0f%% of the reference machine's %.0f frames/s\n",
-                fps, gflops, fps / kPythonTrainFps, kPythonTrainFps, 100.0 * fps / roofline,
-                100.0 * fps / kSpecRooflineFps, kSpecRooflineFps);
+    // Each precision in turn on the same trainer, the GEMM rate of that precision sampled before
+    // every timed step and after the last (bench.h, GemmRateSamples): its mean is the roofline.
+    const auto precisions = bench_precisions(*precision_names);
+    struct Measured {
+      model::Precision precision;
+      double fps, roofline;
+    };
+    std::vector<Measured> measured;
+    StepTimes t;
+    for (size_t i = 0; i < precisions.size(); ++i) {
+      const model::PrecisionScope scope(precisions[i]);
+      const bool last = i + 1 == precisions.size();
+      GemmRateSamples gemm_samples(precisions[i]);
+      t = run_steps(w, *warmup, *steps, 0.0, last ? *profile : std::string(), &gemm_samples);
+      gemm_samples.sample();
+      const double gemm = gemm_samples.mean();
+      const double step = median(t.step), fps = static_cast<double>(B * W) / step;
+      const double gflops = fps * flops / 1e9;
+      const double roofline = gemm * 1e9 / flops;
+      measured.push_back({precisions[i], fps, roofline});
+      std::printf("\n== precision %s\n", model::precision_name(precisions[i]));
+      if (i == 0)
+        std::printf("data         batch %lld x %lld frames, text %lld / audio %lld features, pose %lld (%s), memory %lld frames\n",
+                    static_cast<long long>(B), static_cast<long long>(W), static_cast<long long>(mc.uses_text() ? mc.text_dim : 0),
+                    static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
+                    w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
+                    static_cast<long long>(t.memory));
+      std::printf("runtime      %d threads (%s); attention products on %s; %s allocator; train::Trainer::step with "
+                  "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
+                  t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
+                  model::attention_gemm_library(),
+                  *plain_runtime ? "LibTorch's" : "caching", *steps, *warmup, t.last_loss);
+      std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
+                  1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
+      // On a shared machine the wall time includes time the threads spent descheduled; the process
+      // CPU time per step (all threads) shows how much of the machine the run actually had.
+      const double cpu = median(t.cpu), threads = static_cast<double>(torch::get_num_threads());
+      std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
+                  1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
+      std::printf("GEMM         %.1f GFLOP/s %s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
+                  "-> roofline %.0f frames/s\n",
+                  gemm, gemm_samples.kind(), gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
+      std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.0f%% of the measured %s roofline (target %s), %.2fx the "
+                  "Python reference of the reference day (%.0f frames/s, float32; --python-reference measures today's)\n",
+                  fps, gflops, 100.0 * fps / roofline, gemm_samples.kind(),
+                  precisions[i] == model::Precision::BF16Mixed ? "60%" : "75%", fps / kPythonTrainFps, kPythonTrainFps);
+    }
+    const double fps = measured.back().fps;
+    if (measured.size() > 1) {
+      std::printf("\n");
+      for (size_t i = 1; i < measured.size(); ++i)
+        std::printf("ratio        %s: %.2fx the %s frames/s of the same run (target 2.5x for bf16-mixed), %.0f%% of its own "
+                    "roofline\n",
+                    model::precision_name(measured[i].precision), measured[i].fps / measured[0].fps,
+                    model::precision_name(measured[0].precision), 100.0 * measured[i].fps / measured[i].roofline);
+    }
+    // The Python reference in the same run, each precision with its PyTorch counterpart (float32;
+    // torch.autocast("cpu", dtype=torch.bfloat16) for bf16-mixed).
+    if (!python_reference->empty()) {
+      for (const auto& m : measured) {
+        const double peer = run_python_reference(*python_reference, B, t.threads, *steps, *warmup, m.precision);
+        std::printf("python       %s: llanim %.1f frames/s = %.2fx the Python reference's %.1f frames/s in this run "
+                    "(target 1.5x)\n",
+                    model::precision_name(m.precision), m.fps, m.fps / peer, peer);
+      }
+    }
 
     // The same steps next to K busy processes, after the thread governor has had time to look.
+    const model::PrecisionScope default_precision(measured.back().precision);
     if (*contend > 0) {
       BusyProcesses busy(*contend);
       const StepTimes c = run_steps(w, *warmup, *steps, /*settle_s=*/5.0);
       const double cfps = static_cast<double>(B * W) / median(c.step);
       std::printf("contended    %d busy process(es) on %d core(s): %8.1f frames/s with %d thread(s) = %.0f%% of the "
-                  "idle %.1f frames/s (target 40%%); step %.1f ms\n",
-                  *contend, sysinfo::usable_cores(), cfps, c.threads, 100.0 * cfps / fps, fps, 1e3 * median(c.step));
+                  "idle %.1f frames/s (target 60%%; precision %s); step %.1f ms\n",
+                  *contend, sysinfo::usable_cores(), cfps, c.threads, 100.0 * cfps / fps, fps,
+                  model::precision_name(measured.back().precision), 1e3 * median(c.step));
     }
 
     // Data-parallel scaling at the same global batch: P processes x threads/P threads.
@@ -301,6 +379,7 @@ BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model 
       for (const auto& o : opts->overrides) args += " --set " + shell_quoted(o);
       if (!header->empty()) args += " --header " + shell_quoted(*header);
       if (*plain_runtime) args += " --plain-runtime";
+      args += std::string(" --precision ") + model::precision_name(measured.back().precision);
       std::printf("processes    global batch %lld; gradients averaged over Gloo on loopback (%.1f M parameters, "
                   "%.0f MB per all-reduce)\n",
                   static_cast<long long>(B), static_cast<double>(w.n_params) / 1e6, 4.0 * static_cast<double>(w.n_params) / 1e6);

@@ -1,15 +1,18 @@
 // `llanim doctor`: checks the machine before a long run: LibTorch version, BLAS in use, thread
-// count and a measured matrix-product rate, with a loud warning for the reference BLAS.
+// count, measured float32 and bf16 matrix-product rates with a loud warning for the reference
+// BLAS, and the precision runtime.precision: auto gives on this machine (core/model/precision.h).
 #include <cstdio>
 
 #include "apps/llanim/command.h"
+#include "core/model/bf16_gemm.h"
+#include "core/model/precision.h"
 #include "core/model/thread_governor.h"
 #include "core/util/system_info.h"
 
 namespace llanim::cli {
 namespace {
 
-Registrar reg("doctor", "Report LibTorch, BLAS, threads and measured GFLOP/s", [](CLI::App& sub) {
+Registrar reg("doctor", "Report LibTorch, BLAS, threads, measured float32 and bf16 GFLOP/s and the precision", [](CLI::App& sub) {
   sub.callback([] {
     std::printf("LibTorch     %s\n", sysinfo::torch_version().c_str());
     const auto blas = sysinfo::loaded_blas_libraries();
@@ -22,6 +25,17 @@ Registrar reg("doctor", "Report LibTorch, BLAS, threads and measured GFLOP/s", [
                 torch::get_num_interop_threads());
     const double gflops = sysinfo::measure_matmul_gflops(720, 1024, 4096);
     std::printf("matmul       %.1f GFLOP/s (float32, 720x1024 * 1024x4096)\n", gflops);
+    const auto& bf16 = model::bf16_support();
+    std::printf("bf16         instructions: %s; oneDNN dnnl_gemm_bf16bf16f32: %s\n", bf16.instructions().c_str(),
+                bf16.gemm ? "found" : "missing");
+    if (bf16.gemm) {
+      const double mixed = model::measure_bf16_gemm_gflops(720, 1024, 4096);
+      const double torch_bf16 = model::measure_torch_bf16_mm_gflops(720, 1024, 4096);
+      std::printf("matmul bf16  %.1f GFLOP/s = %.2fx float32 (bf16 operands, float32 sums and result: the path of "
+                  "bf16-mixed); LibTorch's bf16 torch::mm %.1f GFLOP/s\n",
+                  mixed, mixed / gflops, torch_bf16);
+    }
+    std::printf("precision    %s\n", model::choose_precision("auto", false, bf16).reason.c_str());
     if (gflops < sysinfo::kSlowBlasGflops) {
       std::printf(
           "\n"
