@@ -243,6 +243,38 @@ TEST(FusedAttention, Bf16ProductsMatchTheReferenceWithinBf16Rounding) {
   }
 }
 
+// With attention dropout the bf16 path drops the same probabilities as the float32 path (the same
+// counter-based masks from the same seed), forward and backward.
+TEST(FusedAttention, Bf16AttentionDropoutDropsWhatFloat32Drops) {
+  SKIP_WITHOUT_BF16();
+  torch::manual_seed(11);
+  const int64_t B = 2, Q = 7, M = 5, H = 2, D = 16, K = M + Q;
+  std::vector<torch::Tensor> leaves = {torch::randn({B, Q, H, D}), torch::randn({B, K, H, D}), torch::randn({B, K, H, D}),
+                                       torch::randn({K + 1, H, D}), torch::randn({H, D}), torch::randn({H, D})};
+  for (auto& t : leaves) t.requires_grad_(true);
+  const auto kc = torch::zeros({B, K}, torch::kInt64);
+  const auto mask = model::attention_mask(kc.narrow(1, M, Q), kc, -1);
+  const auto run = [&](Precision p) {
+    const model::PrecisionScope scope(p);
+    torch::manual_seed(12);   // the dropout seed
+    const auto out = model::fused_relative_attention(leaves[0], leaves[1], leaves[2], leaves[3], leaves[4], leaves[5],
+                                                     mask, 0.25, 0.4, true);
+    auto grads = torch::autograd::grad({out}, leaves, {torch::ones_like(out)});
+    grads.insert(grads.begin(), out);
+    return grads;
+  };
+  const auto a = run(Precision::Float32), b = run(Precision::BF16Mixed);
+  for (size_t i = 0; i < a.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_LT(max_abs_diff(a[i], b[i]) / a[i].abs().max().item<double>(), 3e-2);
+  }
+  // A different seed drops other probabilities: the outputs differ by far more.
+  torch::manual_seed(13);
+  const auto other = model::fused_relative_attention(leaves[0], leaves[1], leaves[2], leaves[3], leaves[4], leaves[5], mask,
+                                                     0.25, 0.4, true);
+  EXPECT_GT(max_abs_diff(other, a[0]) / a[0].abs().max().item<double>(), 0.1);
+}
+
 // The whole model in bf16-mixed against float32, same weights and inputs: outputs and gradients
 // agree to bf16's rounding.
 TEST(GestureModel, Bf16MixedAgreesWithFloat32) {

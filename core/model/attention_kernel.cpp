@@ -16,6 +16,7 @@
 #include <ATen/Parallel.h>
 #include <ATen/record_function.h>
 #include <dlfcn.h>
+#include <immintrin.h>
 
 #include <cmath>
 #include <cstdlib>
@@ -125,50 +126,184 @@ inline double exp_nonpositive(double x) { return std::exp(x); }
 template <typename T>
 constexpr T exp_floor() { return std::is_same_v<T, float> ? T(-87) : T(-700); }
 
+// bf16 bits of a float, rounded to nearest even (as model::to_bf16 rounds, bf16_gemm.h), and back.
+inline uint16_t bf16_round(float f) {
+  uint32_t u;
+  std::memcpy(&u, &f, sizeof u);
+  const uint32_t rounded = (u + 0x7FFFu + ((u >> 16) & 1u)) >> 16;
+  return static_cast<uint16_t>((u & 0x7FFFFFFFu) > 0x7F800000u ? (u >> 16) | 0x40u : rounded);
+}
+inline float bf16_value(uint16_t h) {
+  const uint32_t u = static_cast<uint32_t>(h) << 16;
+  float f;
+  std::memcpy(&f, &u, sizeof f);
+  return f;
+}
+
 // s: one score row (content part), pos: its shifted positional scores, bias: 0 where the key is
-// allowed and -inf where it is masked. s <- softmax(s + pos + bias) (zeros if nothing is allowed).
+// allowed and -inf where it is masked. s <- softmax(s + pos + bias) (zeros if nothing is allowed);
+// with `out` (float32 rows of the bf16 path) the probabilities are also written there as bf16.
+// Three passes: sum of the terms with the running maxima, exponentials with their sums, scaling.
 template <typename T>
-__attribute__((target_clones("avx2", "default"))) void softmax_row(T* s, const T* pos, const T* bias, int64_t n) {
+__attribute__((target_clones("avx512f", "avx2", "default"))) void softmax_row(T* __restrict__ s, const T* __restrict__ pos,
+                                                                             const T* __restrict__ bias, int64_t n,
+                                                                             uint16_t* __restrict__ out = nullptr) {
+  constexpr int L = 16;
   const T neg_inf = -std::numeric_limits<T>::infinity();
-  for (int64_t j = 0; j < n; ++j) s[j] = s[j] + pos[j] + bias[j];
-  T lanes[8];
-  for (int l = 0; l < 8; ++l) lanes[l] = neg_inf;
+  T lanes[L];
+  for (int l = 0; l < L; ++l) lanes[l] = neg_inf;
   int64_t j = 0;
-  for (; j + 8 <= n; j += 8)
-    for (int l = 0; l < 8; ++l) lanes[l] = s[j + l] > lanes[l] ? s[j + l] : lanes[l];
+  for (; j + L <= n; j += L)
+    for (int l = 0; l < L; ++l) {
+      const T x = s[j + l] + pos[j + l] + bias[j + l];
+      s[j + l] = x;
+      lanes[l] = x > lanes[l] ? x : lanes[l];
+    }
   T mx = neg_inf;
-  for (; j < n; ++j) mx = s[j] > mx ? s[j] : mx;
-  for (int l = 0; l < 8; ++l) mx = lanes[l] > mx ? lanes[l] : mx;
+  for (; j < n; ++j) {
+    const T x = s[j] + pos[j] + bias[j];
+    s[j] = x;
+    mx = x > mx ? x : mx;
+  }
+  for (int l = 0; l < L; ++l) mx = lanes[l] > mx ? lanes[l] : mx;
   if (mx == neg_inf) {
     for (j = 0; j < n; ++j) s[j] = T(0);
+    if (out)
+      for (j = 0; j < n; ++j) out[j] = 0;
     return;
   }
-  for (j = 0; j < n; ++j) {
+  for (int l = 0; l < L; ++l) lanes[l] = T(0);
+  for (j = 0; j + L <= n; j += L)
+    for (int l = 0; l < L; ++l) {
+      const T x = s[j + l] - mx;
+      const T e = exp_nonpositive(x);
+      const T v = x > exp_floor<T>() ? e : T(0);
+      s[j + l] = v;
+      lanes[l] += v;
+    }
+  T sum = 0;
+  for (; j < n; ++j) {
     const T x = s[j] - mx;
     const T e = exp_nonpositive(x);
     s[j] = x > exp_floor<T>() ? e : T(0);
+    sum += s[j];
   }
-  for (int l = 0; l < 8; ++l) lanes[l] = T(0);
-  for (j = 0; j + 8 <= n; j += 8)
-    for (int l = 0; l < 8; ++l) lanes[l] += s[j + l];
-  T sum = 0;
-  for (; j < n; ++j) sum += s[j];
-  for (int l = 0; l < 8; ++l) sum += lanes[l];
+  for (int l = 0; l < L; ++l) sum += lanes[l];
   const T inv = T(1) / sum;
+  if constexpr (std::is_same_v<T, float>) {
+    if (out) {
+      for (j = 0; j < n; ++j) {
+        s[j] *= inv;
+        out[j] = bf16_round(s[j]);
+      }
+      return;
+    }
+  }
   for (j = 0; j < n; ++j) s[j] *= inv;
+}
+
+// The float32 row with AVX-512 intrinsics (every processor with bf16 products has AVX-512; GCC
+// does not vectorise the maximum of the generic loop): the same arithmetic as softmax_row and
+// exp_nonpositive, 16 lanes at a time, masked tails.
+__attribute__((target("avx512f,avx512bw,avx512vl"))) void softmax_row_avx512(float* __restrict__ s, const float* __restrict__ pos,
+                                                          const float* __restrict__ bias, int64_t n,
+                                                          uint16_t* __restrict__ out) {
+  const __m512 neg_inf = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
+  __m512 vmax = neg_inf;
+  for (int64_t j = 0; j < n; j += 16) {
+    const __mmask16 m = n - j >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - j)) - 1);
+    const __m512 x = _mm512_add_ps(_mm512_add_ps(_mm512_maskz_loadu_ps(m, s + j), _mm512_maskz_loadu_ps(m, pos + j)),
+                                   _mm512_maskz_loadu_ps(m, bias + j));
+    _mm512_mask_storeu_ps(s + j, m, x);
+    vmax = _mm512_mask_max_ps(vmax, m, vmax, x);
+  }
+  const float mx = _mm512_reduce_max_ps(vmax);
+  if (mx == -std::numeric_limits<float>::infinity()) {
+    for (int64_t j = 0; j < n; ++j) s[j] = 0.0f;
+    if (out)
+      for (int64_t j = 0; j < n; ++j) out[j] = 0;
+    return;
+  }
+  const __m512 vmx = _mm512_set1_ps(mx), floor = _mm512_set1_ps(-87.0f), zero = _mm512_setzero_ps();
+  const __m512 log2e = _mm512_set1_ps(1.44269504088896341f), magic = _mm512_set1_ps(12582912.0f);
+  const __m512 ln2hi = _mm512_set1_ps(0.693145751953125f), ln2lo = _mm512_set1_ps(1.428606765330187045e-06f);
+  __m512 vsum = zero;
+  for (int64_t j = 0; j < n; j += 16) {
+    const __mmask16 m = n - j >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - j)) - 1);
+    const __m512 d = _mm512_sub_ps(_mm512_maskz_loadu_ps(m, s + j), vmx);
+    // exp_nonpositive: clamp to [-87, 0] (a NaN becomes -87), Cody-Waite, degree-6 Taylor.
+    const __m512 x = _mm512_min_ps(_mm512_max_ps(d, floor), zero);
+    const __m512 nn = _mm512_sub_ps(_mm512_add_ps(_mm512_mul_ps(x, log2e), magic), magic);
+    __m512 r = _mm512_fnmadd_ps(nn, ln2hi, x);
+    r = _mm512_fnmadd_ps(nn, ln2lo, r);
+    __m512 p = _mm512_set1_ps(1.0f / 720.0f);
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 120.0f));
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 24.0f));
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f / 6.0f));
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(0.5f));
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
+    p = _mm512_fmadd_ps(p, r, _mm512_set1_ps(1.0f));
+    const __m512i bits = _mm512_slli_epi32(_mm512_add_epi32(_mm512_cvttps_epi32(nn), _mm512_set1_epi32(127)), 23);
+    const __m512 e = _mm512_mul_ps(p, _mm512_castsi512_ps(bits));
+    // Arguments at or below the floor, and NaNs (the compare is false), give exact zeros.
+    const __m512 v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(d, floor, _CMP_GT_OQ) & m, e);
+    _mm512_mask_storeu_ps(s + j, m, v);
+    vsum = _mm512_add_ps(vsum, v);
+  }
+  const __m512 inv = _mm512_set1_ps(1.0f / _mm512_reduce_add_ps(vsum));
+  for (int64_t j = 0; j < n; j += 16) {
+    const __mmask16 m = n - j >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << (n - j)) - 1);
+    const __m512 v = _mm512_mul_ps(_mm512_maskz_loadu_ps(m, s + j), inv);
+    _mm512_mask_storeu_ps(s + j, m, v);
+    if (out) {
+      // Round to nearest even on the bits (no NaN can occur here).
+      const __m512i u = _mm512_castps_si512(v);
+      const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(u, 16), _mm512_set1_epi32(1));
+      const __m512i rounded = _mm512_srli_epi32(_mm512_add_epi32(_mm512_add_epi32(u, _mm512_set1_epi32(0x7FFF)), odd), 16);
+      _mm256_mask_storeu_epi16(out + j, m, _mm512_cvtepi32_epi16(rounded));
+    }
+  }
+}
+
+bool have_avx512() {
+  static const bool yes = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw");
+  return yes;
+}
+
+// softmax_row for float32 rows, on AVX-512 where the processor has it.
+inline void softmax_row_f32(float* s, const float* pos, const float* bias, int64_t n, uint16_t* out = nullptr) {
+  if (have_avx512()) softmax_row_avx512(s, pos, bias, n, out);
+  else softmax_row<float>(s, pos, bias, n, out);
 }
 
 // dP[j] <- p[j] (dP[j] - sum_j p[j] dP[j]): the softmax backward, in place.
 template <typename T>
-__attribute__((target_clones("avx2", "default"))) void softmax_backward_row(const T* p, T* dp, int64_t n) {
-  T lanes[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+__attribute__((target_clones("avx512f", "avx2", "default"))) void softmax_backward_row(const T* __restrict__ p, T* __restrict__ dp,
+                                                                                      int64_t n) {
+  constexpr int L = 16;
+  T lanes[L] = {};
   int64_t j = 0;
-  for (; j + 8 <= n; j += 8)
-    for (int l = 0; l < 8; ++l) lanes[l] += p[j + l] * dp[j + l];
+  for (; j + L <= n; j += L)
+    for (int l = 0; l < L; ++l) lanes[l] += p[j + l] * dp[j + l];
   T dot = 0;
   for (; j < n; ++j) dot += p[j] * dp[j];
-  for (int l = 0; l < 8; ++l) dot += lanes[l];
+  for (int l = 0; l < L; ++l) dot += lanes[l];
   for (j = 0; j < n; ++j) dp[j] = p[j] * (dp[j] - dot);
+}
+
+// The same with bf16 probabilities, writing dS = p (dP - p . dP) as bf16 to `ds`.
+__attribute__((target_clones("avx512f", "avx2", "default"))) void softmax_backward_row_bf16(const uint16_t* __restrict__ p,
+                                                                                          const float* __restrict__ dp,
+                                                                                          int64_t n, uint16_t* __restrict__ ds) {
+  constexpr int L = 16;
+  float lanes[L] = {};
+  int64_t j = 0;
+  for (; j + L <= n; j += L)
+    for (int l = 0; l < L; ++l) lanes[l] += bf16_value(p[j + l]) * dp[j + l];
+  float dot = 0;
+  for (; j < n; ++j) dot += bf16_value(p[j]) * dp[j];
+  for (int l = 0; l < L; ++l) dot += lanes[l];
+  for (j = 0; j < n; ++j) ds[j] = bf16_round(bf16_value(p[j]) * (dp[j] - dot));
 }
 
 // ---- attention dropout --------------------------------------------------------------------
@@ -274,7 +409,10 @@ torch::Tensor forward_impl(const ForwardArgs& a, const Shapes& s, torch::Tensor&
       gemm<T>(false, true, Q, K, D, 1, qa, D, k + b * skb + h * D, sk, 0, p, K);
       gemm<T>(false, true, Q, R, D, 1, qb, D, r + h * D, sr, 0, raw, R);
       const T* shifted = raw + (Q - 1);
-      for (int64_t i = 0; i < Q; ++i) softmax_row<T>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
+      for (int64_t i = 0; i < Q; ++i) {
+        if constexpr (std::is_same_v<T, float>) softmax_row_f32(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
+        else softmax_row<T>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
+      }
       const T* pv = p;
       if (drop) {
         for (int64_t i = 0; i < Q; ++i)
@@ -382,28 +520,45 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
 // ---- bf16 products (runtime.precision bf16-mixed, precision.h) -----------------------------
 // The same computation on float32 inputs with every product taking bf16 operands and
 // accumulating in float32 (bf16_gemm.h): keys, values and positional keys are rounded once per
-// call (packed (B, K, H, D) and (R, H, D) copies), the biased queries, probabilities, output
-// gradients and score gradients per task in cache. Scores, the softmax, its backward, the
-// dropout and every gradient stay float32.
+// call into packed copies, the biased queries per task. The softmax runs on float32 scores and
+// writes the probabilities as bf16 (kept as bf16 for backward), the softmax backward runs in
+// float32 and writes dS as bf16; every output and gradient is float32.
 using bf16 = at::BFloat16;
 
-// k, v (B, K, H, D) and r (R, H, D) as packed bf16 copies.
+// x: (N, L, H, D) with packed (H, D) and free N, L strides -> packed bf16 (N, L, H * D).
+torch::Tensor bf16_rows(const torch::Tensor& x) {
+  const int64_t N = x.size(0), L = x.size(1), HD = x.size(2) * x.size(3);
+  auto out = torch::empty({N, L, HD}, x.options().dtype(torch::kBFloat16));
+  const float* src = x.data_ptr<float>();
+  bf16* dst = out.data_ptr<bf16>();
+  const int64_t sn = x.stride(0), sl = x.stride(1);
+  at::parallel_for(0, N * L, 16, [&](int64_t lo, int64_t hi) {
+    for (int64_t row = lo; row < hi; ++row)
+      to_bf16(src + (row / L) * sn + (row % L) * sl, dst + row * HD, HD);
+  });
+  return out;
+}
+
 struct Bf16Keys {
-  torch::Tensor k, v, r;
+  torch::Tensor k, v, r;   // (B, K, H * D), (B, K, H * D), (R, H * D) bf16
 };
 Bf16Keys bf16_keys(const ForwardArgs& a) {
-  return {to_bf16(a.k), to_bf16(a.v), to_bf16(a.r)};
+  return {bf16_rows(a.k), bf16_rows(a.v), bf16_rows(a.r.unsqueeze(0)).squeeze(0)};
 }
 
-void biased_queries_bf16(const float* q, int64_t sq, const float* u, const float* w, float scale, int64_t Q, int64_t D,
-                         bf16* qa, bf16* qb) {
-  float* fa = scratch<float>(5, Q * D);
-  float* fb = scratch<float>(6, Q * D);
-  biased_queries(q, sq, u, w, scale, Q, D, fa, fb);
-  to_bf16(fa, qa, Q * D);
-  to_bf16(fb, qb, Q * D);
+// qa = bf16(scale (q + u)), qb = bf16(scale (q + w)) for one (b, h).
+__attribute__((target_clones("avx512f", "avx2", "default"))) void biased_queries_bf16(
+    const float* __restrict__ q, int64_t sq, const float* __restrict__ u, const float* __restrict__ w, float scale,
+    int64_t Q, int64_t D, uint16_t* __restrict__ qa, uint16_t* __restrict__ qb) {
+  for (int64_t i = 0; i < Q; ++i)
+    for (int64_t d = 0; d < D; ++d) {
+      const float x = q[i * sq + d];
+      qa[i * D + d] = bf16_round(scale * (x + u[d]));
+      qb[i * D + d] = bf16_round(scale * (x + w[d]));
+    }
 }
 
+// Returns the output; fills P (B, H, Q, K) bf16 when `P` is defined (training: saved for backward).
 torch::Tensor forward_bf16(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
   const auto [B, Q, K, H, D, R] = s;
   const int64_t HD = H * D;
@@ -417,33 +572,35 @@ torch::Tensor forward_bf16(const ForwardArgs& a, const Shapes& s, torch::Tensor&
   const float* rr = a.rr.data_ptr<float>();
   const float* bias = a.bias.data_ptr<float>();
   float* o = out.data_ptr<float>();
-  float* p_all = P.defined() ? P.data_ptr<float>() : nullptr;
+  auto* p_all = P.defined() ? reinterpret_cast<uint16_t*>(P.data_ptr<bf16>()) : nullptr;
   const int64_t sqb = a.q.stride(0), sq = a.q.stride(1);
   const float scale = static_cast<float>(a.scale);
   const bool drop = a.dropatt > 0.0;
+  const float keep_scale = static_cast<float>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
   at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
-    bf16* qa = scratch<bf16>(0, Q * D);
-    bf16* qb = scratch<bf16>(1, Q * D);
-    bf16* pb = scratch<bf16>(2, Q * K);
+    uint16_t* qa = scratch<uint16_t>(0, Q * D);
+    uint16_t* qb = scratch<uint16_t>(1, Q * D);
+    uint16_t* local = p_all ? nullptr : scratch<uint16_t>(2, Q * K);
+    uint16_t* dropped = drop ? scratch<uint16_t>(3, Q * K) : nullptr;
+    float* p = scratch<float>(3, Q * K);
     float* raw = scratch<float>(2, Q * R);
-    float* local = p_all ? nullptr : scratch<float>(3, Q * K);
-    float* dropped = drop ? scratch<float>(4, Q * K) : nullptr;
     for (int64_t t = begin; t < end; ++t) {
       const int64_t b = t / H, h = t % H;
       biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-      float* p = p_all ? p_all + t * Q * K : local;
-      gemm_bf16(false, true, Q, K, D, 1.0f, qa, D, k + b * K * HD + h * D, HD, 0.0f, p, K);
-      gemm_bf16(false, true, Q, R, D, 1.0f, qb, D, r + h * D, HD, 0.0f, raw, R);
+      uint16_t* pb = p_all ? p_all + t * Q * K : local;
+      gemm_bf16(false, true, Q, K, D, 1.0f, reinterpret_cast<const bf16*>(qa), D, k + b * K * HD + h * D, HD, 0.0f, p, K);
+      gemm_bf16(false, true, Q, R, D, 1.0f, reinterpret_cast<const bf16*>(qb), D, r + h * D, HD, 0.0f, raw, R);
       const float* shifted = raw + (Q - 1);
-      for (int64_t i = 0; i < Q; ++i) softmax_row<float>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
-      const float* pv = p;
+      for (int64_t i = 0; i < Q; ++i)
+        softmax_row_f32(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K, pb + i * K);
+      const uint16_t* pv = pb;
       if (drop) {
-        for (int64_t i = 0; i < Q; ++i)
-          drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+        for (int64_t i = 0; i < Q * K; ++i)
+          dropped[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt) ? bf16_round(p[i] * keep_scale) : 0;
         pv = dropped;
       }
-      to_bf16(pv, pb, Q * K);
-      gemm_bf16(false, false, Q, D, K, 1.0f, pb, K, v + b * K * HD + h * D, HD, 0.0f, o + b * Q * HD + h * D, HD);
+      gemm_bf16(false, false, Q, D, K, 1.0f, reinterpret_cast<const bf16*>(pv), K, v + b * K * HD + h * D, HD, 0.0f,
+                o + b * Q * HD + h * D, HD);
     }
   });
   return out;
@@ -462,7 +619,7 @@ Grads backward_bf16(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
   const bf16* r = kb.r.data_ptr<bf16>();
   const float* rw = a.rw.data_ptr<float>();
   const float* rr = a.rr.data_ptr<float>();
-  const float* p_all = P.data_ptr<float>();
+  const auto* p_all = reinterpret_cast<const uint16_t*>(P.data_ptr<bf16>());
   const float* dO = dout.data_ptr<float>();
   float* dq = g.dq.data_ptr<float>();
   float* dk = g.dk.data_ptr<float>();
@@ -476,54 +633,54 @@ Grads backward_bf16(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
   const bool drop = a.dropatt > 0.0;
   const float keep_scale = static_cast<float>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
   at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
-    bf16* qa = scratch<bf16>(0, Q * D);
-    bf16* qb = scratch<bf16>(1, Q * D);
-    bf16* pb = scratch<bf16>(2, Q * K);
-    bf16* dob = scratch<bf16>(3, Q * D);
-    bf16* drawb = scratch<bf16>(4, Q * R);
+    uint16_t* qa = scratch<uint16_t>(0, Q * D);
+    uint16_t* qb = scratch<uint16_t>(1, Q * D);
+    uint16_t* dob = scratch<uint16_t>(2, Q * D);
+    uint16_t* drawb = scratch<uint16_t>(3, Q * R);
+    uint16_t* dropped = drop ? scratch<uint16_t>(4, Q * K) : nullptr;
     float* dP = scratch<float>(3, Q * K);
-    float* dropped = drop ? scratch<float>(4, Q * K) : nullptr;
-    float* dqa = scratch<float>(7, Q * D);
-    float* dqb = scratch<float>(2, Q * D);
-    float* su = scratch<float>(0, 2 * D);
+    float* dqa = scratch<float>(5, Q * D);
+    float* dqb = scratch<float>(6, Q * D);
+    float* su = scratch<float>(7, 2 * D);
     float* sw = su + D;
     for (int64_t h = begin; h < end; ++h) {
       std::fill(su, su + 2 * D, 0.0f);
       for (int64_t b = 0; b < B; ++b) {
         const int64_t t = b * H + h;
-        const float* p = p_all + t * Q * K;
+        const uint16_t* p = p_all + t * Q * K;
         const float* dO_bh = dO + b * Q * HD + h * D;
         const bf16* k_bh = k + b * K * HD + h * D;
         const bf16* v_bh = v + b * K * HD + h * D;
-        const float* pv = p;
+        const uint16_t* pv = p;
         if (drop) {
-          for (int64_t i = 0; i < Q; ++i)
-            drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+          for (int64_t i = 0; i < Q * K; ++i)
+            dropped[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt)
+                             ? bf16_round(bf16_value(p[i]) * keep_scale)
+                             : 0;
           pv = dropped;
         }
-        to_bf16_rows(dO_bh, HD, Q, D, dob);
-        to_bf16(pv, pb, Q * K);
-        gemm_bf16(false, true, Q, K, D, 1.0f, dob, D, v_bh, HD, 0.0f, dP, K);
-        gemm_bf16(true, false, K, D, Q, 1.0f, pb, K, dob, D, 0.0f, dv + b * K * HD + h * D, HD);
+        to_bf16_rows(dO_bh, HD, Q, D, reinterpret_cast<bf16*>(dob));
+        gemm_bf16(false, true, Q, K, D, 1.0f, reinterpret_cast<const bf16*>(dob), D, v_bh, HD, 0.0f, dP, K);
+        gemm_bf16(true, false, K, D, Q, 1.0f, reinterpret_cast<const bf16*>(pv), K, reinterpret_cast<const bf16*>(dob),
+                  D, 0.0f, dv + b * K * HD + h * D, HD);
         if (drop) {
-          for (int64_t i = 0; i < Q; ++i)
-            for (int64_t j = 0; j < K; ++j)
-              dP[i * K + j] = dropout_keeps(a.seed, static_cast<uint64_t>((t * Q + i) * K + j), a.dropatt)
-                                  ? dP[i * K + j] * keep_scale
-                                  : 0.0f;
+          // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
+          for (int64_t i = 0; i < Q * K; ++i)
+            dP[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt) ? dP[i] * keep_scale : 0.0f;
         }
-        for (int64_t i = 0; i < Q; ++i) softmax_backward_row<float>(p + i * K, dP + i * K, K);
-        biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-        // dS in bf16, written straight into the shifted positional layout (offset Q - 1, zeros
+        // dS as bf16, written straight into the shifted positional layout (offset Q - 1, zeros
         // around it), whose (Q x K) block at that offset is dS itself.
-        std::fill(drawb, drawb + off, bf16(0.0f));
-        to_bf16(dP, drawb + off, Q * K);
-        std::fill(drawb + off + Q * K, drawb + Q * R, bf16(0.0f));
-        const bf16* dsb = drawb + off;
+        std::fill(drawb, drawb + off, uint16_t(0));
+        for (int64_t i = 0; i < Q; ++i) softmax_backward_row_bf16(p + i * K, dP + i * K, K, drawb + off + i * K);
+        std::fill(drawb + off + Q * K, drawb + Q * R, uint16_t(0));
+        biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+        const auto* dsb = reinterpret_cast<const bf16*>(drawb + off);
+        const auto* raw = reinterpret_cast<const bf16*>(drawb);
         gemm_bf16(false, false, Q, D, K, 1.0f, dsb, K, k_bh, HD, 0.0f, dqa, D);
-        gemm_bf16(true, false, K, D, Q, 1.0f, dsb, K, qa, D, 0.0f, dk + b * K * HD + h * D, HD);
-        gemm_bf16(false, false, Q, D, R, 1.0f, drawb, R, r + h * D, HD, 0.0f, dqb, D);
-        gemm_bf16(true, false, R, D, Q, 1.0f, drawb, R, qb, D, b == 0 ? 0.0f : 1.0f, dr + h * D, HD);
+        gemm_bf16(true, false, K, D, Q, 1.0f, dsb, K, reinterpret_cast<const bf16*>(qa), D, 0.0f, dk + b * K * HD + h * D, HD);
+        gemm_bf16(false, false, Q, D, R, 1.0f, raw, R, r + h * D, HD, 0.0f, dqb, D);
+        gemm_bf16(true, false, R, D, Q, 1.0f, raw, R, reinterpret_cast<const bf16*>(qb), D, b == 0 ? 0.0f : 1.0f,
+                  dr + h * D, HD);
         float* dq_bh = dq + b * Q * HD + h * D;
         for (int64_t i = 0; i < Q; ++i)
           for (int64_t d = 0; d < D; ++d) {
@@ -569,8 +726,8 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
                                int64_t seed) {
     const Shapes s = check_inputs(q, k, v, r, rw, rr, mask);
     ForwardArgs a = prepare(q, k, v, r, rw, rr, mask, scale, dropatt, static_cast<uint64_t>(seed));
-    torch::Tensor P = torch::empty({s.B, s.H, s.Q, s.K}, q.options());
     const bool bf16 = use_bf16(q);
+    torch::Tensor P = torch::empty({s.B, s.H, s.Q, s.K}, q.options().dtype(bf16 ? torch::kBFloat16 : q.scalar_type()));
     auto out = run_forward(a, s, P, bf16);
     ctx->saved_data["bf16"] = bf16;
     ctx->save_for_backward({a.q, a.k, a.v, a.r, a.rw, a.rr});

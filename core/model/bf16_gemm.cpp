@@ -39,8 +39,8 @@ inline uint16_t bf16_bits(uint32_t u) {
   return static_cast<uint16_t>((u & 0x7FFFFFFFu) > 0x7F800000u ? nan : rounded);
 }
 
-__attribute__((target_clones("avx512f", "avx2", "default"))) void convert(const uint32_t* src, uint16_t* dst,
-                                                                          int64_t n) {
+__attribute__((target_clones("avx512f", "avx2", "default"))) void convert(const uint32_t* __restrict__ src,
+                                                                          uint16_t* __restrict__ dst, int64_t n) {
   for (int64_t i = 0; i < n; ++i) dst[i] = bf16_bits(src[i]);
 }
 
