@@ -306,204 +306,353 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void softmax_backwa
   for (j = 0; j < n; ++j) ds[j] = bf16_round(bf16_value(p[j]) * (dp[j] - dot));
 }
 
-// ---- attention dropout --------------------------------------------------------------------
-// out[j] = p[j] * (keep(base + j) ? 1 / (1 - rate) : 0).
-template <typename T>
-void drop_row(const T* p, T* out, int64_t n, uint64_t seed, uint64_t base, double rate) {
-  const T scale = static_cast<T>(1.0 / (1.0 - rate));
-  for (int64_t j = 0; j < n; ++j) out[j] = dropout_keeps(seed, base + static_cast<uint64_t>(j), rate) ? p[j] * scale : T(0);
-}
-
 // ---- scratch ------------------------------------------------------------------------------
 // Per-thread buffers that persist across calls: fresh pages cost far more than the work on them
 // on this machine (cpu_runtime.h), and the kernels run every layer of every step.
 template <typename T>
 T* scratch(int slot, size_t n) {
-  thread_local std::vector<T> buffers[8];
+  thread_local std::vector<T> buffers[12];
   auto& b = buffers[slot];
   if (b.size() < n) b.resize(n);
   return b.data();
 }
 
-// ---- tensors ------------------------------------------------------------------------------
-// A (N, L, H, D) view whose (H, D) block is packed; row (time) and batch strides are free.
-torch::Tensor packed_heads(const torch::Tensor& x) {
-  return (x.stride(-1) == 1 && x.stride(-2) == x.size(-1)) ? x : x.contiguous();
+// ---- operands ------------------------------------------------------------------------------
+// The products' operand type: T itself, or bf16 bits (uint16_t) for float32 inputs under
+// bf16-mixed. `to_op` rounds a value to it, `from_op` reads one back.
+template <typename T, bool Bf16>
+using Op = std::conditional_t<Bf16, uint16_t, T>;
+
+template <typename T, bool Bf16>
+inline Op<T, Bf16> to_op(T x) {
+  if constexpr (Bf16) return bf16_round(x);
+  else return x;
+}
+template <typename T, bool Bf16>
+inline T from_op(Op<T, Bf16> x) {
+  if constexpr (Bf16) return bf16_value(x);
+  else return x;
 }
 
-struct Shapes {
-  int64_t B, Q, K, H, D, R;
+// C (m x n, ldc) = alpha op(A) op(B) + beta C in T, with operands of the product type.
+template <typename T, bool Bf16>
+void product(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const Op<T, Bf16>* A, int64_t lda,
+             const Op<T, Bf16>* B, int64_t ldb, T beta, T* C, int64_t ldc) {
+  if constexpr (Bf16)
+    gemm_bf16(ta, tb, m, n, k, alpha, reinterpret_cast<const at::BFloat16*>(A), lda,
+              reinterpret_cast<const at::BFloat16*>(B), ldb, beta, C, ldc);
+  else
+    gemm<T>(ta, tb, m, n, k, alpha, A, lda, B, ldb, beta, C, ldc);
+}
+
+// n values of T into the product type.
+template <typename T, bool Bf16>
+void store_ops(const T* src, Op<T, Bf16>* dst, int64_t n) {
+  if constexpr (Bf16) to_bf16(src, reinterpret_cast<at::BFloat16*>(dst), n);
+  else std::memcpy(dst, src, sizeof(T) * n);
+}
+
+// ---- inputs -------------------------------------------------------------------------------
+// The projections as the layers make them (attention_kernel.h): q from columns [q_off, q_off + HD)
+// of q_src (B, Q, *); the current frames' keys and values from columns [kv_off, kv_off + 2 HD) of
+// kv_src (B, Q, *); the memory's from kv_mem (B, M, 2 HD) (undefined: M = 0). Key frame j < M is
+// memory frame j, j >= M current frame j - M.
+struct Inputs {
+  torch::Tensor q_src, kv_src, kv_mem, r, rw, rr, mask;
+  int64_t q_off = 0, kv_off = 0;
 };
 
-Shapes check_inputs(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v, const torch::Tensor& r,
-                    const torch::Tensor& rw, const torch::Tensor& rr, const torch::Tensor& mask) {
+struct Shapes {
+  int64_t B, Q, M, K, H, D, R;
+};
+
+Shapes check_inputs(const Inputs& in) {
   const auto fail = [&](const std::string& what) {
-    throw Error("relative attention: " + what + " (q " + c10::str(q.sizes()) + ", k " + c10::str(k.sizes()) +
-                ", v " + c10::str(v.sizes()) + ", r " + c10::str(r.sizes()) + ", mask " + c10::str(mask.sizes()) + ")");
+    throw Error("relative attention: " + what + " (q " + c10::str(in.q_src.sizes()) + ", kv " + c10::str(in.kv_src.sizes()) +
+                ", memory kv " + (in.kv_mem.defined() ? c10::str(in.kv_mem.sizes()) : std::string("none")) + ", r " +
+                c10::str(in.r.sizes()) + ", mask " + c10::str(in.mask.sizes()) + ")");
   };
-  if (q.dim() != 4 || k.dim() != 4 || v.dim() != 4 || r.dim() != 3) fail("expected q, k, v (B, L, H, D) and r (K+1, H, D)");
-  Shapes s{q.size(0), q.size(1), k.size(1), q.size(2), q.size(3), k.size(1) + 1};
-  if (k.size(0) != s.B || v.size(0) != s.B || k.size(2) != s.H || k.size(3) != s.D || v.sizes() != k.sizes())
-    fail("q, k and v disagree in batch, heads or head size");
-  if (s.Q > s.K || s.Q == 0) fail("need 0 < Q <= K");
-  if (r.size(0) != s.R || r.size(1) != s.H || r.size(2) != s.D) fail("r must be (K+1, H, D)");
-  if (rw.sizes() != torch::IntArrayRef({s.H, s.D}) || rr.sizes() != torch::IntArrayRef({s.H, s.D}))
-    fail("r_w_bias and r_r_bias must be (H, D)");
-  if (mask.scalar_type() != torch::kBool || mask.sizes() != torch::IntArrayRef({s.B, s.Q, s.K}))
+  if (in.q_src.dim() != 3 || in.kv_src.dim() != 3 || in.r.dim() != 3 || in.rw.dim() != 2)
+    fail("expected q and kv (B, L, C), r (K+1, H, D) and biases (H, D)");
+  const int64_t H = in.rw.size(0), D = in.rw.size(1), HD = H * D;
+  const int64_t B = in.q_src.size(0), Q = in.q_src.size(1);
+  const int64_t M = in.kv_mem.defined() ? in.kv_mem.size(1) : 0, K = M + Q;
+  Shapes s{B, Q, M, K, H, D, K + 1};
+  if (in.kv_src.size(0) != B || in.kv_src.size(1) != Q) fail("q and the current keys disagree in batch or frames");
+  if (in.q_off < 0 || in.q_off + HD > in.q_src.size(2) || in.kv_off < 0 || in.kv_off + 2 * HD > in.kv_src.size(2))
+    fail("the q or kv columns lie outside their tensors");
+  if (in.kv_mem.defined() && (in.kv_mem.dim() != 3 || in.kv_mem.size(0) != B || in.kv_mem.size(2) != 2 * HD))
+    fail("the memory's keys/values must be (B, M, 2 H D)");
+  if (Q == 0) fail("need Q > 0");
+  if (in.r.size(0) != s.R || in.r.size(1) != H || in.r.size(2) != D) fail("r must be (K+1, H, D)");
+  if (in.rr.sizes() != in.rw.sizes()) fail("r_w_bias and r_r_bias must be (H, D)");
+  if (in.mask.scalar_type() != torch::kBool || in.mask.sizes() != torch::IntArrayRef({B, Q, K}))
     fail("mask must be bool (B, Q, K)");
-  const auto dt = q.scalar_type();
+  const auto dt = in.q_src.scalar_type();
   if (dt != torch::kFloat32 && dt != torch::kFloat64) fail("expected float32 or float64");
-  for (const auto* t : {&k, &v, &r, &rw, &rr})
-    if (t->scalar_type() != dt) fail("all inputs must have one dtype");
-  for (const auto* t : {&q, &k, &v, &r, &rw, &rr, &mask})
-    if (!t->device().is_cpu()) fail("expected CPU tensors");
+  for (const auto* t : {&in.kv_src, &in.kv_mem, &in.r, &in.rw, &in.rr})
+    if (t->defined() && t->scalar_type() != dt) fail("all inputs must have one dtype");
+  for (const auto* t : {&in.q_src, &in.kv_src, &in.kv_mem, &in.r, &in.rw, &in.rr, &in.mask})
+    if (t->defined() && !t->device().is_cpu()) fail("expected CPU tensors");
+  for (const auto* t : {&in.q_src, &in.kv_src, &in.kv_mem})
+    if (t->defined() && t->size(1) > 0 && t->stride(2) != 1) fail("the channel axis must be packed");
   return s;
 }
 
-// qa = scale (q + u), qb = scale (q + w) for one (b, h): q rows of length D at stride sq.
-template <typename T>
-void biased_queries(const T* q, int64_t sq, const T* u, const T* w, T scale, int64_t Q, int64_t D, T* qa, T* qb) {
-  for (int64_t i = 0; i < Q; ++i)
-    for (int64_t d = 0; d < D; ++d) {
-      const T x = q[i * sq + d];
-      qa[i * D + d] = scale * (x + u[d]);
-      qb[i * D + d] = scale * (x + w[d]);
-    }
-}
-
-struct ForwardArgs {
-  torch::Tensor q, k, v, r, rw, rr, mask;
-  torch::Tensor bias;   // (B, Q, K) in the dtype: 0 where mask, -inf elsewhere (shared by the heads)
-  double scale, dropatt;
-  uint64_t seed;
+// Everything a call works on: the inputs with packed heads, the mask as 0 / -inf biases, and the
+// keys and values gathered from their two blocks into packed (B, K, H D) operands (for bf16
+// products rounded here, once per call).
+template <typename T, bool Bf16>
+struct Prepared {
+  Inputs in;
+  torch::Tensor bias;      // (B, Q, K) T
+  torch::Tensor k, v, r;   // (B, K, HD), (B, K, HD), (R, HD) of the operand type (kBFloat16 or T)
+  double scale = 1.0, dropatt = 0.0;
+  uint64_t seed = 0;
 };
 
-// Returns the output; fills P (B, H, Q, K) when `P` is defined (training: saved for backward).
-template <typename T>
-torch::Tensor forward_impl(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
-  const auto [B, Q, K, H, D, R] = s;
-  auto out = torch::empty({B, Q, H, D}, a.q.options());
-  const T* q = a.q.data_ptr<T>();
-  const T* k = a.k.data_ptr<T>();
-  const T* v = a.v.data_ptr<T>();
-  const T* r = a.r.data_ptr<T>();
-  const T* rw = a.rw.data_ptr<T>();
-  const T* rr = a.rr.data_ptr<T>();
-  const T* bias = a.bias.data_ptr<T>();
-  T* o = out.data_ptr<T>();
-  T* p_all = P.defined() ? P.data_ptr<T>() : nullptr;
-  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1), skb = a.k.stride(0), sk = a.k.stride(1);
-  const int64_t svb = a.v.stride(0), sv = a.v.stride(1), sr = a.r.stride(0);
-  const T scale = static_cast<T>(a.scale);
-  const bool drop = a.dropatt > 0.0;
-  at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
-    T* qa = scratch<T>(0, Q * D);
-    T* qb = scratch<T>(1, Q * D);
-    T* raw = scratch<T>(2, Q * R);
-    T* local = p_all ? nullptr : scratch<T>(3, Q * K);
-    T* dropped = drop ? scratch<T>(4, Q * K) : nullptr;
-    for (int64_t t = begin; t < end; ++t) {
-      const int64_t b = t / H, h = t % H;
-      biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-      T* p = p_all ? p_all + t * Q * K : local;
-      gemm<T>(false, true, Q, K, D, 1, qa, D, k + b * skb + h * D, sk, 0, p, K);
-      gemm<T>(false, true, Q, R, D, 1, qb, D, r + h * D, sr, 0, raw, R);
-      const T* shifted = raw + (Q - 1);
-      for (int64_t i = 0; i < Q; ++i) {
-        if constexpr (std::is_same_v<T, float>) softmax_row_f32(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
-        else softmax_row<T>(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K);
-      }
-      const T* pv = p;
-      if (drop) {
-        for (int64_t i = 0; i < Q; ++i)
-          drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
-        pv = dropped;
-      }
-      gemm<T>(false, false, Q, D, K, 1, pv, K, v + b * svb + h * D, sv, 0, o + b * Q * H * D + h * D, H * D);
+template <typename T, bool Bf16>
+torch::Tensor gather_keys(const Inputs& in, const Shapes& s, int64_t col) {
+  const int64_t B = s.B, Q = s.Q, M = s.M, K = s.K, HD = s.H * s.D;
+  const auto op_type = Bf16 ? torch::kBFloat16 : in.q_src.scalar_type();
+  auto out = torch::empty({B, K, HD}, in.q_src.options().dtype(op_type));
+  auto* dst = reinterpret_cast<Op<T, Bf16>*>(out.data_ptr());
+  const T* cur = in.kv_src.data_ptr<T>() + in.kv_off + col;
+  const T* mem = M > 0 ? in.kv_mem.data_ptr<T>() + col : nullptr;
+  const int64_t scb = in.kv_src.stride(0), sc = in.kv_src.stride(1);
+  const int64_t smb = M > 0 ? in.kv_mem.stride(0) : 0, sm = M > 0 ? in.kv_mem.stride(1) : 0;
+  at::parallel_for(0, B * K, 16, [&](int64_t lo, int64_t hi) {
+    for (int64_t row = lo; row < hi; ++row) {
+      const int64_t b = row / K, j = row % K;
+      const T* src = j < M ? mem + b * smb + j * sm : cur + b * scb + (j - M) * sc;
+      store_ops<T, Bf16>(src, dst + row * HD, HD);
     }
   });
   return out;
 }
 
+template <typename T, bool Bf16>
+Prepared<T, Bf16> prepare(const Inputs& in_raw, const Shapes& s, double scale, double dropatt, uint64_t seed) {
+  Prepared<T, Bf16> p;
+  p.in = in_raw;
+  p.in.rw = in_raw.rw.contiguous();
+  p.in.rr = in_raw.rr.contiguous();
+  p.in.mask = in_raw.mask.contiguous();
+  p.bias = torch::zeros(p.in.mask.sizes(), in_raw.q_src.options())
+               .masked_fill_(p.in.mask.logical_not(), -std::numeric_limits<double>::infinity());
+  p.k = gather_keys<T, Bf16>(p.in, s, 0);
+  p.v = gather_keys<T, Bf16>(p.in, s, s.H * s.D);
+  // r (R, H, D) with packed heads and a free row stride -> packed operands.
+  const auto r = in_raw.r.stride(2) == 1 && in_raw.r.stride(1) == s.D ? in_raw.r : in_raw.r.contiguous();
+  p.r = torch::empty({s.R, s.H * s.D}, in_raw.q_src.options().dtype(Bf16 ? torch::kBFloat16 : in_raw.q_src.scalar_type()));
+  auto* rd = reinterpret_cast<Op<T, Bf16>*>(p.r.data_ptr());
+  const T* rs = r.data_ptr<T>();
+  for (int64_t j = 0; j < s.R; ++j) store_ops<T, Bf16>(rs + j * r.stride(0), rd + j * s.H * s.D, s.H * s.D);
+  p.scale = scale;
+  p.dropatt = dropatt;
+  p.seed = seed;
+  return p;
+}
+
+// qa = scale (q + u), qb = scale (q + w) for one (b, h), in the operand type: q rows of length D at
+// stride sq.
+template <typename T, bool Bf16>
+void biased_queries(const T* __restrict__ q, int64_t sq, const T* __restrict__ u, const T* __restrict__ w, T scale,
+                    int64_t Q, int64_t D, Op<T, Bf16>* __restrict__ qa, Op<T, Bf16>* __restrict__ qb) {
+  for (int64_t i = 0; i < Q; ++i)
+    for (int64_t d = 0; d < D; ++d) {
+      const T x = q[i * sq + d];
+      qa[i * D + d] = to_op<T, Bf16>(scale * (x + u[d]));
+      qb[i * D + d] = to_op<T, Bf16>(scale * (x + w[d]));
+    }
+}
+
+// One softmax row: the float32 AVX-512 version where it applies (with the probabilities also
+// written as bf16 for bf16 products), else the generic one.
+template <typename T, bool Bf16>
+inline void softmax_scores(T* s, const T* pos, const T* bias, int64_t n, Op<T, Bf16>* out) {
+  if constexpr (std::is_same_v<T, float>) {
+    softmax_row_f32(s, pos, bias, n, Bf16 ? reinterpret_cast<uint16_t*>(out) : nullptr);
+    if constexpr (!Bf16) {
+      if (out != s) std::memcpy(out, s, sizeof(T) * n);
+    }
+  } else {
+    softmax_row<T>(s, pos, bias, n);
+    if (out != s) std::memcpy(out, s, sizeof(T) * n);
+  }
+}
+
+// dS = p (dP - p . dP) into `ds` (operand type) from probabilities of the operand type.
+template <typename T, bool Bf16>
+inline void softmax_gradient(const Op<T, Bf16>* p, T* dp, int64_t n, Op<T, Bf16>* ds) {
+  if constexpr (Bf16) {
+    softmax_backward_row_bf16(p, dp, n, ds);
+  } else {
+    softmax_backward_row<T>(p, dp, n);
+    std::memcpy(ds, dp, sizeof(T) * n);
+  }
+}
+
+// Probabilities with attention dropout applied: out[j] = p[j] keep(j) / (1 - rate).
+template <typename T, bool Bf16>
+void drop_probabilities(const Op<T, Bf16>* p, Op<T, Bf16>* out, int64_t n, uint64_t seed, uint64_t base, double rate) {
+  const T scale = static_cast<T>(1.0 / (1.0 - rate));
+  for (int64_t j = 0; j < n; ++j)
+    out[j] = dropout_keeps(seed, base + static_cast<uint64_t>(j), rate) ? to_op<T, Bf16>(from_op<T, Bf16>(p[j]) * scale)
+                                                                       : Op<T, Bf16>(0);
+}
+
+// Returns the output (B, Q, H, D); fills P (B, H, Q, K) of the operand type when `P` is defined
+// (training: saved for backward).
+template <typename T, bool Bf16>
+torch::Tensor forward_impl(const Prepared<T, Bf16>& a, const Shapes& s, torch::Tensor& P) {
+  using O = Op<T, Bf16>;
+  const auto [B, Q, M, K, H, D, R] = s;
+  const int64_t HD = H * D;
+  auto out = torch::empty({B, Q, H, D}, a.in.q_src.options());
+  const T* q = a.in.q_src.template data_ptr<T>() + a.in.q_off;
+  const auto* k = reinterpret_cast<const O*>(a.k.data_ptr());
+  const auto* v = reinterpret_cast<const O*>(a.v.data_ptr());
+  const auto* r = reinterpret_cast<const O*>(a.r.data_ptr());
+  const T* rw = a.in.rw.template data_ptr<T>();
+  const T* rr = a.in.rr.template data_ptr<T>();
+  const T* bias = a.bias.template data_ptr<T>();
+  T* o = out.template data_ptr<T>();
+  auto* p_all = P.defined() ? reinterpret_cast<O*>(P.data_ptr()) : nullptr;
+  const int64_t sqb = a.in.q_src.stride(0), sq = a.in.q_src.stride(1);
+  const T scale = static_cast<T>(a.scale);
+  const bool drop = a.dropatt > 0.0;
+  at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
+    O* qa = scratch<O>(0, Q * D);
+    O* qb = scratch<O>(1, Q * D);
+    O* local = p_all ? nullptr : scratch<O>(2, Q * K);
+    O* dropped = drop ? scratch<O>(3, Q * K) : nullptr;
+    T* scores = scratch<T>(8, Q * K);   // float32 scores of the bf16 path (float paths: in P)
+    T* raw = scratch<T>(9, Q * R);
+    for (int64_t t = begin; t < end; ++t) {
+      const int64_t b = t / H, h = t % H;
+      biased_queries<T, Bf16>(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+      O* p = p_all ? p_all + t * Q * K : local;
+      T* sc;
+      if constexpr (Bf16) sc = scores;
+      else sc = p;
+      product<T, Bf16>(false, true, Q, K, D, 1, qa, D, k + b * K * HD + h * D, HD, 0, sc, K);
+      product<T, Bf16>(false, true, Q, R, D, 1, qb, D, r + h * D, HD, 0, raw, R);
+      const T* shifted = raw + (Q - 1);
+      for (int64_t i = 0; i < Q; ++i)
+        softmax_scores<T, Bf16>(sc + i * K, shifted + i * K, bias + (b * Q + i) * K, K, p + i * K);
+      const O* pv = p;
+      if (drop) {
+        drop_probabilities<T, Bf16>(p, dropped, Q * K, a.seed, static_cast<uint64_t>(t * Q * K), a.dropatt);
+        pv = dropped;
+      }
+      product<T, Bf16>(false, false, Q, D, K, 1, pv, K, v + b * K * HD + h * D, HD, 0, o + b * Q * HD + h * D, HD);
+    }
+  });
+  return out;
+}
+
+// Gradients in the layout of the inputs: d_q_src and d_kv_src (the same tensor when q and the
+// current keys come from one projection), d_kv_mem, dr, dr_w_bias, dr_r_bias.
 struct Grads {
-  torch::Tensor dq, dk, dv, dr, drw, drr;
+  torch::Tensor dq_src, dkv_src, dkv_mem, dr, drw, drr;
 };
 
-template <typename T>
-Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& P, const torch::Tensor& dout_in) {
-  const auto [B, Q, K, H, D, R] = s;
-  const auto dout = dout_in.contiguous();
-  Grads g{torch::empty({B, Q, H, D}, a.q.options()), torch::empty({B, K, H, D}, a.q.options()),
-          torch::empty({B, K, H, D}, a.q.options()), torch::empty({R, H, D}, a.q.options()),
-          torch::empty({H, D}, a.q.options()), torch::empty({H, D}, a.q.options())};
-  const T* q = a.q.data_ptr<T>();
-  const T* k = a.k.data_ptr<T>();
-  const T* v = a.v.data_ptr<T>();
-  const T* r = a.r.data_ptr<T>();
-  const T* rw = a.rw.data_ptr<T>();
-  const T* rr = a.rr.data_ptr<T>();
-  const T* p_all = P.data_ptr<T>();
-  const T* dO = dout.data_ptr<T>();
-  T* dq = g.dq.data_ptr<T>();
-  T* dk = g.dk.data_ptr<T>();
-  T* dv = g.dv.data_ptr<T>();
-  T* dr = g.dr.data_ptr<T>();
-  T* drw = g.drw.data_ptr<T>();
-  T* drr = g.drr.data_ptr<T>();
-  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1), skb = a.k.stride(0), sk = a.k.stride(1);
-  const int64_t svb = a.v.stride(0), sv = a.v.stride(1), sr = a.r.stride(0);
+template <typename T, bool Bf16>
+Grads backward_impl(const Prepared<T, Bf16>& a, const Shapes& s, const torch::Tensor& P, const torch::Tensor& dout_in,
+                    bool shared) {
+  using O = Op<T, Bf16>;
+  const auto [B, Q, M, K, H, D, R] = s;
   const int64_t HD = H * D, off = Q - 1;
+  const auto dout = dout_in.contiguous();
+  const auto opts = a.in.q_src.options();
+  // Every column a gradient owns is written below; other columns (none in the layers' layouts)
+  // are zero.
+  const auto grad_like = [&](const torch::Tensor& x, int64_t owned) {
+    return owned == x.size(2) ? torch::empty(x.sizes(), opts) : torch::zeros(x.sizes(), opts);
+  };
+  Grads g;
+  g.dkv_src = grad_like(a.in.kv_src, shared ? 3 * HD : 2 * HD);
+  g.dq_src = shared ? g.dkv_src : grad_like(a.in.q_src, HD);
+  if (M > 0) g.dkv_mem = torch::empty({B, M, 2 * HD}, opts);
+  g.dr = torch::empty({R, H, D}, opts);
+  g.drw = torch::empty({H, D}, opts);
+  g.drr = torch::empty({H, D}, opts);
+  const T* q = a.in.q_src.template data_ptr<T>() + a.in.q_off;
+  const auto* k = reinterpret_cast<const O*>(a.k.data_ptr());
+  const auto* v = reinterpret_cast<const O*>(a.v.data_ptr());
+  const auto* r = reinterpret_cast<const O*>(a.r.data_ptr());
+  const T* rw = a.in.rw.template data_ptr<T>();
+  const T* rr = a.in.rr.template data_ptr<T>();
+  const auto* p_all = reinterpret_cast<const O*>(P.data_ptr());
+  const T* dO = dout.template data_ptr<T>();
+  // Where each gradient goes: dq at q_off of d_q_src, dk / dv of current frames at kv_off (+ HD)
+  // of d_kv_src, of memory frames at 0 (+ HD) of d_kv_mem.
+  const int64_t Wq = g.dq_src.size(2), Wkv = g.dkv_src.size(2);
+  T* dq = g.dq_src.template data_ptr<T>() + a.in.q_off;
+  T* dcur = g.dkv_src.template data_ptr<T>() + a.in.kv_off;
+  T* dmem = M > 0 ? g.dkv_mem.template data_ptr<T>() : nullptr;
+  T* dr = g.dr.template data_ptr<T>();
+  T* drw = g.drw.template data_ptr<T>();
+  T* drr = g.drr.template data_ptr<T>();
+  const int64_t sqb = a.in.q_src.stride(0), sq = a.in.q_src.stride(1);
   const T scale = static_cast<T>(a.scale);
   const bool drop = a.dropatt > 0.0;
   const T keep_scale = static_cast<T>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
   at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
-    T* qa = scratch<T>(0, Q * D);
-    T* qb = scratch<T>(1, Q * D);
-    T* raw = scratch<T>(2, Q * R);
-    T* dP = scratch<T>(3, Q * K);
-    T* dropped = drop ? scratch<T>(4, Q * K) : nullptr;
-    T* dqa = scratch<T>(5, Q * D);
-    T* dqb = scratch<T>(6, Q * D);
-    T* su = scratch<T>(7, 2 * D);
+    O* qa = scratch<O>(0, Q * D);
+    O* qb = scratch<O>(1, Q * D);
+    O* dob = scratch<O>(2, Q * D);
+    O* draw = scratch<O>(3, Q * R);
+    O* dropped = drop ? scratch<O>(4, Q * K) : nullptr;
+    T* dP = scratch<T>(8, Q * K);
+    T* dqa = scratch<T>(9, Q * D);
+    T* dqb = scratch<T>(10, Q * D);
+    T* su = scratch<T>(11, 2 * D);
     T* sw = su + D;
     for (int64_t h = begin; h < end; ++h) {
       std::fill(su, su + 2 * D, T(0));
       for (int64_t b = 0; b < B; ++b) {
         const int64_t t = b * H + h;
-        const T* p = p_all + t * Q * K;
+        const O* p = p_all + t * Q * K;
         const T* dO_bh = dO + b * Q * HD + h * D;
-        const T* k_bh = k + b * skb + h * D;
-        const T* v_bh = v + b * svb + h * D;
-        const T* pv = p;
+        const O* k_bh = k + b * K * HD + h * D;
+        const O* v_bh = v + b * K * HD + h * D;
+        T* dk_mem = dmem ? dmem + b * M * 2 * HD + h * D : nullptr;
+        T* dk_cur = dcur + b * Q * Wkv + h * D;
+        const O* pv = p;
         if (drop) {
-          for (int64_t i = 0; i < Q; ++i)
-            drop_row(p + i * K, dropped + i * K, K, a.seed, static_cast<uint64_t>((t * Q + i) * K), a.dropatt);
+          drop_probabilities<T, Bf16>(p, dropped, Q * K, a.seed, static_cast<uint64_t>(t * Q * K), a.dropatt);
           pv = dropped;
         }
-        gemm<T>(false, true, Q, K, D, 1, dO_bh, HD, v_bh, sv, 0, dP, K);
-        gemm<T>(true, false, K, D, Q, 1, pv, K, dO_bh, HD, 0, dv + b * K * HD + h * D, HD);
+        for (int64_t i = 0; i < Q; ++i) store_ops<T, Bf16>(dO_bh + i * HD, dob + i * D, D);
+        product<T, Bf16>(false, true, Q, K, D, 1, dob, D, v_bh, HD, 0, dP, K);
+        // dv = P^T dO, its memory rows and its current rows to their own tensors.
+        if (M > 0) product<T, Bf16>(true, false, M, D, Q, 1, pv, K, dob, D, 0, dk_mem + HD, 2 * HD);
+        product<T, Bf16>(true, false, Q, D, Q, 1, pv + M, K, dob, D, 0, dk_cur + HD, Wkv);
         if (drop) {
           // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
-          for (int64_t i = 0; i < Q; ++i)
-            for (int64_t j = 0; j < K; ++j)
-              dP[i * K + j] = dropout_keeps(a.seed, static_cast<uint64_t>((t * Q + i) * K + j), a.dropatt)
-                                  ? dP[i * K + j] * keep_scale
-                                  : T(0);
+          for (int64_t i = 0; i < Q * K; ++i)
+            dP[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt) ? dP[i] * keep_scale : T(0);
         }
-        for (int64_t i = 0; i < Q; ++i) softmax_backward_row<T>(p + i * K, dP + i * K, K);
-        biased_queries(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-        gemm<T>(false, false, Q, D, K, 1, dP, K, k_bh, sk, 0, dqa, D);
-        gemm<T>(true, false, K, D, Q, 1, dP, K, qa, D, 0, dk + b * K * HD + h * D, HD);
-        std::fill(raw, raw + off, T(0));
-        std::memcpy(raw + off, dP, sizeof(T) * Q * K);
-        std::fill(raw + off + Q * K, raw + Q * R, T(0));
-        gemm<T>(false, false, Q, D, R, 1, raw, R, r + h * D, sr, 0, dqb, D);
-        gemm<T>(true, false, R, D, Q, 1, raw, R, qb, D, b == 0 ? T(0) : T(1), dr + h * D, HD);
-        T* dq_bh = dq + b * Q * HD + h * D;
+        // dS in the operand type, written straight into the shifted positional layout (offset
+        // Q - 1, zeros around it), whose (Q x K) block at that offset is dS itself.
+        std::fill(draw, draw + off, O(0));
+        for (int64_t i = 0; i < Q; ++i) softmax_gradient<T, Bf16>(p + i * K, dP + i * K, K, draw + off + i * K);
+        std::fill(draw + off + Q * K, draw + Q * R, O(0));
+        const O* ds = draw + off;
+        biased_queries<T, Bf16>(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
+        product<T, Bf16>(false, false, Q, D, K, 1, ds, K, k_bh, HD, 0, dqa, D);
+        // dk = dS^T qa, split as dv.
+        if (M > 0) product<T, Bf16>(true, false, M, D, Q, 1, ds, K, qa, D, 0, dk_mem, 2 * HD);
+        product<T, Bf16>(true, false, Q, D, Q, 1, ds + M, K, qa, D, 0, dk_cur, Wkv);
+        product<T, Bf16>(false, false, Q, D, R, 1, draw, R, r + h * D, HD, 0, dqb, D);
+        product<T, Bf16>(true, false, R, D, Q, 1, draw, R, qb, D, b == 0 ? T(0) : T(1), dr + h * D, HD);
+        T* dq_bh = dq + b * Q * Wq + h * D;
         for (int64_t i = 0; i < Q; ++i)
           for (int64_t d = 0; d < D; ++d) {
             const T x = dqa[i * D + d], y = dqb[i * D + d];
-            dq_bh[i * HD + d] = scale * (x + y);
+            dq_bh[i * Wq + d] = scale * (x + y);
             su[d] += x;
             sw[d] += y;
           }
@@ -517,238 +666,86 @@ Grads backward_impl(const ForwardArgs& a, const Shapes& s, const torch::Tensor& 
   return g;
 }
 
-// ---- bf16 products (runtime.precision bf16-mixed, precision.h) -----------------------------
-// The same computation on float32 inputs with every product taking bf16 operands and
-// accumulating in float32 (bf16_gemm.h): keys, values and positional keys are rounded once per
-// call into packed copies, the biased queries per task. The softmax runs on float32 scores and
-// writes the probabilities as bf16 (kept as bf16 for backward), the softmax backward runs in
-// float32 and writes dS as bf16; every output and gradient is float32.
-using bf16 = at::BFloat16;
+// The three kinds a call runs in: float64, float32, float32 inputs with bf16 products.
+enum class Kind { F64, F32, F32Bf16 };
 
-// x: (N, L, H, D) with packed (H, D) and free N, L strides -> packed bf16 (N, L, H * D).
-torch::Tensor bf16_rows(const torch::Tensor& x) {
-  const int64_t N = x.size(0), L = x.size(1), HD = x.size(2) * x.size(3);
-  auto out = torch::empty({N, L, HD}, x.options().dtype(torch::kBFloat16));
-  const float* src = x.data_ptr<float>();
-  bf16* dst = out.data_ptr<bf16>();
-  const int64_t sn = x.stride(0), sl = x.stride(1);
-  at::parallel_for(0, N * L, 16, [&](int64_t lo, int64_t hi) {
-    for (int64_t row = lo; row < hi; ++row)
-      to_bf16(src + (row / L) * sn + (row % L) * sl, dst + row * HD, HD);
-  });
-  return out;
+Kind kind_of(const torch::Tensor& q, bool bf16) {
+  if (q.scalar_type() == torch::kFloat64) return Kind::F64;
+  return bf16 ? Kind::F32Bf16 : Kind::F32;
 }
 
-struct Bf16Keys {
-  torch::Tensor k, v, r;   // (B, K, H * D), (B, K, H * D), (R, H * D) bf16
-};
-Bf16Keys bf16_keys(const ForwardArgs& a) {
-  return {bf16_rows(a.k), bf16_rows(a.v), bf16_rows(a.r.unsqueeze(0)).squeeze(0)};
+// forward + (optionally) the saved probabilities; backward recomputes the gathered keys/values.
+template <typename T, bool Bf16>
+torch::Tensor run_forward(const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed,
+                          torch::Tensor* P) {
+  const auto a = prepare<T, Bf16>(in, s, scale, dropatt, seed);
+  torch::Tensor none;
+  if (P) *P = torch::empty({s.B, s.H, s.Q, s.K}, in.q_src.options().dtype(Bf16 ? torch::kBFloat16 : in.q_src.scalar_type()));
+  return forward_impl<T, Bf16>(a, s, P ? *P : none);
 }
 
-// qa = bf16(scale (q + u)), qb = bf16(scale (q + w)) for one (b, h).
-__attribute__((target_clones("avx512f", "avx2", "default"))) void biased_queries_bf16(
-    const float* __restrict__ q, int64_t sq, const float* __restrict__ u, const float* __restrict__ w, float scale,
-    int64_t Q, int64_t D, uint16_t* __restrict__ qa, uint16_t* __restrict__ qb) {
-  for (int64_t i = 0; i < Q; ++i)
-    for (int64_t d = 0; d < D; ++d) {
-      const float x = q[i * sq + d];
-      qa[i * D + d] = bf16_round(scale * (x + u[d]));
-      qb[i * D + d] = bf16_round(scale * (x + w[d]));
-    }
+torch::Tensor dispatch_forward(Kind kind, const Inputs& in, const Shapes& s, double scale, double dropatt,
+                               uint64_t seed, torch::Tensor* P) {
+  switch (kind) {
+    case Kind::F64: return run_forward<double, false>(in, s, scale, dropatt, seed, P);
+    case Kind::F32: return run_forward<float, false>(in, s, scale, dropatt, seed, P);
+    case Kind::F32Bf16: return run_forward<float, true>(in, s, scale, dropatt, seed, P);
+  }
+  return {};
 }
 
-// Returns the output; fills P (B, H, Q, K) bf16 when `P` is defined (training: saved for backward).
-torch::Tensor forward_bf16(const ForwardArgs& a, const Shapes& s, torch::Tensor& P) {
-  const auto [B, Q, K, H, D, R] = s;
-  const int64_t HD = H * D;
-  auto out = torch::empty({B, Q, H, D}, a.q.options());
-  const Bf16Keys kb = bf16_keys(a);
-  const float* q = a.q.data_ptr<float>();
-  const bf16* k = kb.k.data_ptr<bf16>();
-  const bf16* v = kb.v.data_ptr<bf16>();
-  const bf16* r = kb.r.data_ptr<bf16>();
-  const float* rw = a.rw.data_ptr<float>();
-  const float* rr = a.rr.data_ptr<float>();
-  const float* bias = a.bias.data_ptr<float>();
-  float* o = out.data_ptr<float>();
-  auto* p_all = P.defined() ? reinterpret_cast<uint16_t*>(P.data_ptr<bf16>()) : nullptr;
-  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1);
-  const float scale = static_cast<float>(a.scale);
-  const bool drop = a.dropatt > 0.0;
-  const float keep_scale = static_cast<float>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
-  at::parallel_for(0, B * H, 1, [&](int64_t begin, int64_t end) {
-    uint16_t* qa = scratch<uint16_t>(0, Q * D);
-    uint16_t* qb = scratch<uint16_t>(1, Q * D);
-    uint16_t* local = p_all ? nullptr : scratch<uint16_t>(2, Q * K);
-    uint16_t* dropped = drop ? scratch<uint16_t>(3, Q * K) : nullptr;
-    float* p = scratch<float>(3, Q * K);
-    float* raw = scratch<float>(2, Q * R);
-    for (int64_t t = begin; t < end; ++t) {
-      const int64_t b = t / H, h = t % H;
-      biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-      uint16_t* pb = p_all ? p_all + t * Q * K : local;
-      gemm_bf16(false, true, Q, K, D, 1.0f, reinterpret_cast<const bf16*>(qa), D, k + b * K * HD + h * D, HD, 0.0f, p, K);
-      gemm_bf16(false, true, Q, R, D, 1.0f, reinterpret_cast<const bf16*>(qb), D, r + h * D, HD, 0.0f, raw, R);
-      const float* shifted = raw + (Q - 1);
-      for (int64_t i = 0; i < Q; ++i)
-        softmax_row_f32(p + i * K, shifted + i * K, bias + (b * Q + i) * K, K, pb + i * K);
-      const uint16_t* pv = pb;
-      if (drop) {
-        for (int64_t i = 0; i < Q * K; ++i)
-          dropped[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt) ? bf16_round(p[i] * keep_scale) : 0;
-        pv = dropped;
-      }
-      gemm_bf16(false, false, Q, D, K, 1.0f, reinterpret_cast<const bf16*>(pv), K, v + b * K * HD + h * D, HD, 0.0f,
-                o + b * Q * HD + h * D, HD);
-    }
-  });
-  return out;
-}
-
-Grads backward_bf16(const ForwardArgs& a, const Shapes& s, const torch::Tensor& P, const torch::Tensor& dout_in) {
-  const auto [B, Q, K, H, D, R] = s;
-  const auto dout = dout_in.contiguous();
-  const auto opts = a.q.options();
-  Grads g{torch::empty({B, Q, H, D}, opts), torch::empty({B, K, H, D}, opts), torch::empty({B, K, H, D}, opts),
-          torch::empty({R, H, D}, opts), torch::empty({H, D}, opts), torch::empty({H, D}, opts)};
-  const Bf16Keys kb = bf16_keys(a);
-  const float* q = a.q.data_ptr<float>();
-  const bf16* k = kb.k.data_ptr<bf16>();
-  const bf16* v = kb.v.data_ptr<bf16>();
-  const bf16* r = kb.r.data_ptr<bf16>();
-  const float* rw = a.rw.data_ptr<float>();
-  const float* rr = a.rr.data_ptr<float>();
-  const auto* p_all = reinterpret_cast<const uint16_t*>(P.data_ptr<bf16>());
-  const float* dO = dout.data_ptr<float>();
-  float* dq = g.dq.data_ptr<float>();
-  float* dk = g.dk.data_ptr<float>();
-  float* dv = g.dv.data_ptr<float>();
-  float* dr = g.dr.data_ptr<float>();
-  float* drw = g.drw.data_ptr<float>();
-  float* drr = g.drr.data_ptr<float>();
-  const int64_t sqb = a.q.stride(0), sq = a.q.stride(1);
-  const int64_t HD = H * D, off = Q - 1;
-  const float scale = static_cast<float>(a.scale);
-  const bool drop = a.dropatt > 0.0;
-  const float keep_scale = static_cast<float>(drop ? 1.0 / (1.0 - a.dropatt) : 1.0);
-  at::parallel_for(0, H, 1, [&](int64_t begin, int64_t end) {
-    uint16_t* qa = scratch<uint16_t>(0, Q * D);
-    uint16_t* qb = scratch<uint16_t>(1, Q * D);
-    uint16_t* dob = scratch<uint16_t>(2, Q * D);
-    uint16_t* drawb = scratch<uint16_t>(3, Q * R);
-    uint16_t* dropped = drop ? scratch<uint16_t>(4, Q * K) : nullptr;
-    float* dP = scratch<float>(3, Q * K);
-    float* dqa = scratch<float>(5, Q * D);
-    float* dqb = scratch<float>(6, Q * D);
-    float* su = scratch<float>(7, 2 * D);
-    float* sw = su + D;
-    for (int64_t h = begin; h < end; ++h) {
-      std::fill(su, su + 2 * D, 0.0f);
-      for (int64_t b = 0; b < B; ++b) {
-        const int64_t t = b * H + h;
-        const uint16_t* p = p_all + t * Q * K;
-        const float* dO_bh = dO + b * Q * HD + h * D;
-        const bf16* k_bh = k + b * K * HD + h * D;
-        const bf16* v_bh = v + b * K * HD + h * D;
-        const uint16_t* pv = p;
-        if (drop) {
-          for (int64_t i = 0; i < Q * K; ++i)
-            dropped[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt)
-                             ? bf16_round(bf16_value(p[i]) * keep_scale)
-                             : 0;
-          pv = dropped;
-        }
-        to_bf16_rows(dO_bh, HD, Q, D, reinterpret_cast<bf16*>(dob));
-        gemm_bf16(false, true, Q, K, D, 1.0f, reinterpret_cast<const bf16*>(dob), D, v_bh, HD, 0.0f, dP, K);
-        gemm_bf16(true, false, K, D, Q, 1.0f, reinterpret_cast<const bf16*>(pv), K, reinterpret_cast<const bf16*>(dob),
-                  D, 0.0f, dv + b * K * HD + h * D, HD);
-        if (drop) {
-          // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
-          for (int64_t i = 0; i < Q * K; ++i)
-            dP[i] = dropout_keeps(a.seed, static_cast<uint64_t>(t * Q * K + i), a.dropatt) ? dP[i] * keep_scale : 0.0f;
-        }
-        // dS as bf16, written straight into the shifted positional layout (offset Q - 1, zeros
-        // around it), whose (Q x K) block at that offset is dS itself.
-        std::fill(drawb, drawb + off, uint16_t(0));
-        for (int64_t i = 0; i < Q; ++i) softmax_backward_row_bf16(p + i * K, dP + i * K, K, drawb + off + i * K);
-        std::fill(drawb + off + Q * K, drawb + Q * R, uint16_t(0));
-        biased_queries_bf16(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-        const auto* dsb = reinterpret_cast<const bf16*>(drawb + off);
-        const auto* raw = reinterpret_cast<const bf16*>(drawb);
-        gemm_bf16(false, false, Q, D, K, 1.0f, dsb, K, k_bh, HD, 0.0f, dqa, D);
-        gemm_bf16(true, false, K, D, Q, 1.0f, dsb, K, reinterpret_cast<const bf16*>(qa), D, 0.0f, dk + b * K * HD + h * D, HD);
-        gemm_bf16(false, false, Q, D, R, 1.0f, raw, R, r + h * D, HD, 0.0f, dqb, D);
-        gemm_bf16(true, false, R, D, Q, 1.0f, raw, R, reinterpret_cast<const bf16*>(qb), D, b == 0 ? 0.0f : 1.0f,
-                  dr + h * D, HD);
-        float* dq_bh = dq + b * Q * HD + h * D;
-        for (int64_t i = 0; i < Q; ++i)
-          for (int64_t d = 0; d < D; ++d) {
-            const float x = dqa[i * D + d], y = dqb[i * D + d];
-            dq_bh[i * HD + d] = scale * (x + y);
-            su[d] += x;
-            sw[d] += y;
-          }
-      }
-      for (int64_t d = 0; d < D; ++d) {
-        drw[h * D + d] = scale * su[d];
-        drr[h * D + d] = scale * sw[d];
-      }
-    }
-  });
-  return g;
-}
-
-using torch::autograd::AutogradContext;
-using torch::autograd::tensor_list;
-
-ForwardArgs prepare(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v, const torch::Tensor& r,
-                    const torch::Tensor& rw, const torch::Tensor& rr, const torch::Tensor& mask, double scale,
-                    double dropatt, uint64_t seed) {
-  const auto m = mask.contiguous();
-  const auto bias = torch::zeros(m.sizes(), q.options()).masked_fill_(m.logical_not(), -std::numeric_limits<double>::infinity());
-  return {packed_heads(q), packed_heads(k), packed_heads(v), packed_heads(r), rw.contiguous(), rr.contiguous(),
-          m, bias, scale, dropatt, seed};
+Grads dispatch_backward(Kind kind, const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed,
+                        const torch::Tensor& P, const torch::Tensor& dout, bool shared) {
+  switch (kind) {
+    case Kind::F64: return backward_impl<double, false>(prepare<double, false>(in, s, scale, dropatt, seed), s, P, dout, shared);
+    case Kind::F32: return backward_impl<float, false>(prepare<float, false>(in, s, scale, dropatt, seed), s, P, dout, shared);
+    case Kind::F32Bf16: return backward_impl<float, true>(prepare<float, true>(in, s, scale, dropatt, seed), s, P, dout, shared);
+  }
+  return {};
 }
 
 // bf16 products for float32 inputs under runtime.precision bf16-mixed (precision.h).
 bool use_bf16(const torch::Tensor& q) { return q.scalar_type() == torch::kFloat32 && bf16_products(); }
 
-torch::Tensor run_forward(const ForwardArgs& a, const Shapes& s, torch::Tensor& P, bool bf16_products) {
-  if (bf16_products) return forward_bf16(a, s, P);
-  return a.q.scalar_type() == torch::kFloat32 ? forward_impl<float>(a, s, P) : forward_impl<double>(a, s, P);
-}
+using torch::autograd::AutogradContext;
+using torch::autograd::tensor_list;
 
+// Inputs: q_src, kv_src (the same tensor for a fused q/k/v projection: its whole gradient is then
+// returned for the first), kv_mem (empty: none), r, r_w_bias, r_r_bias.
 struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionFn> {
-  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q, const torch::Tensor& k,
-                               const torch::Tensor& v, const torch::Tensor& r, const torch::Tensor& rw,
-                               const torch::Tensor& rr, const torch::Tensor& mask, double scale, double dropatt,
-                               int64_t seed) {
-    const Shapes s = check_inputs(q, k, v, r, rw, rr, mask);
-    ForwardArgs a = prepare(q, k, v, r, rw, rr, mask, scale, dropatt, static_cast<uint64_t>(seed));
-    const bool bf16 = use_bf16(q);
-    torch::Tensor P = torch::empty({s.B, s.H, s.Q, s.K}, q.options().dtype(bf16 ? torch::kBFloat16 : q.scalar_type()));
-    auto out = run_forward(a, s, P, bf16);
-    ctx->saved_data["bf16"] = bf16;
-    ctx->save_for_backward({a.q, a.k, a.v, a.r, a.rw, a.rr});
-    ctx->saved_data["mask"] = a.mask;
+  static torch::Tensor forward(AutogradContext* ctx, const torch::Tensor& q_src, const torch::Tensor& kv_src,
+                               const torch::Tensor& kv_mem, const torch::Tensor& r, const torch::Tensor& rw,
+                               const torch::Tensor& rr, const torch::Tensor& mask, int64_t q_off, int64_t kv_off,
+                               double scale, double dropatt, int64_t seed) {
+    Inputs in{q_src, kv_src, kv_mem.numel() > 0 ? kv_mem : torch::Tensor(), r, rw, rr, mask, q_off, kv_off};
+    const Shapes s = check_inputs(in);
+    const Kind kind = kind_of(q_src, use_bf16(q_src));
+    torch::Tensor P;
+    auto out = dispatch_forward(kind, in, s, scale, dropatt, static_cast<uint64_t>(seed), &P);
+    ctx->save_for_backward({q_src, kv_src, kv_mem, r, rw, rr});
+    ctx->saved_data["mask"] = mask;
     ctx->saved_data["P"] = P;
+    ctx->saved_data["kind"] = static_cast<int64_t>(kind);
+    ctx->saved_data["shared"] = q_src.is_same(kv_src);
+    ctx->saved_data["q_off"] = q_off;
+    ctx->saved_data["kv_off"] = kv_off;
     ctx->saved_data["scale"] = scale;
     ctx->saved_data["dropatt"] = dropatt;
     ctx->saved_data["seed"] = seed;
     return out;
   }
   static tensor_list backward(AutogradContext* ctx, tensor_list grads) {
-    const auto saved = ctx->get_saved_variables();
-    ForwardArgs a{saved[0], saved[1], saved[2], saved[3], saved[4], saved[5],
-                  ctx->saved_data["mask"].toTensor(), torch::Tensor(), ctx->saved_data["scale"].toDouble(),
-                  ctx->saved_data["dropatt"].toDouble(), static_cast<uint64_t>(ctx->saved_data["seed"].toInt())};
-    const Shapes s = check_inputs(a.q, a.k, a.v, a.r, a.rw, a.rr, a.mask);
-    const auto P = ctx->saved_data["P"].toTensor();
-    const Grads g = ctx->saved_data["bf16"].toBool()      ? backward_bf16(a, s, P, grads[0])
-                    : a.q.scalar_type() == torch::kFloat32 ? backward_impl<float>(a, s, P, grads[0])
-                                                           : backward_impl<double>(a, s, P, grads[0]);
-    return {g.dq, g.dk, g.dv, g.dr, g.drw, g.drr, torch::Tensor(), torch::Tensor(), torch::Tensor(), torch::Tensor()};
+    const auto sv = ctx->get_saved_variables();
+    const bool shared = ctx->saved_data["shared"].toBool();
+    Inputs in{sv[0], shared ? sv[0] : sv[1], sv[2].numel() > 0 ? sv[2] : torch::Tensor(), sv[3], sv[4], sv[5],
+              ctx->saved_data["mask"].toTensor(), ctx->saved_data["q_off"].toInt(), ctx->saved_data["kv_off"].toInt()};
+    const Shapes s = check_inputs(in);
+    const Grads g = dispatch_backward(static_cast<Kind>(ctx->saved_data["kind"].toInt()), in, s,
+                                      ctx->saved_data["scale"].toDouble(), ctx->saved_data["dropatt"].toDouble(),
+                                      static_cast<uint64_t>(ctx->saved_data["seed"].toInt()),
+                                      ctx->saved_data["P"].toTensor(), grads[0], shared);
+    const torch::Tensor none;
+    return {g.dq_src, shared ? none : g.dkv_src, g.dkv_mem, g.dr, g.drw, g.drr, none, none, none, none, none, none};
   }
 };
 
@@ -761,27 +758,47 @@ const char* attention_gemm_library() {
   return onednn_sgemm() ? "oneDNN (dnnl_sgemm)" : blas_gemm<float>() ? "OpenBLAS" : "LibTorch";
 }
 
-torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
-                                       const torch::Tensor& r, const torch::Tensor& r_w_bias,
-                                       const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
-                                       double dropatt, bool training) {
+torch::Tensor fused_relative_attention(const torch::Tensor& q_src, int64_t q_off, const torch::Tensor& kv_src,
+                                       int64_t kv_off, const torch::Tensor& kv_mem, const torch::Tensor& r,
+                                       const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
+                                       const torch::Tensor& mask, double scale, double dropatt, bool training) {
   // Named in the operator profiles of `bench train/generate --profile`.
   RECORD_FUNCTION("llanim::relative_attention", std::vector<c10::IValue>());
   if (!(dropatt >= 0.0 && dropatt < 1.0))
     throw Error("relative attention: dropatt must be in [0, 1), got " + std::to_string(dropatt));
   const double rate = training ? dropatt : 0.0;
   const uint64_t seed = rate > 0.0 ? draw_seed() : 0;
+  const bool has_mem = kv_mem.defined() && kv_mem.size(1) > 0;
   const bool needs_grad = torch::GradMode::is_enabled() &&
-                          (q.requires_grad() || k.requires_grad() || v.requires_grad() || r.requires_grad() ||
-                           r_w_bias.requires_grad() || r_r_bias.requires_grad());
+                          (q_src.requires_grad() || kv_src.requires_grad() || (has_mem && kv_mem.requires_grad()) ||
+                           r.requires_grad() || r_w_bias.requires_grad() || r_r_bias.requires_grad());
   if (needs_grad)
-    return RelativeAttentionFn::apply(q, k, v, r, r_w_bias, r_r_bias, mask, scale, rate, static_cast<int64_t>(seed));
+    return RelativeAttentionFn::apply(q_src, kv_src, has_mem ? kv_mem : torch::empty({0}, q_src.options()), r, r_w_bias,
+                                      r_r_bias, mask, q_off, kv_off, scale, rate, static_cast<int64_t>(seed));
   // Inference: no autograd node and no saved probabilities.
-  const Shapes s = check_inputs(q, k, v, r, r_w_bias, r_r_bias, mask);
   torch::NoGradGuard no_grad;
-  const ForwardArgs a = prepare(q, k, v, r, r_w_bias, r_r_bias, mask, scale, rate, seed);
-  torch::Tensor none;
-  return run_forward(a, s, none, use_bf16(q));
+  const Inputs in{q_src, kv_src, has_mem ? kv_mem : torch::Tensor(), r, r_w_bias, r_r_bias, mask, q_off, kv_off};
+  const Shapes s = check_inputs(in);
+  return dispatch_forward(kind_of(q_src, use_bf16(q_src)), in, s, scale, rate, seed, nullptr);
+}
+
+torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
+                                       const torch::Tensor& r, const torch::Tensor& r_w_bias,
+                                       const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
+                                       double dropatt, bool training) {
+  if (q.dim() != 4 || k.dim() != 4 || v.dim() != 4 || k.sizes() != v.sizes() || q.size(0) != k.size(0) ||
+      q.size(1) > k.size(1) || q.size(2) != k.size(2) || q.size(3) != k.size(3))
+    throw Error("relative attention: expected q (B, Q, H, D) and k, v (B, K >= Q, H, D), got q " + c10::str(q.sizes()) +
+                ", k " + c10::str(k.sizes()) + ", v " + c10::str(v.sizes()));
+  const int64_t B = q.size(0), Q = q.size(1), K = k.size(1), M = K - Q, HD = q.size(2) * q.size(3);
+  const auto flat = [&](const torch::Tensor& x, int64_t from, int64_t n) {
+    return x.narrow(1, from, n).reshape({B, n, HD});
+  };
+  const auto kv_cur = torch::cat({flat(k, M, Q), flat(v, M, Q)}, 2);
+  const auto kv_mem = M > 0 ? torch::cat({flat(k, 0, M), flat(v, 0, M)}, 2) : torch::Tensor();
+  return fused_relative_attention(q.reshape({B, Q, HD}), 0, kv_cur, 0, kv_mem, r, r_w_bias, r_r_bias, mask, scale,
+                                  dropatt, training)
+      .view({B, Q, q.size(2), q.size(3)});
 }
 
 }  // namespace llanim::model

@@ -22,13 +22,25 @@ namespace llanim::model {
 //    dropped (counter-based, see dropout.h) and rescaled. float32 or float64, CPU. Under
 //    runtime.precision bf16-mixed (precision.h) the products of float32 inputs take bf16 operands
 //    and accumulate in float32; scores, softmax, output and gradients stay float32.
-// Differentiable in q, k, v, r, r_w_bias and r_r_bias. Inner dims (H, D) must be packed
-// (stride(-1) == 1, stride(-2) == D); time and batch strides are free (views of fused
-// projections pass without copies); other layouts are copied.
+// Differentiable in q, k, v, r, r_w_bias and r_r_bias. (This form copies its inputs into the layout
+// of the one below; the layers call that one.)
 torch::Tensor fused_relative_attention(const torch::Tensor& q, const torch::Tensor& k, const torch::Tensor& v,
                                        const torch::Tensor& r, const torch::Tensor& r_w_bias,
                                        const torch::Tensor& r_r_bias, const torch::Tensor& mask, double scale,
                                        double dropatt, bool training);
+
+// The same on the projections as the layers make them, without joining or slicing them: q is
+// columns [q_off, q_off + H D) of q_src (B, Q, C1); the current frames' keys and values are columns
+// [kv_off, kv_off + H D) and [kv_off + H D, kv_off + 2 H D) of kv_src (B, Q, C2); the memory's keys
+// and values are kv_mem (B, M, 2 H D) (undefined or M = 0: no memory), key frame j < M being memory
+// frame j. H and D come from r_w_bias (H, D); K = M + Q. Channel axes packed, other strides free.
+// -> (B, Q, H, D). Differentiable in q_src, kv_src, kv_mem, r and the biases; when q_src and
+// kv_src are the same tensor (a fused q/k/v projection) its whole gradient is one tensor, and no
+// gradient is ever scattered into zeros or joined (the backward writes each block in place).
+torch::Tensor fused_relative_attention(const torch::Tensor& q_src, int64_t q_off, const torch::Tensor& kv_src,
+                                       int64_t kv_off, const torch::Tensor& kv_mem, const torch::Tensor& r,
+                                       const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
+                                       const torch::Tensor& mask, double scale, double dropatt, bool training);
 
 // Whether the BLAS routines (sgemm_/dgemm_ of the libblas LibTorch loaded) were found; without
 // them the kernel falls back to LibTorch matrix products (slower, same results).

@@ -30,11 +30,11 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
   } else if (mem.defined() && mem.size(1) > 0) {
     kv_mem = mixed_linear(mem, kv_net);
   }
-  const auto kv = join_memory(kv_mem, mixed_linear(c, kv_net));   // (B, K, 2 hd)
-  if (kv_out) *kv_out = kv;
+  const auto kv_cur = mixed_linear(c, kv_net);   // (B, Q, 2 hd)
+  if (kv_out) *kv_out = join_memory(kv_mem, kv_cur);   // (B, K, 2 hd), for the next window's cache
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
-  const auto attn = relative_attention(mixed_linear(h, q_net), kv, r_cache_.get(r_net, r_emb, inference), r_w_bias, r_r_bias, mask,
-                                       dropatt_, is_training());
+  const auto attn = relative_attention(mixed_linear(h, q_net), 0, kv_cur, 0, kv_mem, r_cache_.get(r_net, r_emb, inference),
+                                       r_w_bias, r_r_bias, mask, dropatt_, is_training());
   return layer_norm(dropout_add(h, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 

@@ -58,27 +58,30 @@ torch::Tensor join_memory(const torch::Tensor& kv_mem, const torch::Tensor& kv_c
   return torch::cat({kv_mem, kv_cur}, 1);
 }
 
-torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv, const torch::Tensor& r_head,
-                                 const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
-                                 const torch::Tensor& mask, double dropatt, bool training) {
+torch::Tensor relative_attention(const torch::Tensor& q_src, int64_t q_off, const torch::Tensor& kv_src, int64_t kv_off,
+                                 const torch::Tensor& kv_mem, const torch::Tensor& r_head, const torch::Tensor& r_w_bias,
+                                 const torch::Tensor& r_r_bias, const torch::Tensor& mask, double dropatt, bool training) {
   const int64_t H = r_w_bias.size(0), D = r_w_bias.size(1), HD = H * D;
-  const int64_t B = q.size(0), Q = q.size(1), K = kv.size(1);
-  if (q.size(2) != HD || kv.size(2) != 2 * HD || r_head.size(0) != K + 1 || r_head.size(1) != HD)
-    throw Error("relative attention: expected q (B, Q, " + std::to_string(HD) + "), kv (B, K, " +
-                std::to_string(2 * HD) + ") and r (K+1, " + std::to_string(HD) + "), got " + c10::str(q.sizes()) +
-                ", " + c10::str(kv.sizes()) + " and " + c10::str(r_head.sizes()));
-  // Views into the fused projections: (B, L, H, D) with packed heads, no copies.
-  const auto qh = q.view({B, Q, H, D});
-  const auto kh = kv.narrow(2, 0, HD).view({B, K, H, D});
-  const auto vh = kv.narrow(2, HD, HD).view({B, K, H, D});
+  const int64_t B = q_src.size(0), Q = q_src.size(1);
+  const int64_t M = kv_mem.defined() ? kv_mem.size(1) : 0, K = M + Q;
+  if (q_src.size(2) < q_off + HD || kv_src.size(2) < kv_off + 2 * HD || (M > 0 && kv_mem.size(2) != 2 * HD) ||
+      r_head.size(0) != K + 1 || r_head.size(1) != HD)
+    throw Error("relative attention: expected q of " + std::to_string(HD) + " channels, keys/values of " +
+                std::to_string(2 * HD) + " and r (K+1, " + std::to_string(HD) + "), got q " + c10::str(q_src.sizes()) +
+                ", kv " + c10::str(kv_src.sizes()) + ", memory kv " + (M > 0 ? c10::str(kv_mem.sizes()) : "none") +
+                " and r " + c10::str(r_head.sizes()));
   const auto rh = r_head.view({K + 1, H, D});
   const double scale = 1.0 / std::sqrt(static_cast<double>(D));
-  torch::Tensor out;
-  if (q.device().is_cpu() && (q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kFloat64))
-    out = fused_relative_attention(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training);
-  else
-    out = relative_attention_reference(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training);
-  return out.view({B, Q, HD});
+  if (q_src.device().is_cpu() && (q_src.scalar_type() == torch::kFloat32 || q_src.scalar_type() == torch::kFloat64))
+    return fused_relative_attention(q_src, q_off, kv_src, kv_off, M > 0 ? kv_mem : torch::Tensor(), rh, r_w_bias,
+                                    r_r_bias, mask, scale, dropatt, training)
+        .view({B, Q, HD});
+  const auto kv = join_memory(M > 0 ? kv_mem : torch::Tensor(), kv_src.narrow(2, kv_off, 2 * HD));
+  const auto qh = q_src.narrow(2, q_off, HD).reshape({B, Q, H, D});
+  const auto kh = kv.narrow(2, 0, HD).reshape({B, K, H, D});
+  const auto vh = kv.narrow(2, HD, HD).reshape({B, K, H, D});
+  return relative_attention_reference(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training)
+      .reshape({B, Q, HD});
 }
 
 torch::Tensor PositionalKeyCache::get(torch::nn::Linear& r_net, const torch::Tensor& r_emb, bool inference) {
@@ -122,11 +125,11 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   } else if (mem.defined() && mem.size(1) > 0) {
     kv_mem = mixed_linear(mem, qkv_net->weight.narrow(0, hd, 2 * hd));
   }
-  const auto kv = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));      // (B, K, 2 hd)
-  if (kv_out) *kv_out = kv;
+  // Keys/values of all K frames, joined only where the cache for the next window needs them.
+  if (kv_out) *kv_out = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));   // (B, K, 2 hd)
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
   const auto r_head = r_cache_.get(r_net, r_emb, inference);            // (K + 1, hd)
-  const auto attn = relative_attention(qkv.narrow(2, 0, hd), kv, r_head, r_w_bias, r_r_bias, mask, dropatt_,
+  const auto attn = relative_attention(qkv, 0, qkv, hd, kv_mem, r_head, r_w_bias, r_r_bias, mask, dropatt_,
                                        is_training());
   return layer_norm(dropout_add(w, mixed_linear(attn, o_net), dropout_, is_training()));
 }

@@ -71,11 +71,14 @@ class RelativeMultiHeadAttentionImpl : public torch::nn::Module {
 };
 TORCH_MODULE(RelativeMultiHeadAttention);
 
-// The attention proper on projected tensors (q (B, Q, H*D), kv (B, K, 2*H*D) = [keys | values],
-// r_head (K + 1, H*D)) -> (B, Q, H*D): the fused kernel on the CPU, the reference elsewhere.
-torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv, const torch::Tensor& r_head,
-                                 const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
-                                 const torch::Tensor& mask, double dropatt, bool training);
+// The attention proper on projected tensors, as fused_relative_attention's second form takes them
+// (attention_kernel.h): q is columns [q_off, q_off + H*D) of q_src (B, Q, C1), the current frames'
+// keys and values columns [kv_off, kv_off + 2*H*D) of kv_src (B, Q, C2) ([keys | values]), the
+// memory's kv_mem (B, M, 2*H*D) (undefined: none), r_head (M + Q + 1, H*D) -> (B, Q, H*D): the
+// fused kernel on the CPU, the reference elsewhere.
+torch::Tensor relative_attention(const torch::Tensor& q_src, int64_t q_off, const torch::Tensor& kv_src, int64_t kv_off,
+                                 const torch::Tensor& kv_mem, const torch::Tensor& r_head, const torch::Tensor& r_w_bias,
+                                 const torch::Tensor& r_r_bias, const torch::Tensor& mask, double dropatt, bool training);
 
 // Keys/values of the memory and the current frames, joined in time: (B, M + Q, 2*H*D).
 // kv_mem may be undefined (no memory).
