@@ -457,7 +457,7 @@ Prepared<T, Bf16> prepare(const Inputs& in_raw, const Shapes& s, double scale, d
 // qa = scale (q + u), qb = scale (q + w) for one (b, h), in the operand type: q rows of length D at
 // stride sq.
 template <typename T, bool Bf16>
-void biased_queries(const T* __restrict__ q, int64_t sq, const T* __restrict__ u, const T* __restrict__ w, T scale,
+__attribute__((target_clones("avx512f", "avx2", "default"))) void biased_queries(const T* __restrict__ q, int64_t sq, const T* __restrict__ u, const T* __restrict__ w, T scale,
                     int64_t Q, int64_t D, Op<T, Bf16>* __restrict__ qa, Op<T, Bf16>* __restrict__ qb) {
   for (int64_t i = 0; i < Q; ++i)
     for (int64_t d = 0; d < D; ++d) {
@@ -674,32 +674,56 @@ Kind kind_of(const torch::Tensor& q, bool bf16) {
   return bf16 ? Kind::F32Bf16 : Kind::F32;
 }
 
-// forward + (optionally) the saved probabilities; backward recomputes the gathered keys/values.
+// What training keeps for backward besides the inputs: the probabilities and the gathered
+// operands (keys, values, positional keys) and mask biases, so that backward gathers nothing again.
+struct Saved {
+  torch::Tensor P, k, v, r, bias;
+};
+
+// forward, filling `saved` when given (training).
 template <typename T, bool Bf16>
-torch::Tensor run_forward(const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed,
-                          torch::Tensor* P) {
+torch::Tensor run_forward(const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed, Saved* saved) {
   const auto a = prepare<T, Bf16>(in, s, scale, dropatt, seed);
-  torch::Tensor none;
-  if (P) *P = torch::empty({s.B, s.H, s.Q, s.K}, in.q_src.options().dtype(Bf16 ? torch::kBFloat16 : in.q_src.scalar_type()));
-  return forward_impl<T, Bf16>(a, s, P ? *P : none);
+  torch::Tensor P;
+  if (saved) P = torch::empty({s.B, s.H, s.Q, s.K}, in.q_src.options().dtype(Bf16 ? torch::kBFloat16 : in.q_src.scalar_type()));
+  auto out = forward_impl<T, Bf16>(a, s, P);
+  if (saved) *saved = {P, a.k, a.v, a.r, a.bias};
+  return out;
 }
 
 torch::Tensor dispatch_forward(Kind kind, const Inputs& in, const Shapes& s, double scale, double dropatt,
-                               uint64_t seed, torch::Tensor* P) {
+                               uint64_t seed, Saved* saved) {
   switch (kind) {
-    case Kind::F64: return run_forward<double, false>(in, s, scale, dropatt, seed, P);
-    case Kind::F32: return run_forward<float, false>(in, s, scale, dropatt, seed, P);
-    case Kind::F32Bf16: return run_forward<float, true>(in, s, scale, dropatt, seed, P);
+    case Kind::F64: return run_forward<double, false>(in, s, scale, dropatt, seed, saved);
+    case Kind::F32: return run_forward<float, false>(in, s, scale, dropatt, seed, saved);
+    case Kind::F32Bf16: return run_forward<float, true>(in, s, scale, dropatt, seed, saved);
   }
   return {};
 }
 
+template <typename T, bool Bf16>
+Grads run_backward(const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed, const Saved& saved,
+                   const torch::Tensor& dout, bool shared) {
+  Prepared<T, Bf16> a;
+  a.in = in;
+  a.in.rw = in.rw.contiguous();
+  a.in.rr = in.rr.contiguous();
+  a.k = saved.k;
+  a.v = saved.v;
+  a.r = saved.r;
+  a.bias = saved.bias;
+  a.scale = scale;
+  a.dropatt = dropatt;
+  a.seed = seed;
+  return backward_impl<T, Bf16>(a, s, saved.P, dout, shared);
+}
+
 Grads dispatch_backward(Kind kind, const Inputs& in, const Shapes& s, double scale, double dropatt, uint64_t seed,
-                        const torch::Tensor& P, const torch::Tensor& dout, bool shared) {
+                        const Saved& saved, const torch::Tensor& dout, bool shared) {
   switch (kind) {
-    case Kind::F64: return backward_impl<double, false>(prepare<double, false>(in, s, scale, dropatt, seed), s, P, dout, shared);
-    case Kind::F32: return backward_impl<float, false>(prepare<float, false>(in, s, scale, dropatt, seed), s, P, dout, shared);
-    case Kind::F32Bf16: return backward_impl<float, true>(prepare<float, true>(in, s, scale, dropatt, seed), s, P, dout, shared);
+    case Kind::F64: return run_backward<double, false>(in, s, scale, dropatt, seed, saved, dout, shared);
+    case Kind::F32: return run_backward<float, false>(in, s, scale, dropatt, seed, saved, dout, shared);
+    case Kind::F32Bf16: return run_backward<float, true>(in, s, scale, dropatt, seed, saved, dout, shared);
   }
   return {};
 }
@@ -720,11 +744,15 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
     Inputs in{q_src, kv_src, kv_mem.numel() > 0 ? kv_mem : torch::Tensor(), r, rw, rr, mask, q_off, kv_off};
     const Shapes s = check_inputs(in);
     const Kind kind = kind_of(q_src, use_bf16(q_src));
-    torch::Tensor P;
-    auto out = dispatch_forward(kind, in, s, scale, dropatt, static_cast<uint64_t>(seed), &P);
+    Saved saved;
+    auto out = dispatch_forward(kind, in, s, scale, dropatt, static_cast<uint64_t>(seed), &saved);
     ctx->save_for_backward({q_src, kv_src, kv_mem, r, rw, rr});
     ctx->saved_data["mask"] = mask;
-    ctx->saved_data["P"] = P;
+    ctx->saved_data["P"] = saved.P;
+    ctx->saved_data["k"] = saved.k;
+    ctx->saved_data["v"] = saved.v;
+    ctx->saved_data["r"] = saved.r;
+    ctx->saved_data["bias"] = saved.bias;
     ctx->saved_data["kind"] = static_cast<int64_t>(kind);
     ctx->saved_data["shared"] = q_src.is_same(kv_src);
     ctx->saved_data["q_off"] = q_off;
@@ -743,7 +771,10 @@ struct RelativeAttentionFn : public torch::autograd::Function<RelativeAttentionF
     const Grads g = dispatch_backward(static_cast<Kind>(ctx->saved_data["kind"].toInt()), in, s,
                                       ctx->saved_data["scale"].toDouble(), ctx->saved_data["dropatt"].toDouble(),
                                       static_cast<uint64_t>(ctx->saved_data["seed"].toInt()),
-                                      ctx->saved_data["P"].toTensor(), grads[0], shared);
+                                      Saved{ctx->saved_data["P"].toTensor(), ctx->saved_data["k"].toTensor(),
+                                            ctx->saved_data["v"].toTensor(), ctx->saved_data["r"].toTensor(),
+                                            ctx->saved_data["bias"].toTensor()},
+                                      grads[0], shared);
     const torch::Tensor none;
     return {g.dq_src, shared ? none : g.dkv_src, g.dkv_mem, g.dr, g.drw, g.drr, none, none, none, none, none, none};
   }

@@ -4,7 +4,7 @@
 // passes over the (B, H, Q, K) score tensor. Here each (sequence, head) pair is one task: its
 // three products go straight to BLAS (single-threaded inside the parallel loop), and the relative
 // shift, the bias terms, the mask, the softmax (and attention dropout) happen in cache on one
-// score row at a time. Backward recomputes what it needs from the saved probabilities.
+// score row at a time. Backward works from the saved probabilities and the gathered keys and values.
 // relative_attention.h holds the same computation in plain tensor ops (the reference).
 #pragma once
 
