@@ -1,6 +1,6 @@
 // runtime.precision (core/model/precision.h) and the bf16 paths: the choice and its errors, bf16
 // rounding, oneDNN's bf16 product, the mixed linear layer (forward and backward against float64 on
-// the same rounded operands), the bf16 weight cache and FusedAdamW's refresh of it, the attention
+// the same rounded operands), the projection of frames and memory in one node in both precisions, the bf16 weight cache and FusedAdamW's refresh of it, the attention
 // kernel's bf16 products against the float64 reference, and the whole gesture model in bf16
 // against float32. Tests of bf16 arithmetic skip on a processor without bf16 products.
 #include <gtest/gtest.h>
@@ -199,6 +199,79 @@ TEST(MixedLinear, WeightCopiesFollowTheWeightAndFusedAdamWRefreshesThem) {
   // The view's copy is stale now (the version moved) and is converted again.
   EXPECT_TRUE(torch::equal(cache.get(w.narrow(0, 4, 8)).to(torch::kFloat32),
                            w.detach().narrow(0, 4, 8).to(torch::kBFloat16).to(torch::kFloat32)));
+}
+
+// The attention layers' projection of the current frames and the memory in one node
+// (mixed_linear_with_memory): outputs and all three gradients against float64 LibTorch products
+// of the same operands (in bf16-mixed: of the bf16-rounded operands, gradients included), for the
+// self-attention layout (memory from row hd of a 3 hd projection) and the cross-attention one (all
+// rows), with the memory's gradient needed or not, and with only one output used.
+TEST(MixedLinear, WithMemoryEqualsTwoProductsInBothPrecisions) {
+  torch::manual_seed(12);
+  const int64_t B = 2, Q = 7, M = 5, in = 24, hd = 8;
+  std::vector<Precision> precisions = {Precision::Float32};
+  if (model::bf16_support().usable()) precisions.push_back(Precision::BF16Mixed);
+  for (const auto precision : precisions)
+    for (const int64_t row0 : {hd, int64_t{0}})
+      for (const bool mem_grad : {false, true})
+        for (const bool both_used : {true, false}) {
+          SCOPED_TRACE(std::string(model::precision_name(precision)) + " row0 " + std::to_string(row0) + " mem_grad " +
+                       std::to_string(mem_grad) + " both " + std::to_string(both_used));
+          const bool bf16 = precision == Precision::BF16Mixed;
+          const int64_t out = row0 + 2 * hd;
+          const auto x = torch::randn({B, Q, in}).requires_grad_(true);
+          const auto mem = torch::randn({B, M, in}).requires_grad_(mem_grad);
+          const auto w = (torch::randn({out, in}) * 0.3).requires_grad_(true);
+          const auto g = torch::randn({B, Q, out}), gm = torch::randn({B, M, out - row0});
+          torch::Tensor y, ym;
+          {
+            const model::PrecisionScope scope(precision);
+            std::tie(y, ym) = model::mixed_linear_with_memory(x, mem, w, row0);
+          }
+          ASSERT_EQ(y.sizes(), (std::vector<int64_t>{B, Q, out}));
+          ASSERT_EQ(ym.sizes(), (std::vector<int64_t>{B, M, out - row0}));
+          EXPECT_EQ(y.scalar_type(), torch::kFloat32);
+          EXPECT_EQ(ym.scalar_type(), torch::kFloat32);
+          // float64 reference: the same operands, rounded to bf16 where the product takes bf16.
+          const auto op = [&](const torch::Tensor& t) { return bf16 ? rounded(t.detach()) : t.detach().to(torch::kFloat64); };
+          const auto xr = op(x).requires_grad_(true), mr = op(mem).requires_grad_(true), wr = op(w).requires_grad_(true);
+          const auto yr = torch::matmul(xr, wr.t()), ymr = torch::matmul(mr, wr.narrow(0, row0, out - row0).t());
+          EXPECT_LT(max_abs_diff(y.to(torch::kFloat64), yr), 1e-5);
+          EXPECT_LT(max_abs_diff(ym.to(torch::kFloat64), ymr), 1e-5);
+          if (bf16) {
+            EXPECT_GT(max_abs_diff(y, torch::matmul(x, w.t())), 1e-4);   // the operands were rounded
+          }
+          // Gradients: the float32 path sums dY^T X in float32 (tolerance for sums over B*Q rows);
+          // bf16 rounds dY as well.
+          torch::Tensor loss = (y * g).sum(), loss_r = (yr * op(g)).sum();
+          if (both_used) {
+            loss = loss + (ym * gm).sum();
+            loss_r = loss_r + (ymr * op(gm)).sum();
+          }
+          std::vector<torch::Tensor> leaves = {x, w}, leaves_r = {xr, wr};
+          if (mem_grad) {
+            leaves.push_back(mem);
+            leaves_r.push_back(mr);
+          }
+          const auto grads = torch::autograd::grad({loss}, leaves, {}, c10::nullopt, false, /*allow_unused=*/true);
+          const auto grads_r = torch::autograd::grad({loss_r}, leaves_r, {}, c10::nullopt, false, true);
+          for (size_t i = 0; i < leaves.size(); ++i) {
+            SCOPED_TRACE("gradient " + std::to_string(i));
+            const auto want = grads_r[i].defined() ? grads_r[i] : torch::zeros_like(leaves_r[i]);
+            ASSERT_TRUE(grads[i].defined() || !grads_r[i].defined());
+            const auto got = grads[i].defined() ? grads[i].to(torch::kFloat64) : torch::zeros_like(want);
+            EXPECT_EQ(got.sizes(), want.sizes());
+            EXPECT_LT(max_abs_diff(got, want), 1e-4);
+            if (grads[i].defined()) {
+              EXPECT_EQ(grads[i].scalar_type(), torch::kFloat32);
+            }
+          }
+        }
+  // Shapes that do not fit are an error naming them.
+  const std::string bad = error_of([] { model::mixed_linear_with_memory(torch::randn({1, 2, 4}), torch::randn({1, 3, 5}), torch::randn({6, 4}), 2); });
+  EXPECT_NE(bad.find("mixed_linear_with_memory"), std::string::npos) << bad;
+  EXPECT_NE(error_of([] { model::mixed_linear_with_memory(torch::randn({1, 2, 4}), torch::randn({1, 3, 4}), torch::randn({6, 4}), 6); }),
+            "");
 }
 
 // The fused attention's bf16 products against the float64 reference: within bf16's rounding of

@@ -24,13 +24,13 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
                                                   const torch::Tensor& r_r_bias, const torch::Tensor& mask,
                                                   const torch::Tensor& mem, const torch::Tensor& cached,
                                                   torch::Tensor* kv_out) {
-  torch::Tensor kv_mem;
-  if (cached.defined()) {
+  torch::Tensor kv_cur, kv_mem;   // (B, Q, 2 hd), (B, M, 2 hd)
+  if (!cached.defined() && mem.defined() && mem.size(1) > 0) {
+    std::tie(kv_cur, kv_mem) = mixed_linear_with_memory(c, mem, kv_net->weight, 0);
+  } else {
+    kv_cur = mixed_linear(c, kv_net);
     kv_mem = cached;
-  } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = mixed_linear(mem, kv_net);
   }
-  const auto kv_cur = mixed_linear(c, kv_net);   // (B, Q, 2 hd)
   if (kv_out) *kv_out = join_memory(kv_mem, kv_cur);   // (B, K, 2 hd), for the next window's cache
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
   const auto attn = relative_attention(mixed_linear(h, q_net), 0, kv_cur, 0, kv_mem, r_cache_.get(r_net, r_emb, inference),

@@ -24,6 +24,15 @@ inline torch::Tensor mixed_linear(const torch::Tensor& x, const torch::nn::Linea
   return mixed_linear(x, m->weight, m->bias);
 }
 
+// The current frames and the memory through one bias-free projection, as attention layers make
+// their keys and values: x (B, Q, in) -> y = x W^T (B, Q, out); mem (B, M, in) -> y_mem =
+// mem W[mem_row0:]^T (B, M, out - mem_row0) (rows before mem_row0, the queries, are not computed
+// for the memory). One autograd node writes the weight gradient of both in one buffer
+// (dW = dy^T x, dW[mem_row0:] += dy_mem^T mem), where projecting the memory with a slice of the
+// weight would scatter a gradient into zeros and add it. In the compute precision, as mixed_linear.
+std::pair<torch::Tensor, torch::Tensor> mixed_linear_with_memory(const torch::Tensor& x, const torch::Tensor& mem,
+                                                                 const torch::Tensor& weight, int64_t mem_row0);
+
 // bf16 copies of float32 weights (or views of them, such as rows of a fused projection), kept
 // while the weight's storage is alive and its version unchanged. Only the calling thread of the
 // model uses it; it is locked anyway.

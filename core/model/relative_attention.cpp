@@ -118,12 +118,12 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   const int64_t hd = n_head_ * d_head_;
   // One product for q, k and v of the current frames; the memory (detached) only needs k and v,
   // from the same weights (rows hd .. 3 hd of qkv_net), with no gradient towards its input.
-  const auto qkv = mixed_linear(w, qkv_net);                                         // (B, Q, 3 hd)
-  torch::Tensor kv_mem;
-  if (cached.defined()) {
+  torch::Tensor qkv, kv_mem;   // (B, Q, 3 hd), (B, M, 2 hd)
+  if (!cached.defined() && mem.defined() && mem.size(1) > 0) {
+    std::tie(qkv, kv_mem) = mixed_linear_with_memory(w, mem, qkv_net->weight, hd);
+  } else {
+    qkv = mixed_linear(w, qkv_net);
     kv_mem = cached;
-  } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = mixed_linear(mem, qkv_net->weight.narrow(0, hd, 2 * hd));
   }
   // Keys/values of all K frames, joined only where the cache for the next window needs them.
   if (kv_out) *kv_out = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));   // (B, K, 2 hd)
