@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/llm/text_embedder.h"
+#include "core/model/precision.h"
 #include "core/util/fs.h"
 #include "core/util/npy.h"
 #include "data/genea.h"
@@ -169,14 +170,29 @@ TEST_F(TextCacheCli, SingleUtteranceMode) {
   const auto assets = ::llanim::testing::assets_dir();
   const fs::path bin = assets / "stories260K" / "stories260K.bin", tok = assets / "stories260K" / "tok512.model";
   if (assets.empty() || !fs::exists(bin)) GTEST_SKIP() << "stories260K assets not found";
-  const std::string base = "embed-text --model " + bin.string() + " --tokenizer " + tok.string();
-  const auto r = run_llanim(base + " --text \"Once upon a time, there was a little girl named Lily.\" --per-token --out " +
-                            (dir_ / "tok.npy").string());
+  // The reference value is float32's; runtime.precision auto may pick bf16-mixed (checked below).
+  const std::string base = "embed-text --set runtime.precision=32 --model " + bin.string() + " --tokenizer " + tok.string();
+  const std::string sentence = " --text \"Once upon a time, there was a little girl named Lily.\" --per-token --out ";
+  const auto r = run_llanim(base + sentence + (dir_ / "tok.npy").string());
   ASSERT_EQ(r.status, 0) << r.output;
   const auto t = npy::load(dir_ / "tok.npy");
   ASSERT_EQ(t.sizes(), (std::vector<int64_t>{16, 64}));  // BOS + 15 tokens
   EXPECT_EQ(t.scalar_type(), torch::kFloat32);
   EXPECT_NEAR(t[0][0].item<double>(), 1.029001, 2e-6);
+  // The default precision: in bf16-mixed (where the processor has it) within the tolerance stated
+  // for stories260K's hidden states in bf16 (tests/test_precision.cpp), and not float32's bits.
+  const auto d = run_llanim("embed-text --model " + bin.string() + " --tokenizer " + tok.string() + sentence +
+                            (dir_ / "tok_default.npy").string());
+  ASSERT_EQ(d.status, 0) << d.output;
+  const auto td = npy::load(dir_ / "tok_default.npy");
+  ASSERT_EQ(td.sizes(), t.sizes());
+  const double rel = (td - t).norm().item<double>() / t.norm().item<double>();
+  if (model::choose_precision("auto", false, model::bf16_support()).precision == model::Precision::BF16Mixed) {
+    EXPECT_LT(rel, 1e-2);
+    EXPECT_GT(rel, 1e-5);
+  } else {
+    EXPECT_EQ(rel, 0.0);
+  }
   const auto w = run_llanim(base + " --text \"Once upon a time, there\" --words --out " + (dir_ / "w.npy").string());
   ASSERT_EQ(w.status, 0) << w.output;
   const auto words = npy::load(dir_ / "w.npy");
