@@ -17,6 +17,10 @@ runtime:
   allocator_cache_mb: 0   # MB of freed tensor memory the caching allocator keeps for reuse (training, generation:
                           # fresh pages cost ~8 ms per MB here, core/model/cpu_runtime.h); 0 = a third of physical
                           # memory. Lower it where other jobs need the memory; the peak is logged at the end
+  precision: auto         # matrix products: auto (bf16-mixed where the processor has AVX512_BF16 or AMX-BF16,
+                          # else 32, with a log line saying why) | 32 (also 32-true, fp32, float32) | bf16-mixed
+                          # (also bf16): bf16 operands, float32 sums, weights, optimiser state, norms, softmax,
+                          # loss (training, generate, animate, embed-text; docs/performance.md "bfloat16")
 
 data:
   root: ~                 # GENEA 2023 layout root (contains trn/ val/ tst/)

@@ -3,6 +3,7 @@
 #include "core/model/cross_attention_layer.h"
 
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 
 namespace llanim::model {
 
@@ -23,18 +24,18 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
                                                   const torch::Tensor& r_r_bias, const torch::Tensor& mask,
                                                   const torch::Tensor& mem, const torch::Tensor& cached,
                                                   torch::Tensor* kv_out) {
-  torch::Tensor kv_mem;
-  if (cached.defined()) {
+  torch::Tensor kv_cur, kv_mem;   // (B, Q, 2 hd), (B, M, 2 hd)
+  if (!cached.defined() && mem.defined() && mem.size(1) > 0) {
+    std::tie(kv_cur, kv_mem) = mixed_linear_with_memory(c, mem, kv_net->weight, 0);
+  } else {
+    kv_cur = mixed_linear(c, kv_net);
     kv_mem = cached;
-  } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = kv_net(mem);
   }
-  const auto kv = join_memory(kv_mem, kv_net(c));   // (B, K, 2 hd)
-  if (kv_out) *kv_out = kv;
+  if (kv_out) *kv_out = join_memory(kv_mem, kv_cur);   // (B, K, 2 hd), for the next window's cache
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
-  const auto attn = relative_attention(q_net(h), kv, r_cache_.get(r_net, r_emb, inference), r_w_bias, r_r_bias, mask,
-                                       dropatt_, is_training());
-  return layer_norm(dropout_add(h, o_net(attn), dropout_, is_training()));
+  const auto attn = relative_attention(mixed_linear(h, q_net), 0, kv_cur, 0, kv_mem, r_cache_.get(r_net, r_emb, inference),
+                                       r_w_bias, r_r_bias, mask, dropatt_, is_training());
+  return layer_norm(dropout_add(h, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 
 CrossAttentionLayerImpl::CrossAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner,

@@ -6,6 +6,7 @@
 
 #include "core/model/attention_kernel.h"
 #include "core/model/dropout.h"
+#include "core/model/mixed_linear.h"
 #include "core/util/error.h"
 
 namespace llanim::model {
@@ -57,38 +58,41 @@ torch::Tensor join_memory(const torch::Tensor& kv_mem, const torch::Tensor& kv_c
   return torch::cat({kv_mem, kv_cur}, 1);
 }
 
-torch::Tensor relative_attention(const torch::Tensor& q, const torch::Tensor& kv, const torch::Tensor& r_head,
-                                 const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
-                                 const torch::Tensor& mask, double dropatt, bool training) {
+torch::Tensor relative_attention(const torch::Tensor& q_src, int64_t q_off, const torch::Tensor& kv_src, int64_t kv_off,
+                                 const torch::Tensor& kv_mem, const torch::Tensor& r_head, const torch::Tensor& r_w_bias,
+                                 const torch::Tensor& r_r_bias, const torch::Tensor& mask, double dropatt, bool training) {
   const int64_t H = r_w_bias.size(0), D = r_w_bias.size(1), HD = H * D;
-  const int64_t B = q.size(0), Q = q.size(1), K = kv.size(1);
-  if (q.size(2) != HD || kv.size(2) != 2 * HD || r_head.size(0) != K + 1 || r_head.size(1) != HD)
-    throw Error("relative attention: expected q (B, Q, " + std::to_string(HD) + "), kv (B, K, " +
-                std::to_string(2 * HD) + ") and r (K+1, " + std::to_string(HD) + "), got " + c10::str(q.sizes()) +
-                ", " + c10::str(kv.sizes()) + " and " + c10::str(r_head.sizes()));
-  // Views into the fused projections: (B, L, H, D) with packed heads, no copies.
-  const auto qh = q.view({B, Q, H, D});
-  const auto kh = kv.narrow(2, 0, HD).view({B, K, H, D});
-  const auto vh = kv.narrow(2, HD, HD).view({B, K, H, D});
+  const int64_t B = q_src.size(0), Q = q_src.size(1);
+  const int64_t M = kv_mem.defined() ? kv_mem.size(1) : 0, K = M + Q;
+  if (q_src.size(2) < q_off + HD || kv_src.size(2) < kv_off + 2 * HD || (M > 0 && kv_mem.size(2) != 2 * HD) ||
+      r_head.size(0) != K + 1 || r_head.size(1) != HD)
+    throw Error("relative attention: expected q of " + std::to_string(HD) + " channels, keys/values of " +
+                std::to_string(2 * HD) + " and r (K+1, " + std::to_string(HD) + "), got q " + c10::str(q_src.sizes()) +
+                ", kv " + c10::str(kv_src.sizes()) + ", memory kv " + (M > 0 ? c10::str(kv_mem.sizes()) : "none") +
+                " and r " + c10::str(r_head.sizes()));
   const auto rh = r_head.view({K + 1, H, D});
   const double scale = 1.0 / std::sqrt(static_cast<double>(D));
-  torch::Tensor out;
-  if (q.device().is_cpu() && (q.scalar_type() == torch::kFloat32 || q.scalar_type() == torch::kFloat64))
-    out = fused_relative_attention(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training);
-  else
-    out = relative_attention_reference(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training);
-  return out.view({B, Q, HD});
+  if (q_src.device().is_cpu() && (q_src.scalar_type() == torch::kFloat32 || q_src.scalar_type() == torch::kFloat64))
+    return fused_relative_attention(q_src, q_off, kv_src, kv_off, M > 0 ? kv_mem : torch::Tensor(), rh, r_w_bias,
+                                    r_r_bias, mask, scale, dropatt, training)
+        .view({B, Q, HD});
+  const auto kv = join_memory(M > 0 ? kv_mem : torch::Tensor(), kv_src.narrow(2, kv_off, 2 * HD));
+  const auto qh = q_src.narrow(2, q_off, HD).reshape({B, Q, H, D});
+  const auto kh = kv.narrow(2, 0, HD).reshape({B, K, H, D});
+  const auto vh = kv.narrow(2, HD, HD).reshape({B, K, H, D});
+  return relative_attention_reference(qh, kh, vh, rh, r_w_bias, r_r_bias, mask, scale, dropatt, training)
+      .reshape({B, Q, HD});
 }
 
 torch::Tensor PositionalKeyCache::get(torch::nn::Linear& r_net, const torch::Tensor& r_emb, bool inference) {
   if (!inference) {
     value_ = torch::Tensor();
-    return r_net(r_emb);
+    return mixed_linear(r_emb, r_net);
   }
   const auto& w = r_net->weight;
   if (!value_.defined() || table_ != r_emb.data_ptr() || rows_ != r_emb.size(0) || weight_ != w.data_ptr() ||
       version_ != static_cast<int64_t>(w._version())) {
-    value_ = r_net(r_emb);
+    value_ = mixed_linear(r_emb, r_net);
     table_ = r_emb.data_ptr();
     rows_ = r_emb.size(0);
     weight_ = w.data_ptr();
@@ -114,20 +118,20 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
   const int64_t hd = n_head_ * d_head_;
   // One product for q, k and v of the current frames; the memory (detached) only needs k and v,
   // from the same weights (rows hd .. 3 hd of qkv_net), with no gradient towards its input.
-  const auto qkv = qkv_net(w);                                         // (B, Q, 3 hd)
-  torch::Tensor kv_mem;
-  if (cached.defined()) {
+  torch::Tensor qkv, kv_mem;   // (B, Q, 3 hd), (B, M, 2 hd)
+  if (!cached.defined() && mem.defined() && mem.size(1) > 0) {
+    std::tie(qkv, kv_mem) = mixed_linear_with_memory(w, mem, qkv_net->weight, hd);
+  } else {
+    qkv = mixed_linear(w, qkv_net);
     kv_mem = cached;
-  } else if (mem.defined() && mem.size(1) > 0) {
-    kv_mem = torch::nn::functional::linear(mem, qkv_net->weight.narrow(0, hd, 2 * hd));
   }
-  const auto kv = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));      // (B, K, 2 hd)
-  if (kv_out) *kv_out = kv;
+  // Keys/values of all K frames, joined only where the cache for the next window needs them.
+  if (kv_out) *kv_out = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));   // (B, K, 2 hd)
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
   const auto r_head = r_cache_.get(r_net, r_emb, inference);            // (K + 1, hd)
-  const auto attn = relative_attention(qkv.narrow(2, 0, hd), kv, r_head, r_w_bias, r_r_bias, mask, dropatt_,
+  const auto attn = relative_attention(qkv, 0, qkv, hd, kv_mem, r_head, r_w_bias, r_r_bias, mask, dropatt_,
                                        is_training());
-  return layer_norm(dropout_add(w, o_net(attn), dropout_, is_training()));
+  return layer_norm(dropout_add(w, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 
 }  // namespace llanim::model
