@@ -41,7 +41,7 @@ add_library(llanim_readers STATIC
   ${ROOT}/core/motion/forward_kinematics.cpp
   ${ROOT}/core/audio/audio_io.cpp
   ${ROOT}/core/llm/llama_weights.cpp ${ROOT}/core/llm/llama_weights_gguf.cpp ${ROOT}/core/llm/llama_weights_llama2c.cpp
-  ${ROOT}/core/llm/llama_weights_safetensors.cpp
+  ${ROOT}/core/llm/llama_weights_safetensors.cpp ${ROOT}/core/model/bf16_gemm.cpp
   ${ROOT}/data/genea.cpp ${ROOT}/data/tsv.cpp ${ROOT}/data/word_transcript.cpp
   ${ROOT}/eval/torch_pickle.cpp ${ROOT}/eval/study.cpp ${ROOT}/eval/statistics.cpp)
 target_include_directories(llanim_readers PUBLIC ${ROOT})
