@@ -257,6 +257,14 @@ loss:                     # geometric and kinetic loss (docs/method.md "Loss"); 
                           # so 0.05 made root jitter the largest term of a fitted model (docs/training.md)
   acc: 0.02               # ... on joint accelerations (cm per frame^2)
   kinetic: 0.01           # ... on squared joint velocities (cm^2 per frame^2)
+  energy: 3.0             # ... on each bone's motion energy per window (the temporal std of its direction), which
+                          # does not depend on a motion's phase: what makes the head nod and the torso move
+                          # (docs/training.md "The whole body"); 0 = off, the authors' loss has no such term
+  energy_windows: [8]     # window lengths of the energy term (frames; windows overlap by half)
+  energy_per_bone: true   # each bone's energy distance divided by its mean target energy in the batch, so that a
+                          # bone that moves little (a nodding head) counts as much as the arms
+  energy_floor: 0.05      # floor of that divisor (bone-direction units; 0.05 = 3 degrees: bones that move less,
+                          # the face's small ones, are not scaled up)
   detach_positions: false # true = the UEA release: positions from detached predictions (only `rot` trains)
   norm: l2                # distance of every term: l1 (the paper's) | l2 (squared error, the conditional mean)
   scale: static           # static: each term divided by a still mean pose's value of it on the training clips
@@ -298,6 +306,8 @@ train:                    # optimisation (the paper's: AdamW, lr 1e-5, weight de
                           # since the previous step gets zero memory and zero seam targets, nothing is masked
   overfit_clips: 0        # fit check (`llanim train --overfit-clips N`): train on the first N trn clips only and
                           # validate on the same clips; metrics.jsonl's static_* terms are a still mean pose's
+  overfit_min_movement: 0.5 # the fit check fails (non-zero exit) when a body part's predicted motion is below this
+                          # fraction of the training clips' (temporal std of its pose dimensions; docs/training.md)
   out: ~                  # run directory (`llanim train --out` overrides)
   cache: ~                # motion cache of `llanim prepare` (`--cache` overrides)
   audio_cache: ~          # audio feature cache (`llanim embed-audio`); null = train.cache

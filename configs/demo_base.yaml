@@ -30,7 +30,8 @@ model:
 
 train:
   batch: 16
-  epochs: 11
+  epochs: 33               # with the energy term the heads learn where to nod in 22-33 epochs, not 11
+                           # (docs/training.md "The whole body")
   lr: 1.0e-3
   weight_decay: 0.01
   schedule: cosine

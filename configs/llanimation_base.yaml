@@ -64,6 +64,10 @@ loss:                      # losses/GeometricKinetic.py with the weights of conf
   root_vel: 0.5
   acc: 0.5
   kinetic: 0.2
+  energy: 0.0                # the authors' loss has no bone-energy term
+  energy_windows: [8]
+  energy_per_bone: false
+  energy_floor: 0.05
   detach_positions: true   # train.py computes positions from detached predictions: only `rot` trains
   end_sites: true
   seams: true              # the previous segment's last 2 frames are prepended ...

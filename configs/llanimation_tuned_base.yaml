@@ -59,6 +59,10 @@ loss:                      # every term training, L2, each term scaled by a stil
   root_vel: 0.01
   acc: 0.02
   kinetic: 0.01
+  energy: 3.0              # the bone-energy term: heads that nod (docs/training.md "The whole body"; measured at demo size)
+  energy_windows: [8]
+  energy_per_bone: true
+  energy_floor: 0.05
   detach_positions: false
   end_sites: true
   seams: true

@@ -22,6 +22,7 @@
 #include "core/util/thread_pool.h"
 #include "eval/beat_alignment.h"
 #include "eval/beat_figure.h"
+#include "core/motion/body_parts.h"
 #include "eval/fd_stats.h"
 #include "eval/fgd.h"
 #include "eval/fgd_model.h"
@@ -60,6 +61,15 @@ struct ClipWork {
   double ba = NAN, ba_real = NAN;
   std::vector<double> fig_beats_gen, fig_beats_real;
 };
+
+// The body part (core/motion/body_parts.h) of every rotation channel, in rotation_channel_std's order.
+std::vector<std::string> rotation_channel_parts(const motion::Skeleton& skeleton) {
+  std::vector<std::string> out;
+  for (const auto& j : skeleton.joints)
+    for (const auto c : j.channels)
+      if (motion::is_rotation(c)) out.push_back(motion::body_part(j.name));
+  return out;
+}
 
 // Temporal standard deviation of every rotation channel of a clip, in channel order (degrees).
 std::vector<double> rotation_channel_std(const motion::BvhMotion& m) {
@@ -428,7 +438,8 @@ Totals clip_reports(const Plan& p, EvaluationReport& rep) {
 // Set metrics as functions of a multiset of clip indices: the whole set, or one bootstrap resample.
 class SetMetrics {
  public:
-  SetMetrics(const Plan& p, const EvaluationReport& rep) : clips(p.clips), rep(rep), movement_min_std(p.movement_min_std) {}
+  SetMetrics(const Plan& p, const EvaluationReport& rep)
+      : clips(p.clips), rep(rep), movement_min_std(p.movement_min_std), channel_part(rotation_channel_parts(p.skeleton)) {}
 
   std::optional<double> fgd(const std::vector<int64_t>& idx) const {
     std::vector<torch::Tensor> g, r;
@@ -461,7 +472,8 @@ class SetMetrics {
     if (k == 0) return std::nullopt;
     return s / double(k);
   }
-  std::optional<double> movement(const std::vector<int64_t>& idx) const {
+  // part "": every channel; else the channels of that body part.
+  std::optional<double> movement(const std::vector<int64_t>& idx, const std::string& part = "") const {
     const size_t C = clips.front().rot_std_real.size();
     std::vector<double> g(C, 0.0), r(C, 0.0);
     for (const int64_t i : idx)
@@ -471,7 +483,8 @@ class SetMetrics {
       }
     double sg = 0, sr = 0;
     for (size_t c = 0; c < C; ++c)
-      if (r[c] > movement_min_std) sg += g[c], sr += r[c];
+      if (r[c] > movement_min_std && (part.empty() || (c < channel_part.size() && channel_part[c] == part)))
+        sg += g[c], sr += r[c];
     if (sr <= 0) return std::nullopt;
     return sg / sr;
   }
@@ -491,6 +504,7 @@ class SetMetrics {
   const std::vector<ClipWork>& clips;
   const EvaluationReport& rep;
   const double movement_min_std;
+  const std::vector<std::string> channel_part;
 };
 
 // The set metrics over all clips, with a reason for each that cannot be computed, and semantic
@@ -525,6 +539,12 @@ void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals,
   rep.movement.n = n;
   if (!rep.movement.value)
     rep.movement.reason = "no rotation channel of the real motion moves more than evaluate.movement.min_std";
+  for (const auto& part : motion::body_parts())
+    if (const auto v = m.movement(all, part)) {
+      Metric& pm = rep.movement_by_part[part];
+      pm.value = v;
+      pm.n = n;
+    }
   rep.fd_g.value = m.fd(all, false);
   rep.fd_g.n = n;
   if (opt.audio_dir.empty()) {

@@ -9,7 +9,8 @@
 //   FD_k, FD_g   eval/fd_stats.h, pooled over all frames; per clip, the clip's frames.
 //   BA     eval/beat_alignment.h on the clip's audio (AUDIO_DIR/<stem>.wav), for the generated
 //          and the real motion; the set BA is the mean over clips with audio beats.
-//   movement  temporal std of the rotation channels that move in the real motion, generated / real.
+//   movement  temporal std of the rotation channels that move in the real motion, generated / real;
+//          movement_by_part the same per body part (eval/body_parts.h).
 //   semantic recall  eval/semantic.h from the synthetic corpus's manifest: detected / triggers,
 //          for the generated and the real motion, per gesture, with false-alarm rates.
 // A metric that cannot be computed (no checkpoint, no audio, no manifest) is null with a reason.
@@ -64,6 +65,9 @@ struct EvaluationReport {
   // rotation channels that move in the real motion (mean std > evaluate.movement.min_std
   // degrees), generated over real. 1 = as much motion as the real data; a still pose gives 0.
   Metric movement;
+  // The same per body part (eval/body_parts.h: head, torso, arms, hands, legs), over the part's
+  // channels that move in the real motion; a part none of whose channels moves is absent.
+  std::map<std::string, Metric> movement_by_part;
   std::map<std::string, Metric> recall_by_gesture, false_alarm_by_gesture;
   std::vector<ClipReport> clips;
   nlohmann::json info;                       // inputs, checkpoint, joint sets, beat settings, timings
@@ -91,5 +95,7 @@ std::string metrics_table_latex(const std::vector<const EvaluationReport*>& repo
 // Semantic-gesture recall per gesture, one row per system and one for the real motion; "" when
 // no report has a manifest.
 std::string recall_table_markdown(const std::vector<const EvaluationReport*>& reports);
+// Movement per body part (generated / real), a row per system; "" when no report has parts.
+std::string movement_table_markdown(const std::vector<const EvaluationReport*>& reports);
 
 }  // namespace llanim::eval

@@ -8,6 +8,7 @@
 
 #include "core/util/fs.h"
 #include "eval/evaluate.h"
+#include "core/motion/body_parts.h"
 
 namespace llanim::eval {
 
@@ -57,6 +58,9 @@ json EvaluationReport::to_json() const {
     if (!m->value) reasons[k] = m->reason;
     counts[k] = m->n;
   }
+  json parts = json::object();
+  for (const auto& [part, m] : movement_by_part) parts[part] = m.to_json();
+  j["movement_by_part"] = parts;
   j["ci95"] = ci;
   j["reasons"] = reasons;
   j["n"] = counts;
@@ -109,6 +113,7 @@ std::string EvaluationReport::to_markdown() const {
   row("semantic recall (generated)", semantic_recall, 3, "triggers");
   row("semantic recall (real)", semantic_recall_real, 3, "triggers");
   row("movement (generated / real)", movement, 3, "clips");
+  for (const auto& [part, m] : movement_by_part) row(("movement: " + part).c_str(), m, 3, "clips");
   bool any_null = false;
   for (const Metric* m : {&fgd, &fd_k, &fd_g, &ba, &semantic_recall}) any_null |= !m->value;
   if (any_null) {
@@ -149,6 +154,32 @@ std::string metrics_table_markdown(const std::vector<const EvaluationReport*>& r
     };
     o << "| " << r->name << " | " << cell(r->fgd, 2) << " | " << cell(r->fd_k, 2) << " | " << cell(r->fd_g, 2)
       << " | " << cell(r->ba, 3) << " | " << cell(r->semantic_recall, 3) << " | " << cell(r->movement, 2) << " |\n";
+  }
+  return o.str();
+}
+
+std::string movement_table_markdown(const std::vector<const EvaluationReport*>& reports) {
+  std::vector<std::string> parts;
+  for (const auto& p : motion::body_parts())
+    for (const auto* r : reports)
+      if (r->movement_by_part.count(p)) {
+        parts.push_back(p);
+        break;
+      }
+  if (parts.empty()) return "";
+  std::ostringstream o;
+  o << "| system |";
+  for (const auto& p : parts) o << " " << p << " |";
+  o << "\n|---|";
+  for (size_t i = 0; i < parts.size(); ++i) o << "---:|";
+  o << "\n";
+  for (const auto* r : reports) {
+    o << "| " << r->name << " |";
+    for (const auto& p : parts) {
+      const auto it = r->movement_by_part.find(p);
+      o << " " << (it == r->movement_by_part.end() ? std::string("n/a") : fmt(it->second.value, 2)) << " |";
+    }
+    o << "\n";
   }
   return o.str();
 }

@@ -2,9 +2,11 @@
 // the synthetic corpus (identical sets, gestures removed), the official FGD through evaluate(),
 // bad inputs, the reports and the command line.
 #include <cmath>
+#include <map>
 
 #include <nlohmann/json.hpp>
 
+#include "core/motion/body_parts.h"
 #include "core/motion/bvh.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
@@ -165,6 +167,27 @@ TEST_F(EvalCorpus, IdenticalSetsScoreAsTheGroundTruth) {
   EXPECT_TRUE(j["reasons"].contains("fgd"));
   EXPECT_EQ(j["info"]["fd"]["joints"].size(), 56u);
   EXPECT_EQ(j["info"]["beat"]["peak_pick_frames"]["pre_avg"], 4);
+  // Movement per body part: every part of the synthetic character moves, each as much as itself.
+  for (const char* part : {"head", "face", "torso", "arms", "hands"}) {
+    ASSERT_TRUE(r.movement_by_part.count(part)) << part;
+    EXPECT_NEAR(r.movement_by_part.at(part).value.value_or(-1), 1.0, 1e-12) << part;
+    EXPECT_NEAR(j["movement_by_part"][part].get<double>(), 1.0, 1e-12) << part;
+  }
+}
+
+TEST(BodyParts, GeneaJointsByName) {
+  const std::map<std::string, std::string> expected = {
+      {"b_root", ""}, {"body_world", ""}, {"b_spine0", "torso"}, {"b_spine3", "torso"}, {"b_neck0", "head"},
+      {"b_head", "head"}, {"b_head_null", "head"}, {"b_jaw", "face"}, {"b_l_eye", "face"}, {"b_tongue2", "face"},
+      {"b_r_shoulder", "arms"}, {"p_r_scap", "arms"}, {"b_r_arm", "arms"}, {"b_l_arm_twist", "arms"},
+      {"b_r_forearm", "arms"}, {"b_r_wrist_twist", "hands"}, {"b_l_wrist", "hands"}, {"b_r_thumb0", "hands"},
+      {"b_l_pinky3_End", "hands"}, {"b_r_middle1", "hands"}, {"b_l_upleg", "legs"}, {"b_l_leg", "legs"},
+      {"b_r_foot", "legs"}, {"b_r_foot_twist", "legs"}, {"b_l_toe", "legs"}, {"p_navel", "torso"}, {"p_l_delt", "arms"}};
+  for (const auto& [joint, part] : expected) EXPECT_EQ(motion::body_part(joint), part) << joint;
+  // Every joint of the GENEA 2023 skeleton with rotation channels but the root has a part.
+  const auto sk = data::synth::genea2023_skeleton();
+  for (const auto& j : sk.joints)
+    if (!j.channels.empty() && j.name != "b_root" && j.name != "body_world") EXPECT_NE(motion::body_part(j.name), "") << j.name;
 }
 
 TEST_F(EvalCorpus, MotionWithoutTheGesturesLosesRecallAndGainsDistance) {
@@ -172,6 +195,10 @@ TEST_F(EvalCorpus, MotionWithoutTheGesturesLosesRecallAndGainsDistance) {
   ASSERT_TRUE(r.semantic_recall.value && r.semantic_recall_real.value);
   EXPECT_DOUBLE_EQ(*r.semantic_recall_real.value, 1.0);
   EXPECT_LE(*r.semantic_recall.value, 0.1);
+  // Without the nods and shakes the head moves less than the real one.
+  ASSERT_TRUE(r.movement_by_part.count("head"));
+  EXPECT_LT(r.movement_by_part.at("head").value.value_or(2), 0.9);
+  EXPECT_NE(r.to_markdown().find("| movement: head |"), std::string::npos);
   EXPECT_GT(*r.fd_g.value, 1.0);
   EXPECT_GT(*r.fd_k.value, 0.0);
   EXPECT_FALSE(r.recall_by_gesture.empty());
@@ -182,6 +209,9 @@ TEST_F(EvalCorpus, MotionWithoutTheGesturesLosesRecallAndGainsDistance) {
   EXPECT_NE(tex.find("copy &"), std::string::npos);
   EXPECT_NE(tex.find("nogestures &"), std::string::npos);
   EXPECT_NE(eval::metrics_table_markdown({&copy, &r}).find("| nogestures |"), std::string::npos);
+  const auto parts = eval::movement_table_markdown({&copy, &r});
+  EXPECT_NE(parts.find("| system | head | face | torso | arms | hands |"), std::string::npos) << parts;
+  EXPECT_NE(parts.find("| copy | 1.00 | 1.00 | 1.00 | 1.00 | 1.00 |"), std::string::npos) << parts;
 }
 
 TEST_F(EvalCorpus, OfficialFgdThroughEvaluate) {

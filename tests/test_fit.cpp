@@ -65,7 +65,28 @@ TEST_F(FitCheck, EveryVariantFallsBelowAThirdOfAStaticPose) {
     EXPECT_LT(loss, still / 3.0) << variant << ": loss " << loss << " against a static pose's " << still;
     // The motion-bearing terms fit too, not only the pose's mean.
     EXPECT_LT(v.at("val_pos").get<double>(), v.at("static_pos").get<double>() / 3.0) << v.dump();
+    // Every body part moves (the command fails otherwise, train.overfit_min_movement).
+    EXPECT_NE(r.output.find("fit check: movement per body part"), std::string::npos) << r.output;
+    for (const char* part : {"head", "torso", "arms", "hands"}) {
+      ASSERT_TRUE(v.contains(std::string("movement_") + part)) << v.dump();
+      EXPECT_GE(v.at(std::string("movement_") + part).get<double>(), 0.5) << part;
+    }
   }
+}
+
+TEST_F(FitCheck, FailsWhenABodyPartStaysStill) {
+  // Two epochs leave every part well below the training motion: with the bar at 0.9 the check
+  // must fail, name the parts and exit non-zero, and the run directory stays usable.
+  const fs::path run = *root_ / "fit-still";
+  const auto r = run_llanim("--threads 1 train --config " + std::string(LLANIM_SOURCE_DIR) +
+                            "/configs/demo_base.yaml --cache " + cache().string() + " --out " + run.string() +
+                            " --overfit-clips 2 --set model.variant=text --set model.text_dim=0 --set model.audio_dim=0"
+                            " --set train.batch=4 --set train.epochs=2 --set train.val_every=2 --set train.warmup=0"
+                            " --set train.overfit_min_movement=0.9 --quiet");
+  EXPECT_NE(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("fit check failed: "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("moved less than train.overfit_min_movement (0.9)"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(run / "checkpoints" / "last")) << r.output;
 }
 
 }  // namespace

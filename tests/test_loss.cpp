@@ -184,6 +184,90 @@ TEST(GestureLoss, SquaredErrorAndStaticScaling) {
   EXPECT_NEAR(u.parts.at("rot").item<double>(), p.parts.at("rot").item<double>(), 1e-12);
 }
 
+// The arm of chain_skeleton() turning about Z by theta(t) = A sin(2 pi (t + shift) / 8), 16 frames.
+torch::Tensor swinging_arm(double amplitude, int64_t shift) {
+  auto x = torch::zeros({1, 16, 15}, torch::kFloat64);
+  for (int64_t t = 0; t < 16; ++t) {
+    const double th = amplitude * std::sin(2 * M_PI * double(t + shift) / 8.0);
+    x[0][t].narrow(0, 3, 6).copy_(torch::tensor({1.0, 0.0, 0.0, 0.0, 1.0, 0.0}, torch::kFloat64));
+    x[0][t].narrow(0, 9, 6).copy_(torch::tensor({std::cos(th), std::sin(th), 0.0, -std::sin(th), std::cos(th), 0.0}, torch::kFloat64));
+  }
+  return x;
+}
+
+TEST(GestureLoss, EnergyTermIgnoresPhaseAndScoresStillnessByTheTargetsMotion) {
+  const auto sk = chain_skeleton();
+  LossWeights w = only("none");
+  w.norm = LossWeights::Norm::L2;
+  w.energy = 1;
+  w.energy_windows = {8};
+  const GestureLoss loss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), w);
+  // Bones: root -> arm (the root never turns here) and arm -> arm_End (turns with the arm).
+  EXPECT_EQ(loss.bone_joints(), std::vector<int64_t>({1, 2}));
+  const auto target = swinging_arm(0.5, 0);
+  const auto valid = torch::ones({1, 16});
+  // The same swing half a period late: every 8-frame window holds the same angles, so the energy
+  // term is 0 while the per-frame terms are not.
+  const auto late = swinging_arm(0.5, 4);
+  EXPECT_NEAR(loss(late, target, valid).parts.at("energy").item<double>(), 0.0, 1e-12);
+  EXPECT_GT((late - target).abs().max().item<double>(), 0.5);
+  // A still arm: per window (frames 0-7, 4-11, 8-15) the target bone direction (-sin, cos, 0)
+  // has the temporal std s; the still one has none (the 1e-8 floor); the other bone never moves.
+  const auto still = swinging_arm(0.0, 0);
+  double expected = 0;
+  for (int64_t start : {0, 4, 8}) {
+    double mx = 0, my = 0, vx = 0, vy = 0;
+    for (int64_t t = start; t < start + 8; ++t) {
+      const double th = 0.5 * std::sin(2 * M_PI * double(t) / 8.0);
+      mx += -std::sin(th) / 8, my += std::cos(th) / 8;
+    }
+    for (int64_t t = start; t < start + 8; ++t) {
+      const double th = 0.5 * std::sin(2 * M_PI * double(t) / 8.0);
+      vx += std::pow(-std::sin(th) - mx, 2) / 8, vy += std::pow(std::cos(th) - my, 2) / 8;
+    }
+    const double s = std::sqrt(vx + vy + 1e-8), s0 = std::sqrt(1e-8);
+    expected += std::pow(s - s0, 2) / 2 / 3;   // mean over 2 bones and 3 windows
+  }
+  const auto t = loss(still, target, valid);
+  EXPECT_NEAR(t.parts.at("energy").item<double>(), expected, 1e-9);
+  EXPECT_NEAR(t.total.item<double>(), expected, 1e-9);
+  // A window with an invalid frame does not count: with frames 12-15 invalid (and a wild swing
+  // there), only windows 0-7 and 4-11 count, which hold the same full period as before.
+  auto wild = target.clone();
+  wild.narrow(1, 12, 4).copy_(swinging_arm(1.5, 1).narrow(1, 12, 4));
+  auto part_valid = torch::ones({1, 16});
+  part_valid.narrow(1, 12, 4).zero_();
+  EXPECT_NEAR(loss(still, wild, part_valid).parts.at("energy").item<double>(), expected, 1e-9);
+  EXPECT_GT(std::abs(loss(still, wild, valid).parts.at("energy").item<double>() - expected), 1e-3);
+  // Per bone: each bone's energies in units of its own RMS target energy (floored): the moving
+  // bone's distance becomes (s - s0)^2 / (s^2 + floor^2) whatever its amplitude.
+  LossWeights wb = w;
+  wb.energy_per_bone = true;
+  wb.energy_floor = 0.05;
+  const GestureLoss per_bone(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb);
+  const double s = std::sqrt(2.0 * expected) + std::sqrt(1e-8);   // from expected = (s - s0)^2 / 2
+  EXPECT_NEAR(per_bone(still, target, valid).parts.at("energy").item<double>(),
+              std::pow(s - std::sqrt(1e-8), 2) / (s * s + 0.05 * 0.05) / 2, 1e-6);
+  // The divisors from the training data (what the trainer fills in) equal the batch's own here,
+  // the batch being the data; given, they are used instead of the batch's.
+  wb.bone_energy_rms = per_bone.bone_energy_rms({target[0]});
+  ASSERT_EQ(wb.bone_energy_rms.size(), 1u);
+  ASSERT_EQ(wb.bone_energy_rms[0].size(), 2u);
+  EXPECT_NEAR(wb.bone_energy_rms[0][1], std::sqrt(s * s + 0.05 * 0.05), 1e-6);
+  EXPECT_NEAR(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb)(still, target, valid).parts.at("energy").item<double>(),
+              per_bone(still, target, valid).parts.at("energy").item<double>(), 1e-9);
+  wb.bone_energy_rms = {{1.0, 1.0}};   // unit divisors: the plain term
+  EXPECT_NEAR(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb)(still, target, valid).parts.at("energy").item<double>(),
+              expected, 1e-9);
+  // It trains: a gradient reaches a nearly still prediction (an exactly constant one has none:
+  // its variance is flat there); off (weight 0), there is no such term.
+  auto pred = swinging_arm(0.01, 0).requires_grad_(true);
+  loss(pred, target, valid).total.backward();
+  EXPECT_GT(pred.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_EQ(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), only("rot"))(still, target, valid)
+                .parts.count("energy"), 0u);
+}
+
 // Smooth random motion on a skeleton: every channel a sinusoid around a random offset.
 motion::BvhMotion random_motion(const motion::Skeleton& sk, int64_t frames, uint32_t seed) {
   data::synth::RandomMotionOptions o;
@@ -255,6 +339,9 @@ TEST(GestureLoss, WeightsFromConfig) {
   EXPECT_DOUBLE_EQ(d.root_vel, 0.01);
   EXPECT_DOUBLE_EQ(d.acc, 0.02);
   EXPECT_DOUBLE_EQ(d.kinetic, 0.01);
+  EXPECT_DOUBLE_EQ(d.energy, 3.0);   // docs/training.md "The whole body"
+  EXPECT_TRUE(d.energy_per_bone);
+  EXPECT_EQ(d.energy_windows, std::vector<int64_t>({8}));
   EXPECT_EQ(d.norm, LossWeights::Norm::L2);
   EXPECT_TRUE(d.scale_by_static);
   EXPECT_TRUE(d.seams);
@@ -270,6 +357,8 @@ TEST(GestureLoss, WeightsFromConfig) {
   EXPECT_THROW(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.norm=l3"})), Error);
   EXPECT_TRUE(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.detach_positions=true"})).detach_positions);
   EXPECT_THROW(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.vel=-1"})), Error);
+  EXPECT_THROW(LossWeights::from_config(config::Config::load(std::nullopt, {"loss.energy_windows=[1]"})), Error);
+  EXPECT_DOUBLE_EQ(paper.energy, 0.0);   // the authors' loss has no energy term
 }
 
 TEST(GestureLoss, TinyModelLossFallsUnderAdamW) {

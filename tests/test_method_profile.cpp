@@ -80,7 +80,7 @@ TEST(MethodProfile, TheTunedProfileDepartsWhereDocumented) {
       "motion.normalizer", "features.audio_standardize", "model.attention_span", "model.lookahead",
       "model.hold_constant", "model.fusion_axis", "model.fusion_causal", "model.dropout", "loss.norm", "loss.scale",
       "loss.detach_positions", "loss.pos", "loss.root_pos", "loss.vel", "loss.root_vel", "loss.acc", "loss.kinetic",
-      "loss.seam_terms", "train.select"};
+      "loss.energy", "loss.seam_terms", "train.select"};
   EXPECT_EQ(got, want);
   EXPECT_NE(describe_departures(cfg).find("loss.norm l2 (authors: l1)"), std::string::npos) << describe_departures(cfg);
   // Numbers compare as numbers, sequences element by element.

@@ -1,6 +1,9 @@
 // The geometric and kinetic loss (loss.h).
 #include "train/loss.h"
 
+#include <cmath>
+
+#include "core/motion/body_parts.h"
 #include "core/motion/rotations.h"
 #include "core/util/error.h"
 
@@ -20,6 +23,14 @@ LossWeights LossWeights::from_config(const config::Config& cfg) {
   w.root_vel = weight("root_vel");
   w.acc = weight("acc");
   w.kinetic = weight("kinetic");
+  w.energy = weight("energy");
+  w.energy_windows = cfg.get_ints("loss.energy_windows");
+  if (w.energy > 0 && w.energy_windows.empty()) fail_config("loss.energy_windows", "needs at least one window length when loss.energy > 0");
+  w.energy_per_bone = cfg.get_bool("loss.energy_per_bone");
+  w.energy_floor = cfg.get_double("loss.energy_floor");
+  if (!(w.energy_floor > 0)) fail_config("loss.energy_floor", "must be > 0, got " + std::to_string(w.energy_floor));
+  for (const int64_t k : w.energy_windows)
+    if (k < 2) fail_config("loss.energy_windows", "window lengths must be >= 2 frames, got " + std::to_string(k));
   w.detach_positions = cfg.get_bool("loss.detach_positions");
   w.end_sites = cfg.get_bool("loss.end_sites");
   w.seams = cfg.get_bool("loss.seams");
@@ -55,13 +66,35 @@ GestureLoss::GestureLoss(const motion::Skeleton& skeleton, const motion::PoseLay
   if (position_joints_.empty()) throw Error("loss: the skeleton has no joints besides the root for the position terms");
   position_index_ = torch::tensor(position_joints_, torch::kInt64);
   slot_index_ = torch::tensor(slot_, torch::kInt64);
+  std::vector<int64_t> parents;
+  std::vector<double> lengths;
+  for (const int64_t j : position_joints_) {
+    const auto& o = skeleton.joints[j].offset;
+    const double length = std::sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);
+    if (skeleton.joints[j].parent < 0 || length < 1e-6) continue;   // no bone to point along
+    bone_joints_.push_back(j);
+    parents.push_back(skeleton.joints[j].parent);
+    lengths.push_back(length);
+  }
+  bone_child_index_ = torch::tensor(bone_joints_, torch::kInt64);
+  bone_parent_index_ = torch::tensor(parents, torch::kInt64);
+  bone_length_ = torch::tensor(lengths, torch::kFloat64);
+}
+
+std::vector<std::string> GestureLoss::dimension_parts() const {
+  std::vector<std::string> out(static_cast<size_t>(layout_.dim()));
+  for (size_t r = 0; r < layout_.rotation_joints.size(); ++r) {
+    const std::string part = motion::body_part(skeleton_.joints[layout_.rotation_joints[r]].name);
+    for (size_t k = 0; k < 6; ++k) out[3 + 6 * r + k] = part;
+  }
+  return out;
 }
 
 torch::Tensor GestureLoss::denormalize(const torch::Tensor& x) const {
   return x * scale_.to(x.options()) + center_.to(x.options());
 }
 
-torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
+torch::Tensor GestureLoss::root_relative_positions(const torch::Tensor& pose) const {
   const int64_t R = static_cast<int64_t>(layout_.rotation_joints.size());
   if (pose.dim() < 1 || pose.size(-1) != layout_.dim())
     throw Error("loss: expected poses (..., " + std::to_string(layout_.dim()) + "), got " + c10::str(pose.sizes()));
@@ -74,7 +107,23 @@ torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
   const auto local = torch::cat({rot, torch::eye(3, pose.options()).expand(eye)}, -3).index_select(-3, slot_index_.to(pose.device()));
   // Root translation zero: offsets only, so positions are relative to the root's offset.
   const auto p = motion::forward_kinematics(tree_, local, tree_.offsets.to(pose.options()));   // (..., J, 3)
-  return (p - p.select(-2, layout_.root_joint).unsqueeze(-2)).index_select(-2, position_index_.to(pose.device()));
+  return p - p.select(-2, layout_.root_joint).unsqueeze(-2);
+}
+
+torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
+  return root_relative_positions(pose).index_select(-2, position_index_.to(pose.device()));
+}
+
+torch::Tensor GestureLoss::bone_directions(const torch::Tensor& pose) const {
+  return bones_of(root_relative_positions(pose));
+}
+
+torch::Tensor GestureLoss::bones_of(const torch::Tensor& p) const {
+  const auto bone = p.index_select(-2, bone_child_index_.to(p.device())) -
+                    p.index_select(-2, bone_parent_index_.to(p.device()));   // (..., K, 3)
+  // A bone's length is its OFFSET's: rotations do not change it, so dividing by the constant
+  // gives unit vectors without a norm in the graph.
+  return bone / bone_length_.to(p.options()).unsqueeze(-1);
 }
 
 namespace {
@@ -90,6 +139,51 @@ torch::Tensor masked_distance(const torch::Tensor& a, const torch::Tensor& b, co
 }
 
 torch::Tensor frame_diff(const torch::Tensor& x) { return x.narrow(1, 1, x.size(1) - 1) - x.narrow(1, 0, x.size(1) - 1); }
+
+// Per window of k frames (stride max(1, k / 2)) and bone: the temporal std of a bone direction.
+// u: (B, T, K, 3) -> (B, nW, K); T >= k.
+torch::Tensor window_energy(const torch::Tensor& u, int64_t k) {
+  const auto w = u.unfold(1, k, std::max<int64_t>(1, k / 2));   // (B, nW, K, 3, k)
+  const auto var = (w - w.mean(-1, /*keepdim=*/true)).square().mean(-1).sum(-1);   // (B, nW, K)
+  // The small floor keeps the square root's gradient finite for a bone that does not move.
+  return (var + 1e-8).sqrt();
+}
+
+// The energy term: the distance between predicted and target window energies, averaged over the
+// windows whose frames all count (m0, and one clip: same) and over bones and window lengths; with
+// per_bone each bone's energies are first divided by the root mean square of its target energies
+// over those windows (floored at `floor`).
+// pred_u, tgt_u: (B, T, K, 3); m0: (B, T); same: (B, T - 1).
+torch::Tensor energy_term(const torch::Tensor& pred_u, const torch::Tensor& tgt_u, const torch::Tensor& m0,
+                          const torch::Tensor& same, const LossWeights& weights) {
+  const auto& windows = weights.energy_windows;
+  const double floor = weights.energy_floor;
+  torch::Tensor sum = torch::zeros({}, pred_u.options());
+  int64_t used = 0;
+  const int64_t T = pred_u.size(1);
+  for (size_t i = 0; i < windows.size(); ++i) {
+    const int64_t k = windows[i];
+    if (k > T) continue;
+    const int64_t stride = std::max<int64_t>(1, k / 2);
+    auto mw = m0.unfold(1, k, stride).prod(-1);                               // (B, nW)
+    mw = mw * same.unfold(1, k - 1, stride).prod(-1);
+    auto ep = window_energy(pred_u, k), et = window_energy(tgt_u, k);   // (B, nW, K)
+    if (weights.energy_per_bone) {
+      torch::Tensor unit;   // (K)
+      if (i < weights.bone_energy_rms.size()) {
+        unit = torch::tensor(weights.bone_energy_rms[i], torch::kFloat64).to(ep.options());
+      } else {
+        const auto mean_sq = (et.square() * mw.unsqueeze(-1)).sum(std::vector<int64_t>{0, 1}) / mw.sum().clamp_min(1.0);
+        unit = (mean_sq + floor * floor).sqrt().detach();
+      }
+      ep = ep / unit;
+      et = et / unit;
+    }
+    sum = sum + masked_distance(ep, et, mw, weights.norm);
+    ++used;
+  }
+  return used ? sum / double(used) : sum;
+}
 
 }  // namespace
 
@@ -127,13 +221,16 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
 
   const auto pose_for_positions = weights_.detach_positions ? pred.detach() : pred;
   const auto pred_pose = denormalize(pose_for_positions);
-  const auto pred_pos = joint_positions(pred_pose);           // (B, T, P, 3)
+  // One forward-kinematics pass per side serves the position terms and the energy term's bones.
+  const auto pred_all = root_relative_positions(pred_pose);   // (B, T, J, 3)
+  const auto pred_pos = pred_all.index_select(-2, position_index_.to(pred.device()));   // (B, T, P, 3)
   const auto pred_root = pred_pose.narrow(-1, 0, 3);          // (B, T, 3)
-  torch::Tensor tgt_pos, tgt_root;
+  torch::Tensor tgt_all, tgt_pos, tgt_root;
   {
     torch::NoGradGuard no_grad;
     const auto tgt_pose = denormalize(target.detach());
-    tgt_pos = joint_positions(tgt_pose);
+    tgt_all = root_relative_positions(tgt_pose);
+    tgt_pos = tgt_all.index_select(-2, position_index_.to(pred.device()));
     tgt_root = tgt_pose.narrow(-1, 0, 3);
   }
   out.parts["pos"] = masked_distance(pred_pos, tgt_pos, m0, weights_.norm);
@@ -143,6 +240,16 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
   out.parts["root_vel"] = masked_distance(frame_diff(pred_root), frame_diff(tgt_root), m1, weights_.norm);
   out.parts["kinetic"] = masked_distance(pred_vel.square(), tgt_vel.square(), m1, weights_.norm);
   out.parts["acc"] = T > 2 ? masked_distance(frame_diff(pred_vel), frame_diff(tgt_vel), m2, weights_.norm) : torch::zeros({}, pred.options());
+  if (weights_.energy > 0) {   // off, it costs nothing (and the authors' profile has no such term)
+    torch::Tensor tgt_u;
+    {
+      torch::NoGradGuard no_grad;
+      tgt_u = bones_of(tgt_all);
+    }
+    // Context frames (the previous segment's last frames, prediction detached) are real motion:
+    // windows may start in them, which gives a 30-frame segment a full 16-frame window more.
+    out.parts["energy"] = energy_term(bones_of(pred_all), tgt_u, v, same, weights_);
+  }
 
   const auto& w = weights_;
   const auto term = [&](const char* name, double weight) {
@@ -152,6 +259,26 @@ GestureLoss::Terms GestureLoss::operator()(const torch::Tensor& pred, const torc
   };
   out.total = term("rot", w.rot) + term("pos", w.pos) + term("root_pos", w.root_pos) + term("vel", w.vel) +
               term("root_vel", w.root_vel) + term("acc", w.acc) + term("kinetic", w.kinetic);
+  if (w.energy > 0) out.total = out.total + term("energy", w.energy);
+  return out;
+}
+
+std::vector<std::vector<double>> GestureLoss::bone_energy_rms(const std::vector<torch::Tensor>& targets) const {
+  torch::NoGradGuard no_grad;
+  const auto K = static_cast<int64_t>(bone_joints_.size());
+  std::vector<std::vector<double>> out;
+  for (const int64_t k : weights_.energy_windows) {
+    auto sum_sq = torch::zeros({K}, torch::kFloat64);
+    int64_t windows = 0;
+    for (const auto& t : targets) {
+      if (t.dim() != 2 || t.size(0) < k) continue;
+      const auto e = window_energy(bones_of(root_relative_positions(denormalize(t.to(torch::kFloat64)))).unsqueeze(0), k);
+      sum_sq += e.square().sum(std::vector<int64_t>{0, 1});
+      windows += e.size(1);
+    }
+    const auto rms = (sum_sq / double(std::max<int64_t>(1, windows)) + weights_.energy_floor * weights_.energy_floor).sqrt();
+    out.emplace_back(rms.data_ptr<double>(), rms.data_ptr<double>() + K);
+  }
   return out;
 }
 

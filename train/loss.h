@@ -2,7 +2,7 @@
 // from differentiable forward kinematics, with their temporal differences:
 //   total = rot * L1(pose) + pos * L1(positions) + root_pos * L1(root)
 //         + vel * L1(d positions) + root_vel * L1(d root) + acc * L1(d^2 positions)
-//         + kinetic * L1((d positions)^2)
+//         + kinetic * L1((d positions)^2) + energy * L1(windowed motion energy of every bone)
 // (with loss.norm: l2 every L1 is a mean squared error; with loss.scale: static every term is
 // divided by a static mean pose's value of it on the training data: docs/training.md "Loss").
 // parts hold the raw (unscaled, unweighted) terms.
@@ -16,6 +16,14 @@
 // Every L1 is a mean over the frames that count (valid, see below) and the values in a frame.
 // With `detach_positions` the positions come from detached predictions (the UEA release's
 // behaviour), so only the pose term has a gradient.
+// The energy term (docs/training.md "The whole body") compares how much each bone moves, not
+// where it is: per window of k frames (loss.energy_windows, windows overlapping by half) and per
+// bone (the unit direction from a joint's parent to the joint, every bone with a length), the
+// temporal std of the direction (sqrt of the summed variance of its 3 coordinates), predicted
+// against target. Its value does not depend on the phase of a motion within the window, so a nod
+// whose timing the model is unsure of still lowers it, where every other term is lowest for no
+// nod at all; and every bone counts alike, however short (a head turn as much as an arm swing),
+// and with energy_per_bone however little it moves. With detach_positions it has no gradient either.
 #pragma once
 
 #include <map>
@@ -34,6 +42,19 @@ namespace llanim::train {
 
 struct LossWeights {
   double rot = 1, pos = 0.01, root_pos = 0.01, vel = 0.5, root_vel = 0.5, acc = 0.5, kinetic = 0.2;
+  double energy = 0;                        // loss.energy: weight of the bone-energy term (0 = off)
+  std::vector<int64_t> energy_windows{8};   // loss.energy_windows: window lengths (frames), each >= 2
+  // loss.energy_per_bone: each bone's energies are divided by the root mean square of its target
+  // energies on the training data (plus energy_floor squared under the root), so that a bone that
+  // moves little (the head's nod) counts as much as one that moves a lot (the arms'); false: unit
+  // directions as they are.
+  bool energy_per_bone = false;
+  double energy_floor = 0.05;               // loss.energy_floor: in units of a bone's direction (0.05 = 3 degrees)
+  // Per window length (energy_windows' order), per bone (bone_joints() order): that divisor,
+  // filled by the trainer from the training clips (GestureLoss::bone_energy_rms). Empty: each
+  // batch's own targets give it (for direct use of the loss; a data-parallel run would then
+  // differ from one process, whose batch is the whole global batch).
+  std::vector<std::vector<double>> bone_energy_rms;
   // loss.norm: the distance of every term: L1 (|a - b|, the paper's) or L2 (squared error).
   enum class Norm { L1, L2 };
   Norm norm = Norm::L1;
@@ -61,7 +82,7 @@ class GestureLoss {
 
   struct Terms {
     torch::Tensor total;                          // scalar, weighted sum
-    std::map<std::string, torch::Tensor> parts;   // unweighted: rot, pos, root_pos, vel, root_vel, acc, kinetic
+    std::map<std::string, torch::Tensor> parts;   // unweighted: rot, pos, root_pos, vel, root_vel, acc, kinetic, energy
   };
   // pred, target: (B, W, pose_dim) normalised; valid: (B, W) bool or float, the frames that count.
   // The first `context` frames (e.g. the last frames of the previous segment, prediction
@@ -75,11 +96,22 @@ class GestureLoss {
   // pose: (..., pose_dim) de-normalised -> (..., P, 3) root-relative positions of the joints the
   // position terms use (in skeleton order), differentiable.
   torch::Tensor joint_positions(const torch::Tensor& pose) const;
+  // pose: (..., pose_dim) de-normalised -> (..., K, 3) unit direction of every bone of the energy
+  // term (bone_joints(): from the joint's parent to the joint), differentiable.
+  torch::Tensor bone_directions(const torch::Tensor& pose) const;
+  // Per window length of weights().energy_windows and per bone: the root mean square of the
+  // target energies over every window of `targets` (each (T, pose_dim) normalised), with the
+  // floor: the divisors of energy_per_bone (LossWeights::bone_energy_rms).
+  std::vector<std::vector<double>> bone_energy_rms(const std::vector<torch::Tensor>& targets) const;
   // (..., pose_dim) normalised -> de-normalised.
   torch::Tensor denormalize(const torch::Tensor& x) const;
 
   const LossWeights& weights() const { return weights_; }
   const std::vector<int64_t>& position_joints() const { return position_joints_; }
+  const std::vector<int64_t>& bone_joints() const { return bone_joints_; }
+  // The body part (core/motion/body_parts.h) of every pose dimension: its joint's, "" for the root
+  // translation and joints of no part.
+  std::vector<std::string> dimension_parts() const;
 
  private:
   motion::Skeleton skeleton_;
@@ -91,6 +123,12 @@ class GestureLoss {
   torch::Tensor position_index_;          // the same as an int64 tensor
   std::vector<int64_t> slot_;             // per joint: its rotation slot, or R (identity) for end sites
   torch::Tensor slot_index_;
+  std::vector<int64_t> bone_joints_;      // joints whose bone (from the parent) the energy term uses
+  torch::Tensor bone_child_index_, bone_parent_index_, bone_length_;   // (K), (K), (K) float64
+  // pose: (..., pose_dim) de-normalised -> (..., J, 3) every joint's position relative to the root.
+  torch::Tensor root_relative_positions(const torch::Tensor& pose) const;
+  // p: (..., J, 3) root-relative positions -> (..., K, 3) unit bone directions.
+  torch::Tensor bones_of(const torch::Tensor& p) const;
 };
 
 }  // namespace llanim::train

@@ -43,6 +43,7 @@ const std::vector<MethodSwitch>& method_switches() {
       {"loss.root_vel", "0.5", "weight 0.5"},
       {"loss.acc", "0.5", "weight 0.5"},
       {"loss.kinetic", "0.2", "weight 0.2"},
+      {"loss.energy", "0", "no bone-energy term"},
       {"loss.end_sites", "true", "end sites in the position terms"},
       {"loss.seams", "true", "the previous segment's last 2 frames are prepended"},
       {"loss.seam_terms", "all", "the prepended frames count in every term's mean"},

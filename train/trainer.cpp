@@ -331,6 +331,26 @@ StepResult Trainer::step(Batch& b, double lr) {
   return r;
 }
 
+namespace {
+
+// moments: (4, D) sums over n frames of prediction, its square, target, its square -> per body
+// part, the predicted temporal std summed over the part's moving dimensions (target std above a
+// thousandth of the normalised unit) over the targets'.
+std::map<std::string, double> movement_by_part(const torch::Tensor& moments, double n, const std::vector<std::string>& parts) {
+  const auto var = [&](int64_t i) { return (moments[i + 1] / n - (moments[i] / n).square()).clamp_min(0.0).sqrt(); };
+  const auto sp = var(0), st = var(2);
+  std::map<std::string, std::pair<double, double>> sum;
+  const auto* p = sp.data_ptr<double>();
+  const auto* t = st.data_ptr<double>();
+  for (size_t d = 0; d < parts.size() && d < static_cast<size_t>(sp.numel()); ++d)
+    if (!parts[d].empty() && t[d] > 1e-3) sum[parts[d]].first += p[d], sum[parts[d]].second += t[d];
+  std::map<std::string, double> out;
+  for (const auto& [part, s] : sum) out[part] = s.first / s.second;
+  return out;
+}
+
+}  // namespace
+
 // Mean validation loss over one pass of the val streams (eval mode, memory carried); with
 // data-parallel ranks each takes its shard of the streams and the sums are all-reduced.
 ValResult Trainer::validate(StreamIterator& it) {
@@ -346,6 +366,8 @@ ValResult Trainer::validate(StreamIterator& it) {
   torch::Tensor first_clip;
   ValResult r;
   double weight = 0.0;
+  // Per pose dimension over the valid frames: sum and sum of squares of prediction and target.
+  torch::Tensor moments;   // (4, D) float64
   for (int64_t s = 0; s < it.steps_per_epoch(); ++s) {
     Batch b = it.next();
     to_device(b, device_, dtype_);
@@ -362,6 +384,13 @@ ValResult Trainer::validate(StreamIterator& it) {
       seam = Seam::of(out.pose, b);
       static_seam = Seam::of(still, b);
     }
+    {
+      const auto m = b.valid.to(torch::kFloat64).unsqueeze(-1);   // (B, W, 1)
+      const auto p = out.pose.to(torch::kFloat64) * m, t = b.target.to(torch::kFloat64) * m;
+      const std::vector<int64_t> bw = {0, 1};
+      const auto sums = torch::stack({p.sum(bw), p.square().sum(bw), t.sum(bw), t.square().sum(bw)});
+      moments = moments.defined() ? moments + sums : sums;
+    }
     const double w = b.valid.sum().item<double>();
     r.loss += terms.total.item<double>() * w;
     for (const auto& [k, v] : terms.parts) r.parts[k] += v.item<double>() * w;
@@ -374,6 +403,11 @@ ValResult Trainer::validate(StreamIterator& it) {
     std::vector<double> sums{r.loss, r.static_loss, weight};
     for (const auto& kv : r.parts) sums.push_back(kv.second);
     for (const auto& kv : r.static_parts) sums.push_back(kv.second);
+    const size_t first_moment = sums.size();
+    if (moments.defined()) {
+      const auto flat = moments.contiguous().view(-1);
+      sums.insert(sums.end(), flat.data_ptr<double>(), flat.data_ptr<double>() + flat.numel());
+    }
     sums = group.all_reduce_sum(sums, "all-reduce of the validation loss");
     r.loss = sums[0];
     r.static_loss = sums[1];
@@ -381,7 +415,11 @@ ValResult Trainer::validate(StreamIterator& it) {
     size_t k = 3;
     for (auto& kv : r.parts) kv.second = sums[k++];
     for (auto& kv : r.static_parts) kv.second = sums[k++];
+    if (moments.defined())
+      moments = torch::tensor(std::vector<double>(sums.begin() + static_cast<std::ptrdiff_t>(first_moment), sums.end()),
+                              torch::kFloat64).view({4, -1});
   }
+  if (moments.defined() && weight > 0) r.movement_by_part = movement_by_part(moments, weight, loss.dimension_parts());
   if (weight > 0) {
     r.loss /= weight;
     r.static_loss /= weight;

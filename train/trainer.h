@@ -102,6 +102,10 @@ struct ValResult {
   // level a model that does not move reaches, logged as static_* (docs/training.md "Fit check").
   double static_loss = 0.0;
   std::map<std::string, double> static_parts;
+  // Per body part (core/motion/body_parts.h): the temporal std of the predicted pose dimensions
+  // over the validation frames, summed over the part's dimensions that move in the targets,
+  // over the targets' (1 = as much motion as the data, 0 = still; docs/training.md "Fit check").
+  std::map<std::string, double> movement_by_part;
 };
 
 class Trainer {

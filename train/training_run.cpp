@@ -1,6 +1,7 @@
 // A training run of `llanim train` (training_run.h).
 #include "train/training_run.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -346,6 +347,19 @@ LossWeights resolve_loss_weights(const config::Config& cfg, const TrainingData& 
                                  int64_t seg_len, const torch::Device& device, torch::ScalarType dtype,
                                  const fs::path* write_to) {
   LossWeights weights = LossWeights::from_config(cfg);
+  if (weights.energy > 0 && weights.energy_per_bone) {
+    // The same sampled windows as the static scales (one segment in ten), from the data alone:
+    // every rank of a data-parallel run gets the same divisors as one process would.
+    std::vector<torch::Tensor> targets;
+    for (const auto& c : trn.clips)
+      for (int64_t lo = 0; lo + 3 <= c.frames(); lo += 10 * seg_len) targets.push_back(c.pose.read(lo, std::min(c.frames(), lo + seg_len)));
+    weights.bone_energy_rms = GestureLoss(trn.skeleton, layout, trn.normalizer, weights).bone_energy_rms(targets);
+    if (!weights.bone_energy_rms.empty()) {
+      const auto& r = weights.bone_energy_rms.front();
+      spdlog::info("loss.energy_per_bone: RMS target energy per bone on the training clips: {:.3g} to {:.3g}",
+                   *std::min_element(r.begin(), r.end()), *std::max_element(r.begin(), r.end()));
+    }
+  }
   if (!weights.scale_by_static) return weights;
   weights.static_scale =
       static_term_values(GestureLoss(trn.skeleton, layout, trn.normalizer, weights), trn.clips, seg_len, device, dtype);
@@ -488,6 +502,7 @@ class EpochLoop {
     report.val_rot = v.parts.at("rot");
     report.static_loss = v.static_loss;
     report.static_rot = v.static_parts.at("rot");
+    report.movement_by_part = v.movement_by_part;
     nlohmann::json j;
     j["step"] = st_.global_step;
     j["epoch"] = it_.epoch();
@@ -495,6 +510,7 @@ class EpochLoop {
     for (const auto& [k, x] : v.parts) j["val_" + k] = x;
     j["static_loss"] = v.static_loss;
     for (const auto& [k, x] : v.static_parts) j["static_" + k] = x;
+    for (const auto& [k, x] : v.movement_by_part) j["movement_" + k] = x;
     if (main_rank_) metrics_ << j.dump() << "\n" << std::flush;
     if (tty_) std::fprintf(stderr, "\n");
     spdlog::info("{}: validation loss {:.5f} (rot {:.4f}; a static mean pose: {:.5f}, rot {:.4f})", when, v.loss,
@@ -603,6 +619,11 @@ void finish_run(TrainReport& report, const TrainingState& st, const TrainOptions
     spdlog::info("fit check: on the training clips the model's loss is {:.4f} ({:.0f}% of a static mean pose's {:.4f}), "
                  "rot {:.4f} ({:.0f}% of {:.4f})", *report.val_loss, 100.0 * *report.val_loss / *report.static_loss,
                  *report.static_loss, *report.val_rot, 100.0 * *report.val_rot / *report.static_rot, *report.static_rot);
+  if (opt.overfit_clips > 0 && !report.movement_by_part.empty() && main_rank) {
+    std::string parts;
+    for (const auto& [part, m] : report.movement_by_part) parts += fmt::format("{}{} {:.2f}", parts.empty() ? "" : ", ", part, m);
+    spdlog::info("fit check: movement per body part (predicted / training motion): {}", parts);
+  }
   report.main_rank = main_rank;
   report.global_step = st.global_step;
   report.epoch = epochs_done;

@@ -18,6 +18,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -43,6 +44,8 @@ struct TrainReport {
   std::optional<double> best_val;
   // The last validation: total and rot of the model, and of a static mean pose on the same frames.
   std::optional<double> val_loss, val_rot, static_loss, static_rot;
+  // The last validation's movement per body part (ValResult::movement_by_part, train/trainer.h).
+  std::map<std::string, double> movement_by_part;
   double seconds = 0.0, frames_per_s = 0.0;
   bool finished = false;         // all epochs done
   bool main_rank = true;         // rank 0 of a data-parallel run (or the only process)

@@ -15,6 +15,7 @@
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/json_file.h"
+#include "core/motion/body_parts.h"
 #include "eval/report/site.h"
 #include "eval/report/web_assets.h"
 #include "train/metrics_log.h"
@@ -77,6 +78,14 @@ nlohmann::json csv_table(const std::string& title, const fs::path& file) {
   return t;
 }
 
+// The evaluation table's columns: evaluation_row's cells.
+nlohmann::json evaluation_columns() {
+  nlohmann::json c = {"system", "FGD", "FD_k", "FD_g", "BA", "BA of the real motion", "semantic recall", "movement"};
+  for (const auto& part : motion::body_parts()) c.push_back("movement: " + part);
+  c.push_back("clips");
+  return c;
+}
+
 // One row of the evaluation table from an `llanim evaluate` metrics.json.
 nlohmann::json evaluation_row(const std::string& name, const fs::path& file) {
   const nlohmann::json m = read_json_file(file);
@@ -97,8 +106,20 @@ nlohmann::json evaluation_row(const std::string& name, const fs::path& file) {
     }
     return s;
   };
-  return nlohmann::json::array({name, cell("fgd", 2), cell("fd_k", 2), cell("fd_g", 2), cell("ba", 3), cell("ba_real", 3),
-                                cell("semantic_recall", 3), m.value("n", nlohmann::json::object()).value("fd_k", 0)});
+  auto row = nlohmann::json::array({name, cell("fgd", 2), cell("fd_k", 2), cell("fd_g", 2), cell("ba", 3), cell("ba_real", 3),
+                                    cell("semantic_recall", 3), cell("movement", 2)});
+  const nlohmann::json parts = m.value("movement_by_part", nlohmann::json::object());
+  for (const auto& part : motion::body_parts()) {
+    if (!parts.contains(part) || !parts[part].is_number()) {
+      row.push_back(nullptr);
+      continue;
+    }
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.2f", parts[part].get<double>());
+    row.push_back(buf);
+  }
+  row.push_back(m.value("n", nlohmann::json::object()).value("fd_k", 0));
+  return row;
 }
 
 Registrar reg("report", "Write a static HTML report: 3D motion player, training curves, metric tables", [](CLI::App& sub) {
@@ -171,7 +192,7 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
     }
     if (!eval_rows.empty())
       tables.push_back({{"title", "Evaluation (" + data.split + ")"},
-                        {"columns", {"system", "FGD", "FD_k", "FD_g", "BA", "BA of the real motion", "semantic recall", "clips"}},
+                        {"columns", evaluation_columns()},
                         {"rows", eval_rows}});
 
     char when[32];

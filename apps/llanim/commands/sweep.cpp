@@ -22,6 +22,7 @@
 #include "core/model/model_config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/motion/body_parts.h"
 #include "eval/evaluate.h"
 #include "eval/fgd_training.h"
 #include "infer/generator.h"
@@ -267,16 +268,24 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
     std::string md = "# Ablation (" + split + " split)\n\n" + eval::metrics_table_markdown(ptrs);
     const std::string recall = eval::recall_table_markdown(ptrs);
     if (!recall.empty()) md += "\nSemantic-gesture recall per gesture:\n\n" + recall;
+    const std::string by_part = eval::movement_table_markdown(ptrs);
+    if (!by_part.empty()) md += "\nMovement per body part (generated / real):\n\n" + by_part;
     md += "\nCheckpoints evaluated: ";
     for (size_t i = 0; i < reports.size(); ++i) md += (i ? "; " : "") + row_variant[i] + " " + row_checkpoint[i];
     md += "\n\nMethod (every run; docs/method.md \"Profiles and departures\"): " + train::describe_departures(cfg) + "\n";
-    std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,movement,checkpoint,clips\n";
+    std::string csv = "variant,seed,fgd,fd_k,fd_g,ba,semantic_recall,movement";
+    for (const auto& part : motion::body_parts()) csv += ",movement_" + part;
+    csv += ",checkpoint,clips\n";
     for (size_t i = 0; i < reports.size(); ++i) {
       const auto& r = reports[i];
       csv += row_variant[i] + "," + std::to_string(row_seed[i]) + "," + fmt_metric(r.fgd, 4) + "," +
              fmt_metric(r.fd_k, 4) + "," + fmt_metric(r.fd_g, 4) + "," + fmt_metric(r.ba, 4) + "," +
-             fmt_metric(r.semantic_recall, 4) + "," + fmt_metric(r.movement, 4) + "," + row_checkpoint_dir[i] + "," +
-             std::to_string(r.clips.size()) + "\n";
+             fmt_metric(r.semantic_recall, 4) + "," + fmt_metric(r.movement, 4);
+      for (const auto& part : motion::body_parts()) {
+        const auto it = r.movement_by_part.find(part);
+        csv += "," + (it == r.movement_by_part.end() ? std::string() : fmt_metric(it->second, 4));
+      }
+      csv += "," + row_checkpoint_dir[i] + "," + std::to_string(r.clips.size()) + "\n";
     }
     fs_util::write_file_atomic(out / "table.md", md);
     fs_util::write_file_atomic(out / "table.csv", csv);

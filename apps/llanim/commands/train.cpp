@@ -2,6 +2,8 @@
 // (train/training_run.h).
 #include <cstdio>
 
+#include <spdlog/fmt/fmt.h>
+
 #include "apps/llanim/command.h"
 #include "core/util/error.h"
 #include "train/training_run.h"
@@ -56,6 +58,20 @@ Registrar reg("train", "Train a gesture model (config -> run directory), or resu
     if (cfg.get_int("train.overfit_clips") > 0 && r.val_loss && r.static_loss)
       std::printf("fit check: loss %.4f on the training clips = %.1f%% of a static mean pose's %.4f (rot %.4f vs %.4f)\n",
                   *r.val_loss, 100.0 * *r.val_loss / *r.static_loss, *r.static_loss, *r.val_rot, *r.static_rot);
+    if (cfg.get_int("train.overfit_clips") > 0 && !r.movement_by_part.empty()) {
+      // A model whose loss is low can still hold a body part still (docs/training.md "Fit check").
+      const double min_movement = cfg.get_double("train.overfit_min_movement");
+      if (!(min_movement >= 0)) fail_config("train.overfit_min_movement", "must be >= 0");
+      std::string parts, still;
+      for (const auto& [part, m] : r.movement_by_part) {
+        parts += (parts.empty() ? "" : ", ") + part + " " + fmt::format("{:.2f}", m);
+        if (m < min_movement) still += (still.empty() ? "" : ", ") + part;
+      }
+      std::printf("fit check: movement per body part (predicted / training motion): %s\n", parts.c_str());
+      if (!still.empty())
+        throw Error("fit check failed: " + still + " moved less than train.overfit_min_movement (" +
+                    fmt::format("{:g}", min_movement) + ") of the training motion (" + parts + ") in " + req.run_dir.string());
+    }
   });
 }, 40);
 
