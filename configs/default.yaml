@@ -261,7 +261,7 @@ loss:                     # geometric and kinetic loss (docs/method.md "Loss"); 
                           # does not depend on a motion's phase: what makes the head nod and the torso move
                           # (docs/training.md "The whole body"); 0 = off, the authors' loss has no such term
   energy_windows: [8]     # window lengths of the energy term (frames; windows overlap by half)
-  energy_per_bone: true   # each bone's energy distance divided by its mean target energy in the batch, so that a
+  energy_per_bone: true   # each bone's energies divided by their RMS over the training clips' targets, so that a
                           # bone that moves little (a nodding head) counts as much as the arms
   energy_floor: 0.05      # floor of that divisor (bone-direction units; 0.05 = 3 degrees: bones that move less,
                           # the face's small ones, are not scaled up)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The main job on the embedded demo corpus, end to end on a fresh machine (about 13 minutes on
+# The main job on the embedded demo corpus, end to end on a fresh machine (about 10 minutes on
 # 2 cores after the build): installs and builds, writes the synthetic GENEA-layout corpus, prepares the motion
 # cache, makes a tiny Llama-architecture model with a BPE tokenizer trained on the corpus,
 # extracts text features with it and the built-in audio features, then `llanim sweep` trains the
