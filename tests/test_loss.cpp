@@ -256,6 +256,8 @@ TEST(GestureLoss, EnergyTermIgnoresPhaseAndScoresStillnessByTheTargetsMotion) {
   EXPECT_NEAR(wb.bone_energy_rms[0][1], std::sqrt(s * s + 0.05 * 0.05), 1e-6);
   EXPECT_NEAR(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb)(still, target, valid).parts.at("energy").item<double>(),
               per_bone(still, target, valid).parts.at("energy").item<double>(), 1e-9);
+  wb.bone_energy_rms = {{1.0, 1.0, 1.0}};   // divisors for another skeleton: a clear error
+  EXPECT_THROW(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb)(still, target, valid), Error);
   wb.bone_energy_rms = {{1.0, 1.0}};   // unit divisors: the plain term
   EXPECT_NEAR(GestureLoss(sk, motion::PoseLayout::from(sk), identity_normalizer(15), wb)(still, target, valid).parts.at("energy").item<double>(),
               expected, 1e-9);

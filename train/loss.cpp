@@ -150,11 +150,11 @@ torch::Tensor window_energy(const torch::Tensor& u, int64_t k) {
 }
 
 // The energy term: the distance between predicted and target window energies, averaged over the
-// windows whose frames all count (m0, and one clip: same) and over bones and window lengths; with
+// windows whose frames all count (frames, and one clip: same) and over bones and window lengths; with
 // per_bone each bone's energies are first divided by the root mean square of its target energies
 // over those windows (floored at `floor`).
-// pred_u, tgt_u: (B, T, K, 3); m0: (B, T); same: (B, T - 1).
-torch::Tensor energy_term(const torch::Tensor& pred_u, const torch::Tensor& tgt_u, const torch::Tensor& m0,
+// pred_u, tgt_u: (B, T, K, 3); frames: (B, T) the frames that count; same: (B, T - 1).
+torch::Tensor energy_term(const torch::Tensor& pred_u, const torch::Tensor& tgt_u, const torch::Tensor& frames,
                           const torch::Tensor& same, const LossWeights& weights) {
   const auto& windows = weights.energy_windows;
   const double floor = weights.energy_floor;
@@ -165,12 +165,15 @@ torch::Tensor energy_term(const torch::Tensor& pred_u, const torch::Tensor& tgt_
     const int64_t k = windows[i];
     if (k > T) continue;
     const int64_t stride = std::max<int64_t>(1, k / 2);
-    auto mw = m0.unfold(1, k, stride).prod(-1);                               // (B, nW)
+    auto mw = frames.unfold(1, k, stride).prod(-1);                           // (B, nW)
     mw = mw * same.unfold(1, k - 1, stride).prod(-1);
     auto ep = window_energy(pred_u, k), et = window_energy(tgt_u, k);   // (B, nW, K)
     if (weights.energy_per_bone) {
       torch::Tensor unit;   // (K)
       if (i < weights.bone_energy_rms.size()) {
+        if (static_cast<int64_t>(weights.bone_energy_rms[i].size()) != ep.size(-1))
+          throw Error("loss: " + std::to_string(weights.bone_energy_rms[i].size()) + " per-bone energy divisors for " +
+                      std::to_string(ep.size(-1)) + " bones (loss.energy_per_bone: computed for another skeleton?)");
         unit = torch::tensor(weights.bone_energy_rms[i], torch::kFloat64).to(ep.options());
       } else {
         const auto mean_sq = (et.square() * mw.unsqueeze(-1)).sum(std::vector<int64_t>{0, 1}) / mw.sum().clamp_min(1.0);

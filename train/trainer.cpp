@@ -388,7 +388,8 @@ ValResult Trainer::validate(StreamIterator& it) {
       const auto m = b.valid.to(torch::kFloat64).unsqueeze(-1);   // (B, W, 1)
       const auto p = out.pose.to(torch::kFloat64) * m, t = b.target.to(torch::kFloat64) * m;
       const std::vector<int64_t> bw = {0, 1};
-      const auto sums = torch::stack({p.sum(bw), p.square().sum(bw), t.sum(bw), t.square().sum(bw)});
+      // On the host: the all-reduce and movement_by_part read the values directly.
+      const auto sums = torch::stack({p.sum(bw), p.square().sum(bw), t.sum(bw), t.square().sum(bw)}).cpu();
       moments = moments.defined() ? moments + sums : sums;
     }
     const double w = b.valid.sum().item<double>();
