@@ -96,7 +96,9 @@ llm:
   window_overlap: 0.5     # fraction of every later window that is left context only, when a transcript exceeds one window
   batch_tokens: 8192      # tokens per forward call (windows of several clips are batched; a big model reads each layer once per batch)
   chunk_tokens: 2048      # token rows per matrix-product chunk (bounds activation memory)
-  resident_mb: 4096       # keep the float32 weights in memory when they fit in this; bigger models are evaluated layer by layer
+  resident_mb: auto       # MB: keep the weights (bf16 or float32, runtime.precision) in memory when they fit in this; bigger
+                          # models are evaluated layer by layer. auto = two thirds of physical memory (a 7B model in bf16,
+                          # 12.6 GiB, stays resident on a 24 GB machine; in float32, 25 GiB, it streams); 0 = always stream
   tiny:                   # `llanim make-tiny-llm`: a seeded random Llama with a BPE tokenizer trained on the corpus
     vocab_size: 512       # sentencepiece BPE pieces (lowered automatically when the corpus is too small)
     dim: 64               # model width

@@ -215,6 +215,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
       }
   }
   const auto model = llm::LlamaModel::open(options.model, options.llama);
+  spdlog::info("embed-text: {}", model->residency());
   const llm::TextEmbedder embedder(model, llm::Tokenizer::load(options.tokenizer), options.embed);
   const std::string key = embedder.key();
   const int64_t D = embedder.dim();

@@ -7,7 +7,10 @@ frames/s and the GEMM roofline measured in the same process, so that the C++ tra
 compared with it on the same machine, minutes apart (`llanim bench train --python-reference
 /usr/bin/python3` runs it in the same run). `--precision bf16` is PyTorch's mixed precision on the
 CPU: the forward pass and the loss under torch.autocast("cpu", dtype=torch.bfloat16), float32
-weights and AdamW, the GEMM rate then that of bf16 products.
+weights and AdamW, the GEMM rate then that of bf16 products. Debian's torch 1.13 leaves layer_norm
+out of the CPU autocast lists, so a bf16 residual would reach a float32 LayerNorm and fail
+("expected scalar type BFloat16 but found Float"); the norms therefore take their input in float32
+(`.float()`, a no-op in float32), which is what later releases' CPU autocast does for layer_norm.
 
     /usr/bin/python3 scripts/python_reference_train.py [--batch 4] [--steps 5] [--threads 2] [--precision 32|bf16]
 
@@ -68,7 +71,7 @@ class RelativeAttention(nn.Module):
         score = score.masked_fill(mask[None, :, :, None], float("-inf"))
         prob = F.dropout(F.softmax(score, 2), 0.1, self.training)
         out = torch.einsum("bijh,bjhd->bihd", prob, v).reshape(B, W, self.h * self.dh)
-        return self.norm(x + F.dropout(self.o_net(out), 0.1, self.training))
+        return self.norm((x + F.dropout(self.o_net(out), 0.1, self.training)).float())
 
 
 class FeedForward(nn.Module):
@@ -78,7 +81,7 @@ class FeedForward(nn.Module):
         self.norm = nn.LayerNorm(d)
 
     def forward(self, x):
-        return self.norm(x + self.net(x))
+        return self.norm((x + self.net(x)).float())
 
 
 class CrossTransformerXL(nn.Module):

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "core/config/config.h"
 #include "core/llm/llama.h"
 #include "core/llm/text_embedder.h"
 #include "core/llm/tokenizer.h"
@@ -132,6 +133,32 @@ TEST(LlmModel, LayerChoiceAndLayerByLayerEvaluation) {
   const auto table = resident->checkpoint().get("model.embed_tokens.weight");
   EXPECT_LE(max_abs_diff(emb, table.index_select(0, torch::tensor(kLilyIds))), 0.0);
   EXPECT_THROW(resident->hidden_states({kLilyIds}, 6), Error);
+}
+
+// llm.resident_mb: auto (the default) is two thirds of physical memory; a number of MB; anything
+// else is an error naming the key. The log line says which way the model went and why.
+TEST(LlmModel, ResidentLimitFromConfig) {
+  using config::Config;
+  EXPECT_EQ(LlamaOptions::from_config(Config::load(std::nullopt, {})).resident_mb, LlamaOptions::kAutoResident);
+  EXPECT_EQ(LlamaOptions::from_config(Config::load(std::nullopt, {"llm.resident_mb=8192"})).resident_mb, 8192);
+  EXPECT_EQ(LlamaOptions::from_config(Config::load(std::nullopt, {"llm.resident_mb=0"})).resident_mb, 0);
+  for (const char* bad : {"llm.resident_mb=lots", "llm.resident_mb=-5", "llm.resident_mb=12x"}) {
+    std::string msg = "no error";
+    try {
+      LlamaOptions::from_config(Config::load(std::nullopt, {bad}));
+    } catch (const std::exception& e) {
+      msg = e.what();
+    }
+    EXPECT_NE(msg.find("config key 'llm.resident_mb'"), std::string::npos) << bad << ": " << msg;
+  }
+  EXPECT_GT(auto_resident_mb(), 0);
+  LLANIM_ASSET_OR_SKIP(bin, "stories260K/stories260K.bin");
+  const auto automatic = LlamaModel::open(bin);
+  EXPECT_TRUE(automatic->resident()) << automatic->residency();
+  EXPECT_NE(automatic->residency().find("auto"), std::string::npos) << automatic->residency();
+  LlamaOptions none;
+  none.resident_mb = 0;
+  EXPECT_NE(LlamaModel::open(bin, none)->residency().find("layer by layer"), std::string::npos);
 }
 
 }  // namespace

@@ -95,6 +95,29 @@ TEST_F(ReportCommand, WritesTheSiteWithClipsCurvesAndTables) {
   ASSERT_EQ(run_llanim("report --runs " + sweep.string() + " --out " + (tmp / "site").string()).status, 0);
 }
 
+// Two sweeps of the same variants (e.g. float32 and bf16): one report overlays them, each run
+// named after its sweep because the names clash; each sweep's table is there.
+TEST_F(ReportCommand, OverlaysTheRunsOfTwoSweeps) {
+  testing::ScratchDir tmp;
+  const fs::path a = tmp / "fp32" / "sweep-fp32", b = tmp / "bf16" / "sweep-bf16";
+  fs::rename(make_sweep(tmp / "fp32"), a);
+  fs::rename(make_sweep(tmp / "bf16"), b);
+  const auto r = run_llanim("report --runs " + a.string() + " --runs " + b.string() + " --out " + (tmp / "site").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  const auto d = page_data(tmp / "site" / "report-data.js", "LLANIM_REPORT");
+  EXPECT_EQ(d["systems"], nlohmann::json({"ground-truth", "sweep-fp32:run1", "sweep-fp32:run2", "sweep-bf16:run1",
+                                          "sweep-bf16:run2"}));
+  ASSERT_EQ(d["runs"].size(), 4u);
+  EXPECT_EQ(d["runs"][2]["name"], "sweep-bf16:run1");
+  EXPECT_EQ(d["runs"][0]["curves"]["loss"], nlohmann::json({{1, 2.0}, {2, 1.0}}));
+  EXPECT_EQ(d["tables"].size(), 3u) << "two sweep tables and the evaluation table";
+  // The same directory twice is an error naming it.
+  const auto twice = run_llanim("report --runs " + a.string() + " --runs " + a.string() + " --out " + (tmp / "site2").string());
+  EXPECT_NE(twice.status, 0);
+  EXPECT_NE(twice.output.find("twice"), std::string::npos) << twice.output;
+  EXPECT_FALSE(fs::exists(tmp / "site2"));
+}
+
 TEST_F(ReportCommand, BadInputsAreOneLineErrorsAndWriteNothing) {
   testing::ScratchDir tmp;
   const fs::path sweep = make_sweep(tmp.path());

@@ -114,10 +114,6 @@ torch::Tensor GestureLoss::joint_positions(const torch::Tensor& pose) const {
   return root_relative_positions(pose).index_select(-2, position_index_.to(pose.device()));
 }
 
-torch::Tensor GestureLoss::bone_directions(const torch::Tensor& pose) const {
-  return bones_of(root_relative_positions(pose));
-}
-
 torch::Tensor GestureLoss::bones_of(const torch::Tensor& p) const {
   const auto bone = p.index_select(-2, bone_child_index_.to(p.device())) -
                     p.index_select(-2, bone_parent_index_.to(p.device()));   // (..., K, 3)

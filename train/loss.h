@@ -96,9 +96,6 @@ class GestureLoss {
   // pose: (..., pose_dim) de-normalised -> (..., P, 3) root-relative positions of the joints the
   // position terms use (in skeleton order), differentiable.
   torch::Tensor joint_positions(const torch::Tensor& pose) const;
-  // pose: (..., pose_dim) de-normalised -> (..., K, 3) unit direction of every bone of the energy
-  // term (bone_joints(): from the joint's parent to the joint), differentiable.
-  torch::Tensor bone_directions(const torch::Tensor& pose) const;
   // Per window length of weights().energy_windows and per bone: the root mean square of the
   // target energies over every window of `targets` (each (T, pose_dim) normalised), with the
   // floor: the divisors of energy_per_bone (LossWeights::bone_energy_rms).

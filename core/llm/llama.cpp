@@ -3,8 +3,11 @@
 // per sequence in query blocks with a causal mask.
 #include "core/llm/llama.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "core/config/config.h"
 #include "core/model/bf16_gemm.h"
@@ -14,9 +17,27 @@
 
 namespace llanim::llm {
 
+int64_t auto_resident_mb() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return 4096;
+  return static_cast<int64_t>(static_cast<double>(pages) * static_cast<double>(page) * 2.0 / 3.0 / (1024.0 * 1024.0));
+}
+
 LlamaOptions LlamaOptions::from_config(const config::Config& cfg) {
   LlamaOptions o;
-  o.resident_mb = cfg.get_int("llm.resident_mb");
+  const std::string resident = cfg.get_string("llm.resident_mb");
+  if (resident == "auto") {
+    o.resident_mb = kAutoResident;
+  } else {
+    size_t used = 0;
+    try {
+      o.resident_mb = std::stoll(resident, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != resident.size() || o.resident_mb < 0)
+      fail_config("llm.resident_mb", "expects auto or a number of MB >= 0, got '" + resident + "'");
+  }
   o.chunk_rows = cfg.get_int("llm.chunk_tokens");
   if (o.chunk_rows <= 0) fail_config("llm.chunk_tokens", "must be positive, got " + std::to_string(o.chunk_rows));
   o.bf16 = model::choose_precision(cfg).precision == model::Precision::BF16Mixed;
@@ -27,8 +48,17 @@ LlamaModel::LlamaModel(std::shared_ptr<LlamaWeights> checkpoint, LlamaOptions op
     : ckpt_(std::move(checkpoint)), options_(options) {
   const double bytes = options_.bf16 ? 2.0 : 4.0;
   const double mb = static_cast<double>(config().parameters()) * bytes / (1024.0 * 1024.0);
-  resident_ = mb <= static_cast<double>(options_.resident_mb);
+  const int64_t limit = options_.resident_mb == LlamaOptions::kAutoResident ? auto_resident_mb() : options_.resident_mb;
+  resident_ = mb <= static_cast<double>(limit);
+  char line[200];
+  std::snprintf(line, sizeof line, "%.0f MB of %s weights %s llm.resident_mb (%s%lld MB): %s", mb,
+                options_.bf16 ? "bf16" : "float32", resident_ ? "within" : "above",
+                options_.resident_mb == LlamaOptions::kAutoResident ? "auto, two thirds of memory: " : "",
+                static_cast<long long>(limit), resident_ ? "resident" : "read layer by layer");
+  residency_ = line;
 }
+
+std::string LlamaModel::residency() const { return residency_; }
 
 std::shared_ptr<LlamaModel> LlamaModel::open(const fs::path& path, LlamaOptions options) {
   return std::make_shared<LlamaModel>(LlamaWeights::open(path), options);

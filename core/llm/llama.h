@@ -7,7 +7,8 @@
 // (core/model/bf16_gemm.h).
 //
 // Big models are evaluated layer by layer: when the weights in the compute precision (4 or 2
-// bytes a parameter) exceed `resident_mb`, each call reads one layer, pushes every sequence of
+// bytes a parameter) exceed `resident_mb` (by default two thirds of physical memory: a 7B model
+// stays resident in bf16, 12.6 GiB, on a 24 GB machine, and streams in float32, 25 GiB), each call reads one layer, pushes every sequence of
 // the batch through it, drops it (and tells the OS to drop its mapped pages), and moves on, so
 // peak memory is about one layer of weights plus the activations of the batch. Smaller models
 // keep their weights for the model's lifetime (in bf16, a bf16 checkpoint's mapped pages).
@@ -16,6 +17,7 @@
 #include <cstdint>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <vector>
 
 #include <torch/torch.h>
@@ -29,12 +31,18 @@ class Config;
 namespace llanim::llm {
 
 struct LlamaOptions {
-  int64_t resident_mb = 4096;  // llm.resident_mb: keep the weights (in the compute precision) when they fit in this
+  // llm.resident_mb: keep the weights (in the compute precision) when they fit in this many MB;
+  // kAutoResident = two thirds of physical memory (auto_resident_mb()), 0 = always layer by layer.
+  static constexpr int64_t kAutoResident = -1;
+  int64_t resident_mb = kAutoResident;
   int64_t chunk_rows = 2048;   // llm.chunk_tokens: tokens per matrix-product chunk (bounds activations)
   int64_t attention_block = 256;  // query rows per attention block (bounds the score matrix)
   bool bf16 = false;           // runtime.precision resolved to bf16-mixed: bf16 weights and products
   static LlamaOptions from_config(const config::Config& cfg);
 };
+
+// Two thirds of this machine's physical memory in MB (what llm.resident_mb: auto allows).
+int64_t auto_resident_mb();
 
 class LlamaModel {
  public:
@@ -44,6 +52,9 @@ class LlamaModel {
   const LlamaConfig& config() const { return ckpt_->config(); }
   const LlamaWeights& checkpoint() const { return *ckpt_; }
   bool resident() const { return resident_; }
+  // One line for the log: the weights' size in the compute precision, resident or layer by layer,
+  // and the llm.resident_mb limit that decided it.
+  std::string residency() const;
   bool bf16() const { return options_.bf16; }
 
   // Hidden states of a batch of token sequences (ids include BOS where wanted; positions start
@@ -75,6 +86,7 @@ class LlamaModel {
   std::shared_ptr<LlamaWeights> ckpt_;
   LlamaOptions options_;
   bool resident_ = false;
+  std::string residency_;
   mutable std::mutex mutex_;
   mutable std::vector<LayerWeights> cache_;  // resident layers, filled on first use
   mutable Timing timing_;

@@ -5,14 +5,24 @@ export function colorOf(i) {
   return palette[i % palette.length];
 }
 
+// Line patterns of the sweeps a report overlays (the first solid), and the legend's sample of each.
+const dashes = [[], [7, 4], [2, 3], [10, 3, 2, 3]];
+const dashGlyphs = ['━━', '╍╍', '┅┅', '━┅'];
+export function dashOf(i) {
+  return dashes[i % dashes.length];
+}
+export function dashGlyph(i) {
+  return dashGlyphs[i % dashGlyphs.length];
+}
+
 function niceNumber(x) {
   if (x === 0) return '0';
   const a = Math.abs(x);
   return a >= 1000 || a < 0.01 ? x.toExponential(1) : x.toPrecision(3);
 }
 
-// series: [{name, points: [[x, y], ...]}]; a log y axis when every value is positive and they
-// span more than a decade.
+// series: [{name, points: [[x, y], ...], color?, dash?}] (default: the palette's i-th colour,
+// solid); a log y axis when every value is positive and they span more than a decade.
 export function lineChart(canvas, title, series, xLabel = 'step') {
   const ctx = canvas.getContext('2d');
   const w = canvas.width, h = canvas.height, left = 56, right = 10, top = 22, bottom = 30;
@@ -51,7 +61,8 @@ export function lineChart(canvas, title, series, xLabel = 'step') {
   ctx.fillText(String(x1), w - right - 30, h - 16);
   ctx.fillText(xLabel + (log ? ' (log y)' : ''), (w - left) / 2, h - 4);
   series.forEach((s, i) => {
-    ctx.strokeStyle = colorOf(i);
+    ctx.strokeStyle = s.color || colorOf(i);
+    ctx.setLineDash(s.dash || []);
     ctx.lineWidth = 1.5;
     ctx.beginPath();
     let first = true;
@@ -63,4 +74,5 @@ export function lineChart(canvas, title, series, xLabel = 'step') {
     }
     ctx.stroke();
   });
+  ctx.setLineDash([]);
 }

@@ -4,7 +4,7 @@
 import { Stage } from './player.js';
 import { loadClip } from './clips.js';
 import { h } from './dom.js';
-import { lineChart, colorOf } from './charts.js';
+import { lineChart, colorOf, dashOf, dashGlyph } from './charts.js';
 
 
 function table(t) {
@@ -72,8 +72,22 @@ export function initReport(data) {
   const terms = [];
   for (const r of data.runs) for (const k of Object.keys(r.curves)) if (!terms.includes(k)) terms.push(k);
   terms.sort((a, b) => rank(a) - rank(b) || a.localeCompare(b));
+  // Runs of several sweeps are named SWEEP:RUN (llanim report --runs A --runs B): the same run of
+  // each sweep (e.g. text-seed1 in float32 and in bf16) gets one colour, each sweep its own line
+  // pattern, so that the pairs read at a glance.
+  const split = data.runs.map((r) => {
+    const cut = r.name.indexOf(':');
+    return cut >= 0 ? [r.name.slice(0, cut), r.name.slice(cut + 1)] : ['', r.name];
+  });
+  const groups = [...new Set(split.map(([g]) => g))], bases = [...new Set(split.map(([, b]) => b))];
+  const styles = split.map(([g, b]) => ({
+    color: colorOf(bases.indexOf(b)),
+    dash: dashOf(groups.indexOf(g)),
+    glyph: groups.length > 1 ? dashGlyph(groups.indexOf(g)) : '■',
+  }));
   const legend = h('p', { className: 'legend' },
-                   ...data.runs.map((r, i) => h('span', { textContent: '■ ' + r.name + '  ', style: `color:${colorOf(i)}` })));
+                   ...data.runs.map((r, i) => h('span', { textContent: styles[i].glyph + ' ' + r.name + '  ',
+                                                        style: `color:${styles[i].color}` })));
   curves.append(legend);
   const grid = h('div', { className: 'charts' });
   curves.append(grid);
@@ -81,7 +95,8 @@ export function initReport(data) {
     const canvas = h('canvas', { width: 360, height: 220, className: 'chart' });
     canvas.dataset.term = term;
     grid.append(canvas);
-    lineChart(canvas, term, data.runs.map((r) => ({ name: r.name, points: r.curves[term] || [] })));
+    lineChart(canvas, term, data.runs.map((r, i) => ({ name: r.name, points: r.curves[term] || [],
+                                                       color: styles[i].color, dash: styles[i].dash })));
   }
   if (!terms.length) curves.append(h('p', { textContent: 'No metrics.jsonl in the runs.' }));
 

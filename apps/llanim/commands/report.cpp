@@ -1,4 +1,4 @@
-// `llanim report --runs DIR [--eval DIR] --out DIR`: a static site to watch the results in a
+// `llanim report --runs DIR [--runs DIR ...] [--eval DIR] --out DIR`: a static site to watch the results in a
 // browser, opened from disk with no network: the three.js skeleton player (ground truth and every
 // run's generated motion side by side, with the clip's audio and words), the training curves of
 // every term in the runs' metrics.jsonl, and the metric tables (the sweep's table.csv, every
@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <ctime>
 #include <memory>
+#include <set>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -28,8 +29,28 @@ namespace report = eval::report;
 
 struct ReportArgs {
   ConfigOptions config;
-  std::string runs, eval, out, data, split;
+  std::vector<std::string> runs;
+  std::string eval, out, data, split;
 };
+
+// The runs of every --runs directory. Where two have the same name (the same variant in two
+// sweeps, e.g. one trained in float32 and one in bf16), every run is named DIR:RUN after its
+// directory's parent, so that the curves and players tell them apart.
+std::vector<report::Run> find_all_runs(const std::vector<std::string>& dirs) {
+  std::vector<report::Run> runs;
+  for (const auto& d : dirs)
+    for (auto& r : report::find_runs(d)) runs.push_back(std::move(r));
+  std::set<std::string> names;
+  bool clash = false;
+  for (const auto& r : runs) clash |= !names.insert(r.name).second;
+  if (clash)
+    for (auto& r : runs) r.name = fs::absolute(r.dir).lexically_normal().parent_path().filename().string() + ":" + r.name;
+  names.clear();
+  for (const auto& r : runs)
+    if (!names.insert(r.name).second)
+      fail(r.dir, "run " + r.name + " is there twice (the same --runs given twice, or sweeps in directories of one name)");
+  return runs;
+}
 
 // {term: [[step, value], ...]} of a metrics.jsonl: training lines by their terms, validation
 // lines by theirs (val_*); at most `max_points` per term (evenly thinned).
@@ -125,7 +146,10 @@ nlohmann::json evaluation_row(const std::string& name, const fs::path& file) {
 Registrar reg("report", "Write a static HTML report: 3D motion player, training curves, metric tables", [](CLI::App& sub) {
   auto args = std::make_shared<ReportArgs>();
   add_config_options(sub, args->config);
-  sub.add_option("--runs", args->runs, "a sweep directory (its runs) or one run directory")->required();
+  sub.add_option("--runs", args->runs,
+                 "a sweep directory (its runs) or one run directory; more than one (--runs A --runs B) overlays their "
+                 "curves and players, runs of the same name then shown as DIR:RUN")
+      ->required();
   sub.add_option("--eval", args->eval,
                  "an `llanim evaluate` output directory (metrics.json), or a directory of them, for the tables "
                  "(runs' own eval/ directories are always included)");
@@ -135,8 +159,8 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
   sub.callback([args] {
     const auto cfg = args->config.resolve();
     report::require_web_pages();
-    const fs::path runs_dir = args->runs;
-    const auto runs = report::find_runs(runs_dir);
+    const fs::path runs_dir = args->runs.front();
+    const auto runs = find_all_runs(args->runs);
     const auto data = report::resolve_data(runs_dir, runs, args->data, args->split);
     auto clips = report::find_clips(runs, data);
     const size_t max_clips = static_cast<size_t>(std::max<int64_t>(0, cfg.get_int("report.max_clips")));
@@ -162,7 +186,8 @@ Registrar reg("report", "Write a static HTML report: 3D motion player, training 
     }
 
     nlohmann::json tables = nlohmann::json::array(), figures = nlohmann::json::array();
-    if (fs::exists(runs_dir / "table.csv")) tables.push_back(csv_table("Sweep (" + (runs_dir / "table.csv").string() + ")", runs_dir / "table.csv"));
+    for (const fs::path dir : args->runs)
+      if (fs::exists(dir / "table.csv")) tables.push_back(csv_table("Sweep (" + (dir / "table.csv").string() + ")", dir / "table.csv"));
     nlohmann::json eval_rows = nlohmann::json::array();
     auto add_eval = [&](const std::string& name, const fs::path& dir) {
       eval_rows.push_back(evaluation_row(name, dir / "metrics.json"));
