@@ -76,6 +76,10 @@ struct EvaluationReport {
   double seconds = 0;                        // wall time of evaluate()
 
   nlohmann::json to_json() const;            // metrics.json
+  // A report read back from its metrics.json (everything to_json writes; not the figures, nor
+  // movement_by_part's intervals, which metrics.json does not hold). Error on a field of
+  // another type.
+  static EvaluationReport from_json(const nlohmann::json& j);
   std::string to_markdown() const;           // metrics.md
   std::string to_latex() const;              // metrics.tex
 };

@@ -31,6 +31,27 @@ std::string fmt_ci(const Metric& m, int decimals) {
 
 json opt_json(const std::optional<double>& v) { return v ? json(*v) : json(nullptr); }
 
+// A number or null read back; anything else is an error naming the field.
+std::optional<double> opt_from_json(const json& j, const std::string& field) {
+  if (j.is_null()) return std::nullopt;
+  if (!j.is_number()) throw std::runtime_error("metrics.json: " + field + " is not a number or null");
+  return j.get<double>();
+}
+
+// The headline metrics, by their metrics.json names (to_json and from_json share the list).
+const std::vector<std::pair<const char*, Metric EvaluationReport::*>>& headline_metrics() {
+  static const std::vector<std::pair<const char*, Metric EvaluationReport::*>> fields = {
+      {"fgd", &EvaluationReport::fgd},
+      {"fd_k", &EvaluationReport::fd_k},
+      {"fd_g", &EvaluationReport::fd_g},
+      {"ba", &EvaluationReport::ba},
+      {"ba_real", &EvaluationReport::ba_real},
+      {"semantic_recall", &EvaluationReport::semantic_recall},
+      {"semantic_recall_real", &EvaluationReport::semantic_recall_real},
+      {"movement", &EvaluationReport::movement}};
+  return fields;
+}
+
 std::string latex_escape(const std::string& s) {
   std::string o;
   for (const char c : s) {
@@ -47,19 +68,20 @@ json Metric::to_json() const { return opt_json(value); }
 json EvaluationReport::to_json() const {
   json j;
   j["name"] = name;
-  const std::vector<std::pair<const char*, const Metric*>> metrics = {
-      {"fgd", &fgd}, {"fd_k", &fd_k}, {"fd_g", &fd_g}, {"ba", &ba}, {"ba_real", &ba_real},
-      {"semantic_recall", &semantic_recall}, {"semantic_recall_real", &semantic_recall_real},
-      {"movement", &movement}};
   json ci = json::object(), reasons = json::object(), counts = json::object();
-  for (const auto& [k, m] : metrics) {
+  for (const auto& [k, member] : headline_metrics()) {
+    const Metric* m = &(this->*member);
     j[k] = m->to_json();
     if (m->ci_low && m->ci_high) ci[k] = {*m->ci_low, *m->ci_high};
     if (!m->value) reasons[k] = m->reason;
     counts[k] = m->n;
   }
   json parts = json::object();
-  for (const auto& [part, m] : movement_by_part) parts[part] = m.to_json();
+  for (const auto& [part, m] : movement_by_part) {
+    parts[part] = m.to_json();
+    if (m.ci_low && m.ci_high) ci["movement_" + part] = {*m.ci_low, *m.ci_high};
+    counts["movement_" + part] = m.n;  // clips
+  }
   j["movement_by_part"] = parts;
   j["ci95"] = ci;
   j["reasons"] = reasons;
@@ -98,6 +120,74 @@ json EvaluationReport::to_json() const {
   return j;
 }
 
+EvaluationReport EvaluationReport::from_json(const json& j) {
+  EvaluationReport r;
+  r.name = j.value("name", std::string());
+  const json none = json::object();
+  const json& ci = j.contains("ci95") ? j["ci95"] : none;
+  const json& reasons = j.contains("reasons") ? j["reasons"] : none;
+  const json& counts = j.contains("n") ? j["n"] : none;
+  for (const auto& [k, member] : headline_metrics()) {
+    Metric& m = r.*member;
+    if (j.contains(k)) m.value = opt_from_json(j[k], k);
+    if (ci.contains(k) && ci[k].is_array() && ci[k].size() == 2) {
+      m.ci_low = opt_from_json(ci[k][0], std::string("ci95.") + k);
+      m.ci_high = opt_from_json(ci[k][1], std::string("ci95.") + k);
+    }
+    if (reasons.contains(k)) m.reason = reasons[k].get<std::string>();
+    if (counts.contains(k)) m.n = counts[k].get<int64_t>();
+  }
+  if (j.contains("movement_by_part"))
+    for (const auto& [part, v] : j["movement_by_part"].items()) {
+      Metric& m = r.movement_by_part[part];
+      const std::string k = "movement_" + part;
+      m.value = opt_from_json(v, part);
+      if (ci.contains(k) && ci[k].is_array() && ci[k].size() == 2) {
+        m.ci_low = opt_from_json(ci[k][0], "ci95." + k);
+        m.ci_high = opt_from_json(ci[k][1], "ci95." + k);
+      }
+      if (counts.contains(k)) m.n = counts[k].get<int64_t>();
+    }
+  if (j.contains("semantic")) {
+    const json& sem = j["semantic"];
+    auto read = [&](const char* group, const char* field, std::map<std::string, Metric>& into) {
+      if (!sem.contains(group)) return;
+      for (const auto& [g, x] : sem[group].items()) {
+        Metric& m = into[g];
+        m.value = opt_from_json(x.value(field, json()), std::string(group) + "." + g);
+        m.n = x.value("n", int64_t{0});
+      }
+    };
+    read("recall_by_gesture", "recall", r.recall_by_gesture);
+    read("false_alarm_by_gesture", "rate", r.false_alarm_by_gesture);
+  }
+  if (j.contains("clips"))
+    for (const auto& [name, x] : j["clips"].items()) {
+      ClipReport c;
+      c.name = name;
+      c.frames = x.value("frames", int64_t{0});
+      c.real_frames = x.value("real_frames", int64_t{0});
+      c.chunks = x.value("chunks", int64_t{0});
+      c.real_chunks = x.value("real_chunks", int64_t{0});
+      for (const auto& [field, into] : {std::pair<const char*, std::optional<double>*>{"fgd", &c.fgd},
+                                        {"fd_k", &c.fd_k}, {"fd_g", &c.fd_g}, {"ba", &c.ba}, {"ba_real", &c.ba_real}})
+        if (x.contains(field)) *into = opt_from_json(x[field], name + "." + field);
+      c.audio_beats = x.contains("audio_beats") && x["audio_beats"].is_number() ? x["audio_beats"].get<int64_t>() : -1;
+      if (x.contains("semantic")) {
+        const json& s = x["semantic"];
+        c.triggers = s.value("triggers", int64_t{0});
+        c.detected = s.value("detected", int64_t{0});
+        c.detected_real = s.value("detected_real", int64_t{0});
+        c.semantic = s.value("items", json::array());
+      }
+      r.clips.push_back(std::move(c));
+    }
+  r.frames_total = j.value("frames_total", int64_t{0});
+  r.seconds = j.value("seconds", 0.0);
+  r.info = j.value("info", json::object());
+  return r;
+}
+
 std::string EvaluationReport::to_markdown() const {
   std::ostringstream o;
   o << "# Evaluation: " << name << "\n\n";
@@ -113,7 +203,10 @@ std::string EvaluationReport::to_markdown() const {
   row("semantic recall (generated)", semantic_recall, 3, "triggers");
   row("semantic recall (real)", semantic_recall_real, 3, "triggers");
   row("movement (generated / real)", movement, 3, "clips");
-  for (const auto& [part, m] : movement_by_part) row(("movement: " + part).c_str(), m, 3, "clips");
+  for (const auto& part : motion::body_parts()) {
+    const auto it = movement_by_part.find(part);
+    if (it != movement_by_part.end()) row(("movement: " + part).c_str(), it->second, 3, "clips");
+  }
   bool any_null = false;
   for (const Metric* m : {&fgd, &fd_k, &fd_g, &ba, &semantic_recall}) any_null |= !m->value;
   if (any_null) {

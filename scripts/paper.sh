@@ -11,7 +11,8 @@
 #
 # Every stage skips what is already done, so the command resumes where it stopped: prepare,
 # embed-audio and embed-text keep resumable caches (an unchanged track is skipped), the sweep
-# resumes unfinished runs from their last checkpoint and skips finished ones. Before anything
+# resumes unfinished runs from their last checkpoint, skips finished ones, and skips generating
+# and evaluating a run when its sweep_done.json matches (README "llanim sweep"). Before anything
 # it prints the time each stage will take on this machine: the corpus's frames and words are
 # counted, the training rate is measured with `llanim bench train` on the profile's config, the
 # other rates come from docs/performance.md ("GENEA-size rehearsal").

@@ -186,8 +186,11 @@ TEST(BodyParts, GeneaJointsByName) {
   for (const auto& [joint, part] : expected) EXPECT_EQ(motion::body_part(joint), part) << joint;
   // Every joint of the GENEA 2023 skeleton with rotation channels but the root has a part.
   const auto sk = data::synth::genea2023_skeleton();
-  for (const auto& j : sk.joints)
-    if (!j.channels.empty() && j.name != "b_root" && j.name != "body_world") EXPECT_NE(motion::body_part(j.name), "") << j.name;
+  for (const auto& j : sk.joints) {
+    if (!j.channels.empty() && j.name != "b_root" && j.name != "body_world") {
+      EXPECT_NE(motion::body_part(j.name), "") << j.name;
+    }
+  }
 }
 
 TEST_F(EvalCorpus, MotionWithoutTheGesturesLosesRecallAndGainsDistance) {
@@ -212,6 +215,17 @@ TEST_F(EvalCorpus, MotionWithoutTheGesturesLosesRecallAndGainsDistance) {
   const auto parts = eval::movement_table_markdown({&copy, &r});
   EXPECT_NE(parts.find("| system | head | face | torso | arms | hands |"), std::string::npos) << parts;
   EXPECT_NE(parts.find("| copy | 1.00 | 1.00 | 1.00 | 1.00 | 1.00 |"), std::string::npos) << parts;
+  // Read back from metrics.json (a rerun of the sweep builds its tables so): the same JSON and the
+  // same tables.
+  const auto back = eval::EvaluationReport::from_json(r.to_json());
+  EXPECT_EQ(back.to_json(), r.to_json());
+  EXPECT_EQ(eval::metrics_table_markdown({&copy, &back}), eval::metrics_table_markdown({&copy, &r}));
+  EXPECT_EQ(eval::recall_table_markdown({&back}), eval::recall_table_markdown({&r}));
+  EXPECT_EQ(eval::movement_table_markdown({&back}), eval::movement_table_markdown({&r}));
+  EXPECT_EQ(back.to_markdown(), r.to_markdown());
+  json bad = r.to_json();
+  bad["fd_k"] = "large";
+  EXPECT_THROW(eval::EvaluationReport::from_json(bad), std::exception);
 }
 
 TEST_F(EvalCorpus, OfficialFgdThroughEvaluate) {

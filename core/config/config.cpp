@@ -395,6 +395,14 @@ std::vector<int64_t> Config::get_ints(const std::string& key) const {
 
 bool Config::is_null(const std::string& key) const { return type_of(lookup(root_, key)) == Type::Null; }
 
+Config::Config(const Config& other) : root_(YAML::Clone(other.root_)) {}
+
+Config& Config::operator=(const Config& other) {
+  // reset, not operator=: yaml-cpp's assignment would write into the tree this node shares.
+  if (this != &other) root_.reset(YAML::Clone(other.root_));
+  return *this;
+}
+
 YAML::Node Config::node(const std::string& key) const { return YAML::Clone(lookup(root_, key)); }
 
 std::string Config::to_yaml() const {

@@ -19,6 +19,12 @@ const std::string& default_yaml();
 
 class Config {
  public:
+  Config() = default;
+  // Copies are deep: a yaml-cpp node copy shares its tree, so without this a run's config
+  // (`Config rc = cfg; rc.set(...)`) would also change the config it was copied from.
+  Config(const Config& other);
+  Config& operator=(const Config& other);
+
   // The defaults alone.
   static Config defaults();
   // defaults <- `file` (when given; its `inherit: other.yaml` is applied first, relative to the

@@ -8,7 +8,10 @@
 // `sweep:` section. Layout: <out>/<variant>-seed<seed>/ (a run directory, plus generated/<split>/
 // and eval/ inside it), <out>/table.*, <out>/config.yaml, and <out>/fgd_autoencoder.bin when
 // sweep.train_fgd trains an own FGD feature extractor (no evaluate.fgd_checkpoint, e.g. a skeleton
-// other than GENEA's) on train.cache before the first evaluation.
+// other than GENEA's) on train.cache before the first evaluation. A rerun skips what is done: a
+// finished run is not trained again, and a run whose <run>/sweep_done.json matches its
+// checkpoint and the evaluation's inputs and settings is neither generated nor evaluated again
+// (its eval/metrics.json goes into the table as it is).
 #include <cstdio>
 #include <fstream>
 
@@ -16,12 +19,15 @@
 
 #include <ATen/Parallel.h>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
 
 #include "apps/llanim/command.h"
 #include "core/model/model_config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "core/util/json_file.h"
 #include "core/motion/body_parts.h"
 #include "eval/evaluate.h"
 #include "eval/fgd_training.h"
@@ -117,6 +123,38 @@ std::string fmt_metric(const eval::Metric& m, int digits) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "%.*f", digits, *m.value);
   return buf;
+}
+
+// What a run's generation and evaluation depend on, as one JSON value: the checkpoint generated
+// from (its directory, immutable once written, and its state.json), the split, the real motion,
+// audio and manifest it is scored against, and the evaluate: settings. <run>/sweep_done.json
+// holds it once both are done; a rerun with the same value skips both.
+nlohmann::json generation_stamp(const fs::path& checkpoint, const std::string& split, const config::Config& cfg,
+                                const fs::path& real_dir, const fs::path& audio_dir, const fs::path& manifest,
+                                bool evaluated) {
+  YAML::Emitter e;
+  e << cfg.node("evaluate");
+  return {{"checkpoint", fs::absolute(checkpoint).lexically_normal().string()},
+          {"checkpoint_state", fs_util::hash_file(checkpoint / "state.json")},
+          {"split", split},
+          {"real", real_dir.string()},
+          {"audio", audio_dir.string()},
+          {"manifest", manifest.string()},
+          {"evaluate", fs_util::hash_bytes(e.c_str())},
+          {"evaluated", evaluated}};
+}
+
+// True when <run>/sweep_done.json records `stamp` (and, for an evaluated run, eval/metrics.json
+// is there). An unreadable marker counts as not done.
+bool generation_done(const fs::path& run, const nlohmann::json& stamp) {
+  const fs::path marker = run / "sweep_done.json";
+  if (!fs::exists(marker)) return false;
+  if (stamp.value("evaluated", false) && !fs::exists(run / "eval" / "metrics.json")) return false;
+  try {
+    return read_json_file(marker) == stamp;
+  } catch (const std::exception&) {
+    return false;
+  }
 }
 
 struct SweepArgs {
@@ -239,19 +277,43 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         g.split = split;
         g.out_dir = run / "generated" / split;
         g.progress = !args->quiet;
-        const auto gr = infer::generate(g);
         const std::string checkpoint = describe_checkpoint(run, g.checkpoint);
-        spdlog::info("sweep: {} generated from {}: {}", name, checkpoint, gr.summary());
-        if (!do_eval) continue;
-        eval::EvaluateOptions eo;
-        eo.real_dir = real_dir;
-        eo.generated_dir = g.out_dir;
-        eo.audio_dir = audio_dir;
-        eo.manifest = manifest;
-        eo.config = cfg;
-        eo.name = variant_label(model::parse_variant(v)) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
-        auto report = eval::evaluate(eo);
-        eval::write_reports(report, run / "eval");
+        const nlohmann::json stamp = generation_stamp(train::resolve_checkpoint(run, g.checkpoint), split, cfg,
+                                                      real_dir, audio_dir, manifest, do_eval);
+        const fs::path marker = run / "sweep_done.json";
+        eval::EvaluationReport report;
+        bool done = generation_done(run, stamp);
+        if (done && do_eval) {
+          const fs::path metrics = run / "eval" / "metrics.json";
+          try {
+            report = eval::EvaluationReport::from_json(read_json_file(metrics));
+          } catch (const std::exception& e) {
+            spdlog::warn("sweep: {}: {}; generating and evaluating {} again", metrics.string(), e.what(), name);
+            done = false;
+          }
+        }
+        if (done) {
+          spdlog::info("sweep: {} already generated{} from {} (delete {} to redo)", name, do_eval ? " and evaluated" : "",
+                       checkpoint, marker.string());
+          if (!do_eval) continue;
+        } else {
+          fs::remove(marker);
+          const auto gr = infer::generate(g);
+          spdlog::info("sweep: {} generated from {}: {}", name, checkpoint, gr.summary());
+          if (do_eval) {
+            eval::EvaluateOptions eo;
+            eo.real_dir = real_dir;
+            eo.generated_dir = g.out_dir;
+            eo.audio_dir = audio_dir;
+            eo.manifest = manifest;
+            eo.config = cfg;
+            eo.name = variant_label(model::parse_variant(v)) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
+            report = eval::evaluate(eo);
+            eval::write_reports(report, run / "eval");
+          }
+          fs_util::write_file_atomic(marker, stamp.dump(2) + "\n");
+          if (!do_eval) continue;
+        }
         reports.push_back(std::move(report));
         row_variant.push_back(v);
         row_seed.push_back(seed);
