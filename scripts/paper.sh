@@ -76,6 +76,7 @@ echo "paper.sh: $GENEA: $TRN_FRAMES trn frames of the main agent ($(echo "$TRN_F
 echo "paper.sh: measuring the training rate of $SWEEP_CONFIG (llanim bench train, 2 steps) ..."
 BENCH=$("${LLANIM[@]}" bench train --config "$SWEEP_CONFIG" "${EXTRA[@]}" --steps 2 --warmup 1 --processes 1 2>&1 || true)
 FPS=$(echo "$BENCH" | awk '$1 == "training" && $3 == "frames/s" {v = $2} END {print v + 0}')
+PRECISION=$(echo "$BENCH" | awk '$1 == "==" && $2 == "precision" {p = $3} END {print p}')
 key() { build/llanim --log-level warn config "${COMMON[@]}" --get "$1"; }
 EPOCHS=$(key train.epochs)
 MAX_STEPS=$(key train.max_steps)
@@ -84,24 +85,27 @@ SEG=$(key model.seg_len)
 VARIANTS=$(key sweep.variants | tr -cd ',' | wc -c)
 VARIANTS=$((VARIANTS + 1))
 awk -v trn="$TRN_FRAMES" -v all="$ALL_FRAMES" -v val="$VAL_FRAMES" -v words="$WORDS" -v fps="$FPS" -v epochs="$EPOCHS" \
+    -v bf16="$([ "$PRECISION" = bf16-mixed ] && echo 1 || echo 0)" \
     -v max_steps="$MAX_STEPS" -v batch="$BATCH" -v seg="$SEG" -v variants="$VARIANTS" '
   function dur(s) { if (s < 120) return sprintf("%.0f s", s); if (s < 7200) return sprintf("%.0f min", s / 60);
                     if (s < 172800) return sprintf("%.1f h", s / 3600); return sprintf("%.1f days", s / 86400) }
   BEGIN {
-    # Rates of docs/performance.md "GENEA-size rehearsal" (2 threads of this 2-core machine): prepare
-    # 6,500 frames/s; embed-audio (built-in, 44.1 kHz) 160x real time; Llama-2-7B word features
-    # 9.7 tokens/s (bench llm), about 1.4 tokens per word; generation of a paper-size model about
-    # 200 frames/s and evaluation (FGD, beat alignment with onsets from 44.1 kHz audio) about 100.
+    # Rates of docs/performance.md "GENEA-size rehearsal" (the full size, 2 threads of this idle
+    # 2-core machine, 2026-12-24): prepare 46,000 BVH frames/s; embed-audio (built-in, 44.1 kHz)
+    # 400x real time; Llama-2-7B word features 60 tokens/s in bf16-mixed, 18.8 in float32 (bench
+    # llm --shape 7b), about 1.3 tokens per word; generation of a paper-size model 2,000 frames/s
+    # in bf16-mixed (a third of that in float32) and evaluation (FGD, beat alignment with onsets
+    # from 44.1 kHz audio) 5,000 frames/s.
     steps = epochs * trn / (batch * seg); if (max_steps > 0 && max_steps < steps) steps = max_steps
     t_train = fps > 0 ? variants * steps * batch * seg / fps : -1
     measured = fps > 0 ? sprintf("training at %.0f frames/s measured now", fps) : "training rate not measured"
-    printf "paper.sh: estimate on this machine (%s):\n", measured
-    printf "  prepare        %s\n", dur(all / 6500)
-    printf "  embed-audio    %s\n", dur(all / 30 / 160)
-    printf "  embed-text     %s (Llama-2-7B; a smaller model is faster)\n", dur(words * 1.4 / 9.7)
+    printf "paper.sh: estimate on this machine (%s; %s products):\n", measured, bf16 ? "bf16-mixed" : "float32"
+    printf "  prepare        %s\n", dur(all / 46000)
+    printf "  embed-audio    %s\n", dur(all / 30 / 400)
+    printf "  embed-text     %s (Llama-2-7B; a smaller model is faster)\n", dur(words * 1.3 / (bf16 ? 60 : 18.8))
     if (t_train >= 0) printf "  training       %s (%d variants x %.0f steps of %d x %d frames)\n", dur(t_train), variants, steps, batch, seg
-    printf "  generation     %s (val, every variant)\n", dur(variants * val / 200)
-    printf "  evaluation     %s (val, every variant)\n", dur(variants * val / 100)
+    printf "  generation     %s (val, every variant)\n", dur(variants * val / (bf16 ? 2000 : 650))
+    printf "  evaluation     %s (val, every variant)\n", dur(variants * val / 5000)
   }'
 [ -n "${ESTIMATE_ONLY:-}" ] && exit 0
 
