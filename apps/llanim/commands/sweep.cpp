@@ -281,12 +281,15 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
         const nlohmann::json stamp = generation_stamp(train::resolve_checkpoint(run, g.checkpoint), split, cfg,
                                                       real_dir, audio_dir, manifest, do_eval);
         const fs::path marker = run / "sweep_done.json";
+        const std::string label =
+            variant_label(model::parse_variant(v)) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
         eval::EvaluationReport report;
         bool done = generation_done(run, stamp);
         if (done && do_eval) {
           const fs::path metrics = run / "eval" / "metrics.json";
           try {
             report = eval::EvaluationReport::from_json(read_json_file(metrics));
+            report.name = label;  // the table's row name follows this sweep's seeds, not the earlier one's
           } catch (const std::exception& e) {
             spdlog::warn("sweep: {}: {}; generating and evaluating {} again", metrics.string(), e.what(), name);
             done = false;
@@ -307,7 +310,7 @@ Registrar reg("sweep", "Train, generate and evaluate every variant of an ablatio
             eo.audio_dir = audio_dir;
             eo.manifest = manifest;
             eo.config = cfg;
-            eo.name = variant_label(model::parse_variant(v)) + (seeds.size() > 1 ? " seed " + std::to_string(seed) : "");
+            eo.name = label;
             report = eval::evaluate(eo);
             eval::write_reports(report, run / "eval");
           }
