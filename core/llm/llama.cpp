@@ -3,8 +3,6 @@
 // per sequence in query blocks with a causal mask.
 #include "core/llm/llama.h"
 
-#include <unistd.h>
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -14,13 +12,14 @@
 #include "core/model/precision.h"
 #include "core/model/thread_governor.h"
 #include "core/util/error.h"
+#include "core/util/memory_usage.h"
 
 namespace llanim::llm {
 
 int64_t auto_resident_mb() {
-  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
-  if (pages <= 0 || page <= 0) return 4096;
-  return static_cast<int64_t>(static_cast<double>(pages) * static_cast<double>(page) * 2.0 / 3.0 / (1024.0 * 1024.0));
+  const int64_t bytes = sysinfo::physical_memory_bytes();
+  if (bytes <= 0) return 4096;
+  return static_cast<int64_t>(static_cast<double>(bytes) * 2.0 / 3.0 / (1024.0 * 1024.0));
 }
 
 LlamaOptions LlamaOptions::from_config(const config::Config& cfg) {
@@ -51,7 +50,7 @@ LlamaModel::LlamaModel(std::shared_ptr<LlamaWeights> checkpoint, LlamaOptions op
   const int64_t limit = options_.resident_mb == LlamaOptions::kAutoResident ? auto_resident_mb() : options_.resident_mb;
   resident_ = mb <= static_cast<double>(limit);
   char line[200];
-  std::snprintf(line, sizeof line, "%.0f MB of %s weights %s llm.resident_mb (%s%lld MB): %s", mb,
+  std::snprintf(line, sizeof line, "%.*f MB of %s weights %s llm.resident_mb (%s%lld MB): %s", mb < 10 ? 2 : 0, mb,
                 options_.bf16 ? "bf16" : "float32", resident_ ? "within" : "above",
                 options_.resident_mb == LlamaOptions::kAutoResident ? "auto, two thirds of memory: " : "",
                 static_cast<long long>(limit), resident_ ? "resident" : "read layer by layer");

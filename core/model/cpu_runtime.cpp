@@ -4,7 +4,6 @@
 #include <ATen/Parallel.h>
 #include <c10/core/CPUAllocator.h>
 #include <malloc.h>
-#include <unistd.h>
 
 #include <cstdlib>
 #include <map>
@@ -117,9 +116,9 @@ class CachingCpuAllocator final : public c10::Allocator {
 bool g_installed = false;
 
 size_t default_cap() {
-  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
-  if (pages <= 0 || page <= 0) return size_t(4) << 30;
-  return static_cast<size_t>(pages) * static_cast<size_t>(page) / 3;
+  const int64_t bytes = sysinfo::physical_memory_bytes();
+  if (bytes <= 0) return size_t(4) << 30;
+  return static_cast<size_t>(bytes) / 3;
 }
 
 }  // namespace

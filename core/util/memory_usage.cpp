@@ -1,5 +1,7 @@
-// /proc/self/status readings (memory_usage.h).
+// /proc/self/status readings and the machine's physical memory (memory_usage.h).
 #include "core/util/memory_usage.h"
+
+#include <unistd.h>
 
 #include <fstream>
 #include <string>
@@ -20,5 +22,11 @@ int64_t status_kb(const char* field) {
 
 int64_t peak_rss_bytes() { return status_kb("VmHWM"); }
 int64_t current_rss_bytes() { return status_kb("VmRSS"); }
+
+int64_t physical_memory_bytes() {
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  if (pages <= 0 || page <= 0) return -1;
+  return static_cast<int64_t>(pages) * static_cast<int64_t>(page);
+}
 
 }  // namespace llanim::sysinfo
