@@ -533,7 +533,7 @@ AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
       c.entries_.push_back(std::move(x));
     }
   } catch (const json::exception& e) {
-    fail(ipath, std::string("malformed audio index: ") + e.what());
+    fail(ipath, "malformed audio index: " + json_error_text(e));
   }
   return c;
 }

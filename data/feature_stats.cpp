@@ -59,10 +59,10 @@ motion::Normalizer read_feature_stats(const fs::path& stem, const std::string& h
   return motion::Normalizer::load(stem);
 }
 
-Standardisation Standardisation::from_config(const config::Config& cfg, const std::string& audio_encoder) {
+Standardisation Standardisation::from_config(const config::Config& cfg, bool builtin_audio_encoder) {
   Standardisation s;
   const std::string a = cfg.get_string("features.audio_standardize");
-  if (a == "auto") s.audio = audio_encoder == "builtin";
+  if (a == "auto") s.audio = builtin_audio_encoder;
   else if (a == "true") s.audio = true;
   else if (a == "false") s.audio = false;
   else fail_config("features.audio_standardize", "expected auto, true or false, got '" + a + "'");

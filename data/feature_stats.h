@@ -48,7 +48,7 @@ motion::Normalizer read_feature_stats(const fs::path& stem, const std::string& h
 struct Standardisation {
   bool audio = false, text = false;
   // `audio_encoder`: the audio cache's encoder id ("builtin", "pase-npy:DIR", ...), for auto.
-  static Standardisation from_config(const config::Config& cfg, const std::string& audio_encoder);
+  static Standardisation from_config(const config::Config& cfg, bool builtin_audio_encoder);
 };
 
 }  // namespace llanim::data

@@ -215,7 +215,7 @@ PrepareOptions PrepareOptions::from_config(const config::Config& cfg) {
   PrepareOptions o;
   if (!cfg.is_null("data.root")) o.data_root = cfg.get_string("data.root");
   if (!cfg.is_null("prepare.out")) o.cache_dir = cfg.get_string("prepare.out");
-  o.normalizer = motion::Normalizer::parse_kind(cfg.get_string("motion.normalizer"));
+  o.normalizer = motion::Normalizer::parse_kind(cfg.get_string("motion.normalizer"), "motion.normalizer");
   o.fps = cfg.get_double("data.fps");
   return o;
 }
@@ -517,7 +517,7 @@ MotionCache MotionCache::open(const fs::path& dir) {
       c.entries_.push_back(std::move(x));
     }
   } catch (const json::exception& e) {
-    fail(ipath, std::string("malformed index: ") + e.what());
+    fail(ipath, "malformed index: " + json_error_text(e));
   }
   c.skeleton_ = motion::read_bvh_skeleton(dir / kSkeletonFile);
   c.normalizer_ = motion::Normalizer::load(dir / kNormalizerStem);
@@ -575,7 +575,7 @@ std::vector<Word> MotionCache::words(const Entry& e) const {
   try {
     for (const auto& w : j.at("words")) out.push_back({w.at(0).get<double>(), w.at(1).get<double>(), w.at(2).get<std::string>()});
   } catch (const json::exception& ex) {
-    fail(p, std::string("malformed word table: ") + ex.what());
+    fail(p, "malformed word table: " + json_error_text(ex));
   }
   return out;
 }

@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <map>
+#include <set>
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
@@ -15,6 +17,7 @@
 #include "core/util/fs.h"
 #include "core/util/json_file.h"
 #include "core/util/npy.h"
+#include "data/cache_index.h"
 #include "data/tsv.h"
 
 namespace llanim::data {
@@ -22,7 +25,11 @@ namespace llanim::data {
 namespace {
 
 using nlohmann::json;
-constexpr int kIndexVersion = 1;
+// docs/formats.md "Cache indexes". Version 2: the motion and audio caches' contract (a "format",
+// "complete", a list of track entries naming split, prefix and role); version 1 had neither.
+constexpr const char* kIndexFormat = "llanim-text-cache";
+constexpr int kIndexVersion = 2;
+constexpr const char* kIndexFile = "text_index.json";
 
 fs::path with_suffix(const fs::path& dir, const std::string& stem, const std::string& suffix) {
   return dir / (stem + suffix);
@@ -63,16 +70,23 @@ torch::Tensor expand_words_to_frames(const std::vector<double>& starts, const st
 // ---- reader ---------------------------------------------------------------------------------
 
 TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
-  const fs::path ipath = dir / "text_index.json";
+  const fs::path ipath = dir / kIndexFile;
   if (!fs::exists(ipath)) fail(dir, "no text feature cache here (text_index.json missing): run `llanim embed-text`");
   const json j = read_json_file(ipath);
+  if (!j.is_object() || j.value("format", "") != kIndexFormat || j.value("version", 0) != kIndexVersion)
+    fail(ipath, "not a text feature index of version " + std::to_string(kIndexVersion) +
+                    " (an older llanim wrote it?): run `llanim embed-text` again");
+  if (!j.value("complete", false))
+    fail(ipath, "the text cache is incomplete (an earlier embed-text stopped): run `llanim embed-text` again");
   try {
     TextFeatureCache c;
     c.dir_ = dir;
     c.index_path_ = ipath;
     c.dim_ = j.at("dim").get<int64_t>();
-    for (auto it = j.at("tracks").begin(); it != j.at("tracks").end(); ++it)
-      c.n_words_[it.key()] = it.value().at("n_words").get<int64_t>();
+    for (const auto& entry : j.at("tracks")) {
+      const TrackId id = read_track_id(entry, ipath);
+      c.n_words_[text_track_stem(id.split, id.prefix, id.role)] = entry.at("n_words").get<int64_t>();
+    }
     Provenance& p = c.provenance_;
     // Absent records leave the fields empty: `animate` then says what it cannot check.
     const json model = j.value("model", json::object()), tokenizer = j.value("tokenizer", json::object());
@@ -90,7 +104,7 @@ TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
     if (j.contains("key")) p.key = j["key"].get<std::string>();
     return c;
   } catch (const json::exception& e) {
-    fail(ipath, std::string("bad text index: ") + e.what());
+    fail(ipath, std::string("bad text index: ") + json_error_text(e));
   }
 }
 
@@ -117,7 +131,7 @@ TextFeatureCache::WordRows TextFeatureCache::word_rows(const std::string& split,
       w.ends.push_back(e.at("end").get<double>());
     }
   } catch (const json::exception& e) {
-    fail(table, std::string("bad word table: ") + e.what());
+    fail(table, "bad word table: " + json_error_text(e));
   }
   const fs::path npy_path = with_suffix(dir_, stem, ".text.npy");
   w.rows = RowSource::npy_file(npy_path);
@@ -220,22 +234,23 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   const std::string key = embedder.key();
   const int64_t D = embedder.dim();
 
-  // 2. What is already done: same key, same transcript hash, both files present.
-  const fs::path ipath = cache / "text_index.json";
-  json index = {{"version", kIndexVersion}, {"tracks", json::object()}};
-  if (fs::exists(ipath)) {
-    try {
-      const json old = read_json_file(ipath);
-      if (old.value("version", 0) == kIndexVersion && old.value("key", "") == key && old.contains("tracks"))
-        index["tracks"] = old["tracks"];
-      else
-        spdlog::info("embed-text: model, tokenizer or settings changed: recomputing every track");
-    } catch (const std::exception&) {   // unreadable, not JSON, or fields of other types
-      spdlog::warn("embed-text: unreadable {}: recomputing every track", ipath.string());
+  // 2. What is already done: same key, same transcript hash, both files present. The previous
+  //    index counts only when it has this format and version (data/cache_index.h).
+  const fs::path ipath = cache / kIndexFile;
+  const auto old_index = read_previous_index(ipath, kIndexFormat, kIndexVersion, "the text cache");
+  std::map<std::string, json> entries;   // stem -> track entry
+  if (old_index && old_index->value("key", "") == key && old_index->contains("tracks") && (*old_index)["tracks"].is_array()) {
+    for (const auto& e : (*old_index)["tracks"]) {
+      try {
+        const TrackId id = read_track_id(e, ipath);
+        entries[text_track_stem(id.split, id.prefix, id.role)] = e;
+      } catch (const std::exception&) {   // a malformed entry is recomputed
+      }
     }
+  } else if (old_index) {
+    spdlog::info("embed-text: model, tokenizer or settings changed: recomputing every track");
   }
-  index["key"] = key;
-  index["dim"] = D;
+  json index = {{"format", kIndexFormat}, {"version", kIndexVersion}, {"complete", false}, {"key", key}, {"dim", D}};
   index["model"] = {{"path", fs::absolute(options.model).string()},
                     {"format", llm::format_name(model->checkpoint().format())},
                     {"fingerprint", model->checkpoint().fingerprint()},
@@ -249,23 +264,21 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
                        // the Llama's products (runtime.precision); not part of the key, so a cache
                        // serves machines of either precision (their features agree, docs/performance.md)
                        {"precision", model->bf16() ? "bf16-mixed" : "32"}};
-  // Drop entries of tracks that are no longer in the corpus.
-  {
-    json kept = json::object();
-    for (const auto& t : tracks)
-      if (index["tracks"].contains(t.stem())) kept[t.stem()] = index["tracks"][t.stem()];
-    index["tracks"] = kept;
-  }
+  // Entries of tracks that are no longer in the corpus are dropped (their files at the end).
+  std::set<std::string> live;
+  for (const auto& t : tracks) live.insert(t.stem());
+  for (auto it = entries.begin(); it != entries.end();) it = live.count(it->first) ? std::next(it) : entries.erase(it);
   std::vector<TextTrack*> todo;
   EmbedTextReport report;
   for (auto& t : tracks) {
     const std::string stem = t.stem();
-    const bool done = index["tracks"].contains(stem) && index["tracks"][stem].value("transcript_hash", "") == t.tsv_hash &&
+    const auto it = entries.find(stem);
+    const bool done = it != entries.end() && it->second.value("transcript_hash", "") == t.tsv_hash &&
                       fs::exists(with_suffix(cache, stem, ".text.npy")) && fs::exists(with_suffix(cache, stem, ".text.json"));
     if (done) {
       ++report.skipped;
     } else {
-      index["tracks"].erase(stem);
+      if (it != entries.end()) entries.erase(it);
       todo.push_back(&t);
     }
   }
@@ -279,7 +292,11 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   }
   fs::create_directories(cache);
   if (cfg) cfg->save(cache / "text_config.yaml");
-  auto write_index = [&] { fs_util::write_file_atomic(ipath, index.dump(1) + "\n"); };
+  auto write_index = [&] {
+    index["tracks"] = json::array();
+    for (const auto& [stem, e] : entries) index["tracks"].push_back(e);
+    fs_util::write_file_atomic(ipath, index.dump(1) + "\n");
+  };
   write_index();
 
   // 3. Batches of tracks up to batch_tokens: one forward pass (one read of each layer) per batch.
@@ -306,13 +323,13 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
       }
       npy::save(with_suffix(cache, stem, ".text.npy"), states[i - i0].to(torch::kFloat16));
       fs_util::write_file_atomic(with_suffix(cache, stem, ".text.json"), table.dump() + "\n");
-      index["tracks"][stem] = {{"split", t.split},
-                               {"prefix", t.prefix},
-                               {"role", role_name(t.role)},
-                               {"transcript", t.tsv.string()},
-                               {"transcript_hash", t.tsv_hash},
-                               {"n_words", static_cast<int64_t>(t.words.size())},
-                               {"n_tokens", static_cast<int64_t>(t.alignment.ids.size())}};
+      entries[stem] = {{"split", t.split},
+                       {"prefix", t.prefix},
+                       {"role", role_name(t.role)},
+                       {"transcript", t.tsv.string()},
+                       {"transcript_hash", t.tsv_hash},
+                       {"n_words", static_cast<int64_t>(t.words.size())},
+                       {"n_tokens", static_cast<int64_t>(t.alignment.ids.size())}};
       ++report.processed;
       report.words += static_cast<int64_t>(t.words.size());
     }
@@ -330,6 +347,11 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   }
   index["complete"] = true;
   write_index();
+  if (old_index) {
+    std::set<std::string> live_keys;
+    for (const auto& t : tracks) live_keys.insert(track_key(t.split, t.prefix, role_name(t.role)));
+    remove_dropped_tracks(cache, index_track_keys(*old_index), live_keys, {".text.npy", ".text.json"});
+  }
   write_text_stats(TextFeatureCache::open(cache));   // standardisation statistics (data/feature_stats.h)
   report.tokens = embedder.tokens_processed();
   for (const auto& t : tracks) {

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/util/error.h"
+#include "core/util/json_file.h"
 #include "core/util/fs.h"
 
 namespace llanim::data {
@@ -52,7 +53,7 @@ std::vector<Word> parse_json(const std::string& text, const std::string& name) {
   try {
     doc = json::parse(text);
   } catch (const json::exception& e) {
-    fail(name, std::string("not valid JSON: ") + e.what());
+    fail(name, "not valid JSON: " + json_error_text(e));
   }
   if (!doc.is_object()) fail(name, std::string("expected a JSON object; ") + kFormats);
   std::vector<const json*> entries;

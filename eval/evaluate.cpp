@@ -31,6 +31,7 @@
 #include "eval/field_metrics.h"
 #include "eval/frechet.h"
 #include "eval/semantic.h"
+#include "eval/text_format.h"
 
 namespace llanim::eval {
 
@@ -57,6 +58,7 @@ struct ClipWork {
   OnsetAnalysis audio;
   std::vector<double> audio_times;
   ClipSemantic sem_gen, sem_real;
+  std::vector<Trigger> scored_triggers;   // the manifest's triggers that lie in both motions
   std::vector<double> fig_speed_gen, fig_speed_real;
   std::vector<double> rot_std_gen, rot_std_real;   // temporal std per rotation channel (degrees)
   std::vector<double> bc_onsets;   // BC's audio onsets (eval/field_metrics.h)
@@ -110,6 +112,31 @@ std::string skeleton_difference(const motion::Skeleton& a, const motion::Skeleto
 }
 
 // numpy.percentile with linear interpolation.
+// The triggers of a clip that lie within both motions. One that starts at or after the real
+// clip's end is an error: the manifest describes another corpus (or is corrupt), and recall over
+// it would count misses that no motion could have avoided. One past the generated clip's end only
+// (a generated clip cut shorter) is left out, with a note.
+std::vector<Trigger> triggers_in_clip(const std::vector<Trigger>& all, double real_seconds, double generated_seconds,
+                                      const fs::path& manifest, const std::string& stem, std::string& note) {
+  std::vector<Trigger> in;
+  int64_t past_generated = 0;
+  for (const Trigger& t : all) {
+    if (t.start >= real_seconds)
+      fail(manifest, "clip " + stem + ": trigger '" + t.word + "' (" + t.gesture + ") starts at " +
+                         text_format::fmt("%.3f", t.start) + " s, after the clip's end (" +
+                         text_format::fmt("%.3f", real_seconds) + " s of motion): the manifest does not describe this corpus");
+    if (t.start >= generated_seconds) {
+      ++past_generated;
+      continue;
+    }
+    in.push_back(t);
+  }
+  if (past_generated > 0)
+    note += (note.empty() ? "" : "; ") + stem + ": " + std::to_string(past_generated) +
+            " semantic trigger(s) after the generated clip's end left out of recall";
+  return in;
+}
+
 double percentile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   if (v.empty()) return NAN;
@@ -301,8 +328,12 @@ double run_clip_pass(Plan& p) {
       // different lengths is cut to the shorter.
       auto& g = gen[i - b0];
       auto& r = rea[i - b0];
+      if (w.triggers)
+        w.scored_triggers = triggers_in_clip(*w.triggers, static_cast<double>(r.num_frames) * r.frame_time,
+                                             static_cast<double>(g.num_frames) * g.frame_time, p.manifest->path(),
+                                             w.stem, w.note);
       if (g.num_frames != r.num_frames) {
-        w.note = w.stem + ": generated " + std::to_string(g.num_frames) + " frames, real " +
+        w.note += (w.note.empty() ? "" : "; ") + w.stem + ": generated " + std::to_string(g.num_frames) + " frames, real " +
                  std::to_string(r.num_frames) + "; both cut to the first " +
                  std::to_string(std::min(g.num_frames, r.num_frames));
         for (motion::BvhMotion* m : {&g, &r}) {
@@ -358,7 +389,7 @@ double run_clip_pass(Plan& p) {
         if (w.triggers) {
           t = clock_type::now();
           const GestureDetector det(world, skeleton, clip_fps, sem);
-          (generated ? w.sem_gen : w.sem_real) = score_clip(det, *w.triggers, sem);
+          (generated ? w.sem_gen : w.sem_real) = score_clip(det, w.scored_triggers, sem);
           w.t_sem += since(t);
         }
       }

@@ -12,6 +12,7 @@
 #include "core/util/fs.h"
 #include "core/util/median.h"
 #include "core/util/json_file.h"
+#include "data/genea.h"
 #include "eval/beat_alignment.h"
 
 namespace llanim::eval {
@@ -121,12 +122,12 @@ SemanticManifest SemanticManifest::load(const std::filesystem::path& path) {
                            " s and end " + std::to_string(x.end) + " s (need 0 <= start <= end)");
           trig.push_back(std::move(x));
         }
-        if (role == "main-agent") m.tracks_[prefix] = trig;
+        if (data::parse_role(role, path) == data::Role::MainAgent) m.tracks_[prefix] = trig;
         m.tracks_[prefix + "_" + role] = std::move(trig);
       }
     }
   } catch (const nlohmann::json::exception& e) {
-    fail(path, std::string("malformed clip entry: ") + e.what());
+    fail(path, "malformed clip entry: " + json_error_text(e));
   }
   return m;
 }
@@ -247,6 +248,14 @@ Detection GestureDetector::held_min(const std::vector<std::vector<double>>& xs, 
 }
 
 Detection GestureDetector::detect(const std::string& gesture, double start, double end) const {
+  const auto kind = data::synth::parse_gesture(gesture);
+  if (!kind || *kind == data::synth::GestureKind::Beat)
+    throw Error("semantic-gesture detector: unknown gesture '" + gesture + "'");
+  return detect(*kind, start, end);
+}
+
+Detection GestureDetector::detect(data::synth::GestureKind gesture, double start, double end) const {
+  using data::synth::GestureKind;
   // The search window [a, b) in frames, clipped to the clip: a trigger past the clip's end (a
   // manifest for a longer take) gives an empty window, never an index past the features.
   if (!std::isfinite(start) || !std::isfinite(end))
@@ -268,39 +277,43 @@ Detection GestureDetector::detect(const std::string& gesture, double start, doub
     d.detected = d.statistic >= thr;
     return d;
   };
-  if (gesture == "nod") return peak(pitch_osc_, s_.nod_degrees);
-  if (gesture == "shake") return peak(yaw_osc_, s_.shake_degrees);
-  if (gesture == "arms_wide") {
-    std::vector<double> both(lateral_[0].size());
-    for (size_t i = 0; i < both.size(); ++i) both[i] = std::min(lateral_[0][i], lateral_[1][i]);
-    return held_max(both, a, b, s_.arms_wide_reach);
+  switch (gesture) {
+    case GestureKind::Nod: return peak(pitch_osc_, s_.nod_degrees);
+    case GestureKind::Shake: return peak(yaw_osc_, s_.shake_degrees);
+    case GestureKind::Wide: {
+      std::vector<double> both(lateral_[0].size());
+      for (size_t i = 0; i < both.size(); ++i) both[i] = std::min(lateral_[0][i], lateral_[1][i]);
+      return held_max(both, a, b, s_.arms_wide_reach);
+    }
+    case GestureKind::Point: {
+      const Detection l = held_max(forward_[0], a, b, s_.point_reach), r = held_max(forward_[1], a, b, s_.point_reach);
+      return std::isnan(l.statistic) || r.statistic > l.statistic ? r : l;
+    }
+    case GestureKind::HandToMouth: return held_min({mouth_[0], mouth_[1]}, a, b, s_.mouth_distance);
+    case GestureKind::HandToChest: return held_min({chest_[0], chest_[1]}, a, b, s_.chest_distance);
+    case GestureKind::Laugh: {
+      const int64_t c = static_cast<int64_t>(std::lround(s_.context * fps_));
+      std::vector<double> ctx;
+      for (int64_t t = std::max<int64_t>(0, a - c); t < a; ++t) ctx.push_back(lean_[static_cast<size_t>(t)]);
+      for (int64_t t = b; t < std::min(frames_, b + c); ++t) ctx.push_back(lean_[static_cast<size_t>(t)]);
+      const double base = ctx.empty() ? median(lean_) : median(ctx);
+      std::vector<double> rel(lean_.size());
+      for (size_t i = 0; i < rel.size(); ++i) rel[i] = lean_[i] - base;
+      return held_max(rel, a, b, s_.laugh_degrees);
+    }
+    case GestureKind::Beat: break;
   }
-  if (gesture == "point") {
-    const Detection l = held_max(forward_[0], a, b, s_.point_reach), r = held_max(forward_[1], a, b, s_.point_reach);
-    return std::isnan(l.statistic) || r.statistic > l.statistic ? r : l;
-  }
-  if (gesture == "hand_to_mouth") return held_min({mouth_[0], mouth_[1]}, a, b, s_.mouth_distance);
-  if (gesture == "hand_to_chest") return held_min({chest_[0], chest_[1]}, a, b, s_.chest_distance);
-  if (gesture == "laugh") {
-    const int64_t c = static_cast<int64_t>(std::lround(s_.context * fps_));
-    std::vector<double> ctx;
-    for (int64_t t = std::max<int64_t>(0, a - c); t < a; ++t) ctx.push_back(lean_[static_cast<size_t>(t)]);
-    for (int64_t t = b; t < std::min(frames_, b + c); ++t) ctx.push_back(lean_[static_cast<size_t>(t)]);
-    const double base = ctx.empty() ? median(lean_) : median(ctx);
-    std::vector<double> rel(lean_.size());
-    for (size_t i = 0; i < rel.size(); ++i) rel[i] = lean_[i] - base;
-    return held_max(rel, a, b, s_.laugh_degrees);
-  }
-  throw Error("semantic-gesture detector: unknown gesture '" + gesture + "'");
+  throw Error(std::string("semantic-gesture detector: no detector for '") + data::synth::gesture_name(gesture) + "'");
 }
 
 ClipSemantic score_clip(const GestureDetector& detector, const std::vector<Trigger>& triggers,
                         const SemanticSettings& settings) {
   ClipSemantic out;
   for (const Trigger& t : triggers) {
-    if (std::find(semantic_gestures().begin(), semantic_gestures().end(), t.gesture) == semantic_gestures().end())
+    const auto kind = data::synth::parse_gesture(t.gesture);
+    if (!kind || *kind == data::synth::GestureKind::Beat)
       continue;  // not a gesture this evaluation knows (a newer manifest): not scored
-    out.triggers.push_back({t, detector.detect(t.gesture, t.start, t.end)});
+    out.triggers.push_back({t, detector.detect(*kind, t.start, t.end)});
   }
   for (const std::string& g : semantic_gestures())
     for (const Trigger& t : triggers) {

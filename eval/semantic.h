@@ -37,6 +37,8 @@
 #include <string>
 #include <vector>
 
+#include "data/synth/plan.h"
+
 #include <torch/torch.h>
 
 #include "core/motion/skeleton.h"
@@ -95,6 +97,9 @@ class GestureDetector {
   GestureDetector(const torch::Tensor& world, const motion::Skeleton& skeleton, double fps,
                   const SemanticSettings& settings);
   // Is `gesture` present around a word spoken over [start, end] s? Error for an unknown gesture.
+  Detection detect(data::synth::GestureKind gesture, double start, double end) const;
+  // The same by the manifest's name ("nod", "arms_wide", ...); Error for a name that is no
+  // semantic gesture.
   Detection detect(const std::string& gesture, double start, double end) const;
 
  private:

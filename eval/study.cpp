@@ -101,12 +101,60 @@ std::string pct(double x) { return std::isnan(x) ? "n/a" : fmt("%.1f", 100.0 * x
 
 }  // namespace
 
+namespace {
+
+// The length of the UTF-8 sequence at text[i], or 0 when it is not one (overlong forms,
+// surrogates and code points past U+10FFFF included, as JSON output requires).
+size_t utf8_sequence(const std::string& text, size_t i) {
+  const auto b = [&](size_t k) { return static_cast<unsigned char>(text[k]); };
+  const unsigned char c = b(i);
+  if (c < 0x80) return 1;
+  size_t n = 0;
+  uint32_t cp = 0;
+  if (c >= 0xC2 && c <= 0xDF) n = 2, cp = c & 0x1F;
+  else if (c >= 0xE0 && c <= 0xEF) n = 3, cp = c & 0x0F;
+  else if (c >= 0xF0 && c <= 0xF4) n = 4, cp = c & 0x07;
+  else return 0;
+  if (i + n > text.size()) return 0;
+  for (size_t k = 1; k < n; ++k) {
+    if ((b(i + k) & 0xC0) != 0x80) return 0;
+    cp = (cp << 6) | (b(i + k) & 0x3F);
+  }
+  if ((n == 3 && (cp < 0x800 || (cp >= 0xD800 && cp <= 0xDFFF))) || (n == 4 && (cp < 0x10000 || cp > 0x10FFFF))) return 0;
+  return n;
+}
+
+}  // namespace
+
 std::string read_csv_text(const fs::path& csv) {
   if (!fs::exists(csv)) fail(csv, "no such file");
   std::string text = fs_util::read_file(csv);
   if (text.size() >= 3 && text.compare(0, 3, "\xEF\xBB\xBF") == 0) text.erase(0, 3);  // UTF-8 BOM
+  // Participant ids and clip names go into study.json, which must be UTF-8: say where a file saved
+  // in another encoding (Latin-1 from a spreadsheet) goes wrong, before anything is parsed.
+  long line = 1, column = 1;
+  for (size_t i = 0; i < text.size();) {
+    const size_t n = utf8_sequence(text, i);
+    if (n == 0) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "0x%02X", static_cast<unsigned char>(text[i]));
+      fail_at(csv, line, "byte " + std::string(hex) + " at column " + std::to_string(column) +
+                             " is not UTF-8 text (save the file as UTF-8)");
+    }
+    if (text[i] == '\n') ++line, column = 0;
+    i += n;
+    ++column;
+  }
   return text;
 }
+
+StudyDesign parse_study_design(const std::string& name) {
+  if (name == "pairwise") return StudyDesign::Pairwise;
+  if (name == "rating") return StudyDesign::Rating;
+  throw Error("--design: unknown study design '" + name + "' (pairwise | rating)");
+}
+
+const char* study_design_name(StudyDesign design) { return design == StudyDesign::Rating ? "rating" : "pairwise"; }
 
 std::vector<std::string> split_csv_record(const std::string& line, const fs::path& path, long lineno) {
   return split_csv_line(line, path, lineno);

@@ -34,6 +34,8 @@ std::pair<int, int> preference_scores(Preference p);
 
 // The two study designs `llanim study` reads, told apart by the CSV's header.
 enum class StudyDesign { Pairwise, Rating };
+StudyDesign parse_study_design(const std::string& name);  // pairwise | rating (Error naming --design otherwise)
+const char* study_design_name(StudyDesign design);
 // Reads the first non-blank line of `csv` (after a UTF-8 BOM): `participant,clip,left,right,
 // response` is Pairwise, `participant,page,clip,system,rating,check` Rating (case-insensitive,
 // fields trimmed). Errors naming the file: missing, empty, any other header (its line).

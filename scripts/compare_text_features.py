@@ -26,7 +26,10 @@ def main():
     if ia.get("key") != ib.get("key"):
         raise SystemExit("the caches were made with different models or settings (key differs)")
     cos, rel = [], []
-    tracks = sorted(set(ia["tracks"]) & set(ib["tracks"]))
+    def stems(index):  # text index version 2: a list of {split, prefix, role, ...} (docs/formats.md)
+        return {f"{e['split']}/{e['prefix']}_{e['role']}" for e in index["tracks"]}
+
+    tracks = sorted(stems(ia) & stems(ib))
     for t in tracks:
         a = np.load(args.a / f"{t}.text.npy").astype(np.float64)
         b = np.load(args.b / f"{t}.text.npy").astype(np.float64)

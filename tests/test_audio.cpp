@@ -38,14 +38,7 @@ float at(const torch::Tensor& f, const BuiltinEncoder& enc, int64_t t, int64_t k
   return f[t][k * enc.options().vector_dim() + col].item<float>();
 }
 
-std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::llanim::testing::error_of;
 
 // ---- FFT ----
 

@@ -51,14 +51,7 @@ std::vector<float> tone(double seconds, int rate, int channels) {
   return x;
 }
 
-std::string error_of(const std::function<void()>& fn) {
-  try {
-    fn();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::llanim::testing::error_of;
 
 // trn: two clips (30 and 45 motion frames), tst: one clip without the main agent's BVH.
 struct AudioCorpus {

@@ -97,6 +97,22 @@ struct Case {
   std::string needle;   // part of the error line: the file name or key, and the problem
 };
 
+// A copy of the trained run with one text of its config.yaml replaced (the run trained 1 epoch: a
+// resume needs more to do anything).
+fs::path edited_run(const fs::path& run, const fs::path& dir, const std::string& from, const std::string& to) {
+  fs::copy(run, dir / "run", fs::copy_options::recursive);
+  const std::string text = fs_util::read_file(dir / "run" / "config.yaml");
+  if (text.find(from) == std::string::npos) throw std::runtime_error("test bug: no '" + from + "' in the run's config.yaml");
+  fs_util::write_file_atomic(dir / "run" / "config.yaml", replace_first(text, from, to));
+  return dir / "run";
+}
+
+fs::path last_checkpoint(const fs::path& run) {
+  std::string name = fs_util::read_file(run / "checkpoints" / "last");
+  while (!name.empty() && (name.back() == '\n' || name.back() == '\r')) name.pop_back();
+  return run / "checkpoints" / name;
+}
+
 std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs::path& run) {
   const std::string trn_bvh = "trn/main-agent/bvh", trn_tsv = "trn/main-agent/tsv", trn_wav = "trn/main-agent/wav";
   // A copy of the corpus with the first `ext` file under `sub` edited, run through `command`
@@ -132,12 +148,21 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"config unknown key", write_then("c.yaml", "train:\n  lrate: 1\n", train + "--config {d}/c.yaml"), "unknown key 'train.lrate'"},
       {"config YAML syntax", write_then("c.yaml", "train: [1,\n", train + "--config {d}/c.yaml"), "c.yaml: YAML syntax error"},
       {"config not a mapping", write_then("c.yaml", "- 1\n", train + "--config {d}/c.yaml"), "c.yaml: a config must be a YAML mapping"},
-      {"config inherits a missing file", write_then("c.yaml", "inherit: nothere.yaml\n", train + "--config {d}/c.yaml"), "nothere.yaml: file not found"},
+      {"config inherits a missing file", write_then("c.yaml", "inherit: nothere.yaml\n", train + "--config {d}/c.yaml"), "c.yaml: inherit: 'nothere.yaml' not found"},
       {"config wrong type", write_then("c.yaml", "train:\n  batch: four\n", train + "--config {d}/c.yaml"), "key 'train.batch' expects an integer"},
       {"--set integer too large", write_then("x", "", train + "--set runtime.seed=99999999999999999999"), "config key 'runtime.seed'"},
       {"--set lr NaN", write_then("x", "", train + "--set train.lr=.nan"), "config key 'train.lr'"},
       {"--set beta out of range", write_then("x", "", train + "--set train.betas=[0.9,1.5]"), "config key 'train.betas'"},
       {"--set eps zero", write_then("x", "", train + "--set train.eps=0"), "config key 'train.eps'"},
+      // A value rejected after the merge names where it was set; inherit and enum errors name key and file.
+      {"config value names its file", write_then("c.yaml", "train:\n  eps: 0\n", train + "--config {d}/c.yaml"), "c.yaml)"},
+      {"--set value names the --set", write_then("x", "", train + "--set train.eps=0"), "(from --set train.eps=0)"},
+      {"config inherits a directory", [=](const fs::path& d) {
+         fs::create_directories(d / "sub");
+         fs_util::write_file_atomic(d / "c.yaml", "inherit: sub\n");
+         return train + "--config " + (d / "c.yaml").string(); }, "c.yaml: inherit: 'sub' is a directory"},
+      {"--set unknown normalizer kind", write_then("x", "", "prepare --data " + corpus.string() + " --out {d}/out --set motion.normalizer=zscore"),
+       "config key 'motion.normalizer': unknown normalizer kind 'zscore'"},
       {"--set fps text", write_then("x", "", train + "--set data.fps=fast"), "key 'data.fps' expects a number"},
       {"--set without value", write_then("x", "", train + "--set train.lr"), "expected KEY=VALUE"},
       {"--set unknown key", write_then("x", "", train + "--set model.layers=3"), "unknown key 'model.layers'"},
@@ -224,6 +249,16 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       // Study CSV.
       {"study CSV bad header", write_then("r.csv", "who,clip,left,right,response\n", "study --responses {d}/r.csv --out {d}/out"), "r.csv"},
       {"study CSV bad response", write_then("r.csv", "participant,clip,left,right,response\np1,c1,A,B,maybe\n", "study --responses {d}/r.csv --out {d}/out"), "r.csv:2"},
+      {"study CSV not UTF-8", write_then("r.csv", "participant,clip,left,right,response\np\xE9,c1,A,B,clear_left\n", "study --responses {d}/r.csv --out {d}/out"),
+       "r.csv:2: byte 0xE9 at column 2 is not UTF-8"},
+      {"safetensors config flag as a string", [=](const fs::path& d) {
+         llm::LlamaConfig c;
+         c.dim = 64, c.hidden_dim = 128, c.n_layers = 1, c.n_heads = 4, c.n_kv_heads = 4, c.head_dim = 16;
+         c.vocab_size = 512, c.max_seq_len = 256;
+         fs_util::write_file_atomic(d / "config.json", replace_first(llm::hf_config_json(c, "float32"), "{", "{\"tie_word_embeddings\": \"true\", "));
+         fs_util::write_file_atomic(d / "m.safetensors", u64le(2) + "{}");
+         return "embed-text --model " + (d / "m.safetensors").string() + " --tokenizer " + (d / "m.safetensors").string() +
+                " --text hello --words --out " + (d / "out" / "x.npy").string(); }, "config.json: tie_word_embeddings must be true or false"},
       // Runs: generate, animate, evaluate.
       {"generate from no run", write_then("x", "", "generate --run {d}/norun --out {d}/out"), "norun"},
       {"generate truncated model.pt", [=](const fs::path& d) {
@@ -237,6 +272,25 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
                                     replace_first(fs_util::read_file(d / "cache" / "index.json"), "\"val_2023_v0_000\"", "\"../../escape\""));
          return "generate --run " + run.string() + " --data " + (d / "cache").string() + " --split val --out " + (d / "out").string(); }, "track name '../../escape' contains a path separator"},
       {"resume of no run", write_then("x", "", "train --resume {d}"), "is not a run directory"},
+      // A resume whose files were edited, or whose config changed a shape, says which file and what works.
+      {"resume state.json step past the epoch", [=](const fs::path& d) {
+         const fs::path r = edited_run(run, d, "epochs: 1\n", "epochs: 3\n");
+         const fs::path state = last_checkpoint(r) / "state.json";
+         auto j = read_json_file(state);
+         j["step"] = 999999;
+         fs_util::write_file_atomic(state, j.dump());
+         return "train --resume " + r.string(); }, "state.json: step 999999 is past the end of an epoch"},
+      {"resume state.json negative epoch", [=](const fs::path& d) {
+         const fs::path r = edited_run(run, d, "epochs: 1\n", "epochs: 3\n");
+         const fs::path state = last_checkpoint(r) / "state.json";
+         auto j = read_json_file(state);
+         j["epoch"] = -1;
+         fs_util::write_file_atomic(state, j.dump());
+         return "train --resume " + r.string(); }, "state.json: epoch is -1, but must not be negative"},
+      {"resume with another train.batch", [=](const fs::path& d) {
+         const fs::path r = edited_run(run, d, "epochs: 1\n", "epochs: 3\n");
+         fs_util::write_file_atomic(r / "config.yaml", replace_first(fs_util::read_file(r / "config.yaml"), "batch: 2\n", "batch: 4\n"));
+         return "train --resume " + r.string(); }, "config.yaml: train.batch is 4, but"},
       {"animate transcript not JSON", [=](const fs::path& d) {
          fs_util::write_file_atomic(d / "t.json", "{\"words\": [");
          return "animate --run " + run.string() + " --wav " + first_file(corpus / "val/main-agent/wav", ".wav").string() +
@@ -250,6 +304,10 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          fs_util::write_file_atomic(d / "m.json", R"({"lexicon": {}, "clips": [{"prefix": "val_2023_v0_000", "roles": {"main-agent": {"triggers": [{"word": "a", "gesture": "nod", "start": 3, "end": 1}]}}}]})");
          return "evaluate --real " + (corpus / "val/main-agent/bvh").string() + " --generated " + (corpus / "val/main-agent/bvh").string() +
                 " --manifest " + (d / "m.json").string() + " --out " + (d / "out").string(); }, "m.json: clip val_2023_v0_000: trigger 'a'"},
+      {"evaluate manifest trigger after the clip's end", [=](const fs::path& d) {
+         fs_util::write_file_atomic(d / "m.json", R"({"lexicon": {}, "clips": [{"prefix": "val_2023_v0_000", "roles": {"main-agent": {"triggers": [{"word": "a", "gesture": "nod", "start": 1e9, "end": 1.5e9}]}}}, {"prefix": "val_2023_v0_001", "roles": {"main-agent": {"triggers": []}}}]})");
+         return "evaluate --real " + (corpus / "val/main-agent/bvh").string() + " --generated " + (corpus / "val/main-agent/bvh").string() +
+                " --manifest " + (d / "m.json").string() + " --out " + (d / "out").string(); }, "m.json: clip val_2023_v0_000: trigger 'a' (nod) starts at 1000000000.000 s, after the clip's end"},
       {"report of no run", write_then("x", "", "report --runs {d}/none --out {d}/out"), "none"},
   };
   return v;

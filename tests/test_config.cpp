@@ -9,14 +9,7 @@ namespace {
 
 using config::Config;
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::llanim::testing::error_of;
 
 TEST(Config, DefaultsParseAndHaveDocumentedValues) {
   const auto c = Config::defaults();

@@ -99,7 +99,7 @@ TEST(ProcessGroup, CollectivesAndBucketedGradientAveragingBetweenTwoRanks) {
       dc.timeout_s = 30;
       dc.bucket_mb = 16.0 / (1024.0 * 1024.0);  // 16-byte buckets: one per parameter here
       train::ProcessGroup group(dc);
-      EXPECT_EQ(group.backend(), "gloo");
+      EXPECT_STREQ(group.backend(), "gloo");
 
       // Parameters with rank-dependent gradients; `c` has none on rank 1 (counts as zeros).
       auto a = torch::zeros({3, 2}, torch::requires_grad()), b = torch::zeros({5}, torch::requires_grad()),

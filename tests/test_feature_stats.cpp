@@ -58,14 +58,14 @@ TEST(PrepareTrack, StandardisesAudioRowsAndWordVectorsButNotSilence) {
 
 TEST(FeatureStats, AutoStandardisesTheBuiltinEncoderOnly) {
   const auto cfg = config::Config::defaults();
-  EXPECT_TRUE(data::Standardisation::from_config(cfg, "builtin").audio);
-  EXPECT_FALSE(data::Standardisation::from_config(cfg, "pase-npy:/x").audio);
-  EXPECT_FALSE(data::Standardisation::from_config(cfg, "builtin").text);
+  EXPECT_TRUE(data::Standardisation::from_config(cfg, /*builtin_audio_encoder=*/true).audio);
+  EXPECT_FALSE(data::Standardisation::from_config(cfg, /*builtin_audio_encoder=*/false).audio);
+  EXPECT_FALSE(data::Standardisation::from_config(cfg, /*builtin_audio_encoder=*/true).text);
   const auto on = config::Config::load(std::nullopt, {"features.audio_standardize=true", "features.text_standardize=true"});
-  EXPECT_TRUE(data::Standardisation::from_config(on, "pase-npy:/x").audio);
-  EXPECT_TRUE(data::Standardisation::from_config(on, "builtin").text);
+  EXPECT_TRUE(data::Standardisation::from_config(on, /*builtin_audio_encoder=*/false).audio);
+  EXPECT_TRUE(data::Standardisation::from_config(on, /*builtin_audio_encoder=*/true).text);
   const auto bad = config::Config::load(std::nullopt, {"features.audio_standardize=sometimes"});
-  EXPECT_THROW(data::Standardisation::from_config(bad, "builtin"), Error);
+  EXPECT_THROW(data::Standardisation::from_config(bad, /*builtin_audio_encoder=*/true), Error);
 }
 
 TEST(FeatureStats, MissingStatisticsNameTheFileAndTheFix) {

@@ -135,8 +135,9 @@ TEST(Normalizer, LoadErrorsNameTheFile) {
   EXPECT_NE(message().find("n.scale.npy"), std::string::npos);
   npy::save(stem.string() + ".scale.npy", -torch::ones({5}, torch::kFloat64));
   EXPECT_NE(message().find("n.scale.npy"), std::string::npos);
-  EXPECT_THROW(Normalizer::parse_kind("zscore"), Error);
-  EXPECT_EQ(Normalizer::parse_kind("minmax"), Normalizer::Kind::MinMax);
+  EXPECT_THROW(Normalizer::parse_kind("zscore", "motion.normalizer"), Error);
+  EXPECT_FALSE(Normalizer::kind_of("zscore").has_value());
+  EXPECT_EQ(Normalizer::parse_kind("minmax", "motion.normalizer"), Normalizer::Kind::MinMax);
 }
 
 }  // namespace

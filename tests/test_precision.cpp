@@ -29,14 +29,7 @@ using testing::max_abs_diff;
 #define SKIP_WITHOUT_BF16()                                                                              \
   if (!model::bf16_support().usable()) GTEST_SKIP() << "no bf16 products here: " << model::bf16_support().missing()
 
-std::string error_of(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
+using ::llanim::testing::error_of;
 
 model::Bf16Support with_bf16() {
   model::Bf16Support s;

@@ -2,6 +2,8 @@
 // small synthetic corpus: the cache files and index, agreement with in-process embeddings,
 // resuming, recomputing changed transcripts, single-utterance mode and bad inputs.
 #include <gtest/gtest.h>
+
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "core/llm/text_embedder.h"
@@ -19,6 +21,7 @@ namespace {
 using ::llanim::testing::max_abs_diff;
 using ::llanim::testing::run_llanim;
 using ::llanim::testing::ScratchDir;
+using ::llanim::testing::error_of;
 namespace fs = std::filesystem;
 
 // One corpus and tiny model for the whole suite (synth + tokenizer training take a few seconds).
@@ -137,8 +140,10 @@ TEST_F(TextCacheCli, EmbedTextCacheResumeAndReader) {
 
   // A track missing from the index (an interrupted run) is recomputed, and only it.
   auto idx = nlohmann::json::parse(fs_util::read_file(cache / "text_index.json"));
-  const std::string victim = idx["tracks"].begin().key();
-  idx["tracks"].erase(victim);
+  const auto& first = idx["tracks"][0];
+  const std::string victim = first["split"].get<std::string>() + "/" + first["prefix"].get<std::string>() + "_" +
+                             first["role"].get<std::string>();
+  idx["tracks"].erase(0);
   fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
   fs_util::write_file_atomic(cache / (victim + ".text.npy"), "half-written");
   again = embed_text_cache(opt, nullptr, quiet);
@@ -164,6 +169,72 @@ TEST_F(TextCacheCli, EmbedTextCacheResumeAndReader) {
   again = embed_text_cache(opt, nullptr, quiet);
   EXPECT_EQ(again.processed, tracks);
   EXPECT_EQ(again.skipped, 0);
+}
+
+// The contract the motion and audio caches keep (data/cache_index.h): a format and version, an
+// index marked complete only at the end, and the files of tracks no longer in the corpus removed.
+TEST_F(TextCacheCli, IndexContractLikeTheOtherCaches) {
+  const fs::path cache = dir_ / "contract";
+  const fs::path data = dir_ / "corpus-copy";
+  fs::copy(corpus(), data, fs::copy_options::recursive);
+  EmbedTextOptions opt;
+  opt.data_root = data;
+  opt.cache_dir = cache;
+  opt.model = tiny();
+  opt.tokenizer = tiny() / "tokenizer.model";
+  const auto quiet = [](const std::string&) {};
+  auto first = embed_text_cache(opt, nullptr, quiet);
+  const auto index = nlohmann::json::parse(fs_util::read_file(cache / "text_index.json"));
+  EXPECT_EQ(index["format"], "llanim-text-cache");
+  EXPECT_EQ(index["version"], 2);
+  EXPECT_TRUE(index["complete"].get<bool>());
+
+  // A clip dropped from the corpus: its entries and both files of both roles go.
+  const Clip gone = read_split(data, "tst").front();
+  for (const Role role : {Role::MainAgent, Role::Interlocutor})
+    for (const char* kind : {"bvh", "wav", "tsv"}) {
+      const fs::path p = data / "tst" / role_name(role) / kind / (gone.prefix + "_" + role_name(role) + "." + kind);
+      fs::remove(p);
+    }
+  {  // ... and from the split's metadata.csv
+    std::istringstream in(fs_util::read_file(data / "tst" / "metadata.csv"));
+    std::string kept;
+    for (std::string line; std::getline(in, line);)
+      if (line.find(gone.prefix) == std::string::npos) kept += line + "\n";
+    fs_util::write_file_atomic(data / "tst" / "metadata.csv", kept);
+  }
+  const std::string stem = text_track_stem("tst", gone.prefix, Role::MainAgent);
+  ASSERT_TRUE(fs::exists(cache / (stem + ".text.npy")));
+  auto again = embed_text_cache(opt, nullptr, quiet);
+  EXPECT_EQ(again.processed, 0);
+  EXPECT_EQ(again.skipped, first.processed - 2);
+  for (const Role role : {Role::MainAgent, Role::Interlocutor})
+    for (const char* suffix : {".text.npy", ".text.json"})
+      EXPECT_FALSE(fs::exists(cache / (text_track_stem("tst", gone.prefix, role) + suffix))) << suffix;
+  EXPECT_FALSE(TextFeatureCache::open(cache).has("tst", gone.prefix, Role::MainAgent));
+
+  // An index left incomplete (an interrupted embed-text) is refused by the reader, saying what to run.
+  auto idx = nlohmann::json::parse(fs_util::read_file(cache / "text_index.json"));
+  idx["complete"] = false;
+  fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
+  std::string e = error_of([&] { TextFeatureCache::open(cache); });
+  EXPECT_NE(e.find("text_index.json: the text cache is incomplete"), std::string::npos) << e;
+  EXPECT_NE(e.find("run `llanim embed-text` again"), std::string::npos) << e;
+  // An index of the old version (no format) is refused by the reader and rebuilt by the writer.
+  idx.erase("format");
+  idx["version"] = 1;
+  fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
+  e = error_of([&] { TextFeatureCache::open(cache); });
+  EXPECT_NE(e.find("not a text feature index of version 2"), std::string::npos) << e;
+  again = embed_text_cache(opt, nullptr, quiet);
+  EXPECT_EQ(again.processed, first.processed - 2);
+  EXPECT_NO_THROW(TextFeatureCache::open(cache));
+  // A track entry whose name would leave the cache is refused.
+  idx = nlohmann::json::parse(fs_util::read_file(cache / "text_index.json"));
+  idx["tracks"][0]["prefix"] = "../../escape";
+  fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
+  e = error_of([&] { TextFeatureCache::open(cache); });
+  EXPECT_NE(e.find("track name '../../escape'"), std::string::npos) << e;
 }
 
 TEST_F(TextCacheCli, SingleUtteranceMode) {

@@ -4,14 +4,28 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <string>
 
 #include <gtest/gtest.h>
 #include <torch/torch.h>
 
+#include "core/util/error.h"
+
 namespace llanim::testing {
 
 namespace fs = std::filesystem;
+
+// The message of the llanim::Error that `fn` throws, "" when it throws none (another exception
+// type propagates and fails the test).
+inline std::string error_of(const std::function<void()>& fn) {
+  try {
+    fn();
+  } catch (const ::llanim::Error& e) {
+    return e.what();
+  }
+  return "";
+}
 
 // Root of the shared assets: $LLANIM_ASSETS, else <source>/../shared/assets. Empty if absent.
 inline fs::path assets_dir() {

@@ -141,8 +141,11 @@ TrainingState read_training_state(const fs::path& dir) {
     s.config_hash = j.value("config_hash", "");
     s.world_size = j.value("world_size", int64_t{1});
   } catch (const nlohmann::json::exception& e) {
-    fail(state_file, std::string("missing or malformed field: ") + e.what());
+    fail(state_file, "missing or malformed field: " + json_error_text(e));
   }
+  for (const auto& [name, v] : {std::pair<const char*, int64_t>{"epoch", s.epoch}, {"step", s.step}, {"global_step", s.global_step}})
+    if (v < 0) fail(state_file, std::string(name) + " is " + std::to_string(v) + ", but must not be negative (was the file edited?)");
+  if (s.world_size < 1) fail(state_file, "world_size is " + std::to_string(s.world_size) + ", but must be at least 1");
   return s;
 }
 

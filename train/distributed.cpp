@@ -83,7 +83,11 @@ DistributedConfig DistributedConfig::from_config(const config::Config& cfg) {
   c.local_rank = env_int("LOCAL_RANK", cfg.get_int("distributed.local_rank"));
   c.master_addr = env("MASTER_ADDR") ? env("MASTER_ADDR") : cfg.get_string("distributed.master_addr");
   c.master_port = env_int("MASTER_PORT", cfg.get_int("distributed.master_port"));
-  c.backend = cfg.get_string("distributed.backend");
+  const std::string backend = cfg.get_string("distributed.backend");
+  if (backend == "auto") c.backend = DistributedConfig::Backend::Auto;
+  else if (backend == "gloo") c.backend = DistributedConfig::Backend::Gloo;
+  else if (backend == "nccl") c.backend = DistributedConfig::Backend::Nccl;
+  else throw DistributedError(config_message("distributed.backend", "must be auto, gloo or nccl, not '" + backend + "'"));
   if (env("GLOO_SOCKET_IFNAME")) c.interface = env("GLOO_SOCKET_IFNAME");
   else if (!cfg.is_null("distributed.interface")) c.interface = cfg.get_string("distributed.interface");
   c.timeout_s = cfg.get_double("distributed.timeout_s");
@@ -96,8 +100,6 @@ DistributedConfig DistributedConfig::from_config(const config::Config& cfg) {
   if (c.local_rank < 0) throw DistributedError("distributed: local rank must not be negative (LOCAL_RANK or distributed.local_rank)");
   if (c.master_port < 1 || c.master_port > 65535)
     throw DistributedError("distributed: master port " + std::to_string(c.master_port) + " is not a TCP port (MASTER_PORT or distributed.master_port)");
-  if (c.backend != "auto" && c.backend != "gloo" && c.backend != "nccl")
-    throw DistributedError(config_message("distributed.backend", "must be auto, gloo or nccl, not '" + c.backend + "'"));
   if (!(c.timeout_s > 0)) throw DistributedError(config_message("distributed.timeout_s", "must be positive"));
   if (!(c.bucket_mb > 0)) throw DistributedError(config_message("distributed.bucket_mb", "must be positive"));
   return c;
@@ -112,10 +114,11 @@ struct ProcessGroup::Impl {
 ProcessGroup::ProcessGroup(const DistributedConfig& config, torch::Device device)
     : config_(config), impl_(std::make_unique<Impl>()) {
   impl_->device = device;
-  backend_ = config.backend == "auto" ? (device.is_cuda() ? "nccl" : "gloo") : config.backend;
-  if (backend_ == "nccl" && !device.is_cuda())
+  using Backend = DistributedConfig::Backend;
+  backend_ = config.backend == Backend::Auto ? (device.is_cuda() ? Backend::Nccl : Backend::Gloo) : config.backend;
+  if (backend_ == Backend::Nccl && !device.is_cuda())
     throw DistributedError(config_message("distributed.backend", "nccl needs runtime.device cuda"));
-  if (backend_ == "gloo" && device.is_cuda())
+  if (backend_ == Backend::Gloo && device.is_cuda())
     throw DistributedError(config_message("distributed.backend", "gloo runs on CPU tensors; use nccl (or auto) with runtime.device cuda"));
   if (!config.enabled()) return;
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(config.timeout_s * 1000.0));
@@ -136,7 +139,7 @@ ProcessGroup::ProcessGroup(const DistributedConfig& config, torch::Device device
                            " processes started with the same MASTER_ADDR, MASTER_PORT and WORLD_SIZE, and is the port free?");
   }
   try {
-    if (backend_ == "gloo") {
+    if (backend_ == Backend::Gloo) {
       auto opts = c10d::ProcessGroupGloo::Options::create(timeout);
       if (!config.interface.empty())
         opts->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(config.interface));
@@ -161,9 +164,9 @@ ProcessGroup::ProcessGroup(const DistributedConfig& config, torch::Device device
   } catch (const std::exception& e) {
     throw DistributedError("distributed: rendezvous at " + where + " failed on " + who + " within " +
                            std::to_string(static_cast<int64_t>(config.timeout_s)) + " s while connecting the " +
-                           backend_ + " process group (" + short_message(e) + "); did every rank start?");
+                           backend() + " process group (" + short_message(e) + "); did every rank start?");
   }
-  spdlog::debug("distributed: {} joined {} at {}", who, backend_, where);
+  spdlog::debug("distributed: {} joined {} at {}", who, backend(), where);
 }
 
 ProcessGroup::~ProcessGroup() = default;

@@ -37,7 +37,8 @@ struct DistributedConfig {
   int64_t local_rank = 0;      // distributed.local_rank / LOCAL_RANK (the GPU with device cuda)
   std::string master_addr = "127.0.0.1";  // distributed.master_addr / MASTER_ADDR
   int64_t master_port = 29500; // distributed.master_port / MASTER_PORT
-  std::string backend = "auto";  // distributed.backend: auto | gloo | nccl
+  enum class Backend { Auto, Gloo, Nccl };
+  Backend backend = Backend::Auto;  // distributed.backend: auto | gloo | nccl (auto: nccl on CUDA, else gloo)
   std::string interface;       // distributed.interface / GLOO_SOCKET_IFNAME; empty: see gloo_device
   double timeout_s = 300.0;    // distributed.timeout_s: rendezvous and every collective
   double bucket_mb = 25.0;     // distributed.bucket_mb: gradient bucket size
@@ -69,7 +70,7 @@ class ProcessGroup {
   int64_t world_size() const { return config_.world_size; }
   bool is_main() const { return config_.rank == 0; }
   const DistributedConfig& config() const { return config_; }
-  const std::string& backend() const { return backend_; }
+  const char* backend() const { return backend_ == DistributedConfig::Backend::Nccl ? "nccl" : "gloo"; }
 
   // Each tensor in place: rank `root`'s values on every rank.
   void broadcast(std::vector<torch::Tensor> tensors, int64_t root, const std::string& what);
@@ -88,7 +89,7 @@ class ProcessGroup {
  private:
   struct Impl;
   DistributedConfig config_;
-  std::string backend_;
+  DistributedConfig::Backend backend_ = DistributedConfig::Backend::Gloo;   // Gloo or Nccl, never Auto
   std::unique_ptr<Impl> impl_;
 };
 

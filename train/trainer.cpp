@@ -180,6 +180,32 @@ model::Memory memory_of_shard(const model::Memory& m, int64_t shard, int64_t sha
 
 }  // namespace
 
+CheckpointSelection CheckpointSelection::parse(const std::string& text) {
+  static const std::set<std::string> terms = {"rot", "pos", "root_pos", "vel", "root_vel", "acc", "kinetic"};
+  CheckpointSelection s;
+  if (text == "last") return s;
+  if (text == "val_loss") {
+    s.kind = Kind::ValLoss;
+    return s;
+  }
+  if (text.rfind("val_", 0) == 0 && terms.count(text.substr(4))) {
+    s.kind = Kind::ValTerm;
+    s.term = text.substr(4);
+    return s;
+  }
+  fail_config("train.select", "expected last, val_loss or val_<term> (rot, pos, root_pos, vel, root_vel, acc, "
+                              "kinetic), got '" + text + "'");
+}
+
+std::string CheckpointSelection::name() const {
+  switch (kind) {
+    case Kind::Last: return "last";
+    case Kind::ValLoss: return "val_loss";
+    case Kind::ValTerm: return "val_" + term;
+  }
+  return "last";
+}
+
 TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   TrainOptions o;
   o.batch = cfg.get_int("train.batch");
@@ -207,7 +233,7 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   o.checkpoint_every = cfg.get_int("train.checkpoint_every");
   o.keep_checkpoints = cfg.get_int("train.keep_checkpoints");
   o.log_every = std::max<int64_t>(1, cfg.get_int("train.log_every"));
-  o.select = cfg.get_string("train.select");
+  o.select = CheckpointSelection::parse(cfg.get_string("train.select"));
   o.overfit_clips = cfg.get_int("train.overfit_clips");
   o.shuffle = cfg.get_bool("train.shuffle");
   const std::string last = cfg.get_string("train.last_segment");
@@ -218,11 +244,6 @@ TrainOptions TrainOptions::from_config(const config::Config& cfg) {
   else if (boundary == "zero") o.clip_boundary = ClipBoundary::Zero;
   else fail_config("train.clip_boundary", "expected mask or zero, got '" + boundary + "'");
   if (o.overfit_clips < 0) fail_config("train.overfit_clips", "must be >= 0, got " + std::to_string(o.overfit_clips));
-  static const std::set<std::string> selectable = {"last",       "val_loss",     "val_rot", "val_pos",    "val_root_pos",
-                                                   "val_vel",    "val_root_vel", "val_acc", "val_kinetic"};
-  if (!selectable.count(o.select))
-    fail_config("train.select", "expected last, val_loss or val_<term> (rot, pos, root_pos, vel, root_vel, acc, "
-                                "kinetic), got '" + o.select + "'");
   o.seed = static_cast<uint64_t>(cfg.get_int("runtime.seed"));
   if (o.batch < 1) fail_config("train.batch", "must be positive, got " + std::to_string(o.batch));
   if (o.epochs < 1) fail_config("train.epochs", "must be positive, got " + std::to_string(o.epochs));

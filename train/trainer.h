@@ -33,6 +33,18 @@ class FusedAdamW;
 class GradientAverager;
 class ProcessGroup;
 
+// train.select: `last` (the latest checkpoint), or the one with the lowest validation loss
+// (`val_loss`) or loss term (`val_<term>`: rot, pos, root_pos, vel, root_vel, acc, kinetic).
+struct CheckpointSelection {
+  enum class Kind { Last, ValLoss, ValTerm };
+  Kind kind = Kind::Last;
+  std::string term;   // the loss term of ValTerm ("rot", ...)
+  // Error naming train.select for another text.
+  static CheckpointSelection parse(const std::string& text);
+  bool is_last() const { return kind == Kind::Last; }
+  std::string name() const;   // the config text
+};
+
 struct TrainOptions {
   int64_t batch = 32;            // train.batch: streams per step
   int64_t epochs = 1300;         // train.epochs
@@ -50,9 +62,8 @@ struct TrainOptions {
   int64_t checkpoint_every = 10; // train.checkpoint_every: periodic checkpoint every N epochs
   int64_t keep_checkpoints = 3;  // train.keep_checkpoints: periodic checkpoints kept (best kept too)
   int64_t log_every = 10;        // train.log_every: metrics.jsonl line every N steps
-  // train.select: what checkpoints/best points at: "last" (the latest checkpoint) or the one with
-  // the lowest validation "val_loss" / "val_<term>" (docs/training.md "Checkpoint selection").
-  std::string select = "last";
+  // train.select: what checkpoints/best points at (docs/training.md "Checkpoint selection").
+  CheckpointSelection select;
   // train.overfit_clips (fit check, docs/training.md "Fit check"): train on the first N training
   // clips only and validate on the same clips, so that the validation terms say how well the
   // model fits them against a static mean pose (static_* in metrics.jsonl). 0 = off.
@@ -139,6 +150,8 @@ class Trainer {
   model::GestureModel& model() { return net_; }
   const GestureLoss& loss() const { return loss_; }
   int64_t memory_length() const { return memory_.length(); }
+  // Streams of the segment memory (this process's share of train.batch); 0 when there is none.
+  int64_t memory_streams() const { return memory_.hidden.empty() || !memory_.hidden[0].defined() ? 0 : memory_.hidden[0].size(0); }
 
   // The last frames of the previous segment (trainer.cpp).
   struct Seam;

@@ -91,7 +91,9 @@ void load_run_standardisation(DataSources& sources, const config::Config& run_cf
   // A run's config holds the resolved choice (true/false); "auto" only in runs made before it existed.
   const auto on = [&](const char* key) {
     const std::string v = run_cfg.get_string(key);
-    return v == "true";
+    if (v == "true") return true;
+    if (v == "false" || v == "auto") return false;   // auto: a run of a version before the resolved choice
+    fail(run_dir / "config.yaml", std::string(key) + " must be true or false, not '" + v + "'");
   };
   const std::string how = "the run directory lacks the statistics it was trained with";
   if (sources.use_audio && on("features.audio_standardize"))

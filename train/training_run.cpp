@@ -19,6 +19,7 @@
 #include "core/model/precision.h"
 #include "core/motion/bvh.h"
 #include "core/motion/pose.h"
+#include "core/util/dtype.h"
 #include "core/util/duration.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
@@ -79,9 +80,10 @@ torch::Device runtime_device(const config::Config& cfg, const DistributedConfig&
 // runtime.dtype: the floating-point type of the weights, features and targets.
 torch::ScalarType runtime_dtype(const config::Config& cfg) {
   const std::string t = cfg.get_string("runtime.dtype");
-  if (t == "float32") return torch::kFloat32;
-  if (t == "float64") return torch::kFloat64;
-  fail_config("runtime.dtype", "must be float32 or float64, not '" + t + "'");
+  const auto dtype = parse_float_dtype(t);
+  if (dtype != torch::kFloat32 && dtype != torch::kFloat64)
+    fail_config("runtime.dtype", "must be float32 or float64, not '" + t + "'");
+  return *dtype;
 }
 
 
@@ -98,10 +100,13 @@ uint64_t rank_seed(uint64_t seed, int64_t rank, int64_t global_step) {
 }
 
 // `last` (docs/training.md "Checkpoint selection").
-std::optional<double> selection_value(const std::string& select, const ValResult& v) {
-  if (select == "last") return std::nullopt;
-  if (select == "val_loss") return v.loss;
-  return v.parts.at(select.substr(4));
+std::optional<double> selection_value(const CheckpointSelection& select, const ValResult& v) {
+  switch (select.kind) {
+    case CheckpointSelection::Kind::Last: return std::nullopt;
+    case CheckpointSelection::Kind::ValLoss: return v.loss;
+    case CheckpointSelection::Kind::ValTerm: break;
+  }
+  return v.parts.at(select.term);
 }
 
 // A normalised pose dimension whose training values all lie within this range is constant.
@@ -209,8 +214,9 @@ void resolve_standardisation(config::Config& cfg, DataSources& sources, bool res
     return;
   }
   const bool use_audio = sources.use_audio, use_text = sources.use_text;
-  const std::string encoder = use_audio ? data::AudioFeatureCache::open(sources.audio_cache).encoder() : "";
-  const auto standardise = data::Standardisation::from_config(cfg, encoder);
+  const bool builtin = use_audio && data::AudioEncoderSpec::parse(data::AudioFeatureCache::open(sources.audio_cache).encoder()).kind ==
+                                        data::AudioEncoderSpec::Kind::Builtin;
+  const auto standardise = data::Standardisation::from_config(cfg, builtin);
   cfg.set_bool("features.audio_standardize", standardise.audio && use_audio);
   cfg.set_bool("features.text_standardize", standardise.text && use_text);
   if (standardise.audio && use_audio)
@@ -231,12 +237,7 @@ void resolve_normaliser(const config::Config& cfg, DataSources& sources, bool re
     sources.normalizer = motion::Normalizer::load(run_dir / "normalizer");
     return;
   }
-  motion::Normalizer::Kind kind;
-  try {
-    kind = motion::Normalizer::parse_kind(cfg.get_string("motion.normalizer"));
-  } catch (const Error&) {
-    fail_config("motion.normalizer", "expected standard or minmax, got '" + cfg.get_string("motion.normalizer") + "'");
-  }
+  const auto kind = motion::Normalizer::parse_kind(cfg.get_string("motion.normalizer"), "motion.normalizer");
   const auto cache = data::MotionCache::open(sources.motion_cache);
   if (cache.normalizer().kind() != kind)
     spdlog::info("motion.normalizer is {} but {} was prepared with {}: fitting a {} normaliser on its trn poses",
@@ -437,7 +438,7 @@ class EpochLoop {
       else if (opt_.val_every_steps > 0 && st_.global_step % opt_.val_every_steps == 0) mid_epoch_validation(report);
       if (!epoch_done && opt_.finished(it_.epoch(), st_.global_step)) {   // train.max_steps, mid-epoch
         const fs::path dir = save(/*with_memory=*/true);
-        if (main_rank_ && opt_.select == "last") set_checkpoint_pointer(run_dir_, "best", dir);
+        if (main_rank_ && opt_.select.is_last()) set_checkpoint_pointer(run_dir_, "best", dir);
         spdlog::info("train.max_steps: the run ends after {} steps (epoch {}, step {})", st_.global_step,
                      it_.epoch() + 1, it_.step());
         break;
@@ -544,7 +545,7 @@ class EpochLoop {
       selected = sel;
     }
     // With train.select: last, every checkpoint becomes the selected one.
-    const bool improved = opt_.select == "last" || (selected && *selected < st_.best_val);
+    const bool improved = opt_.select.is_last() || (selected && *selected < st_.best_val);
     if (improved && selected) st_.best_val = *selected;
     st_.val = val_loss;
     if ((improved && selected) || done % std::max<int64_t>(1, opt_.checkpoint_every) == 0 || done == opt_.epochs) {
@@ -598,7 +599,18 @@ bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const 
     spdlog::warn("{}: the config differs from the one this checkpoint was trained with; the run will "
                  "not match an uninterrupted one", (run_dir / "config.yaml").string());
   st.config_hash = config_hash;
+  // What a resume cannot change, said against the files a user edits (config.yaml, state.json),
+  // before the trainer or the iterator meets it as a shape it cannot use.
+  if (const int64_t streams = trainer.memory_streams(); streams > 0 && streams != it.local_batch())
+    fail(run_dir / "config.yaml", "train.batch is " + std::to_string(opt.batch) + ", but " + last.string() +
+                                      " was trained with " + std::to_string(streams * world_size) +
+                                      " streams: set train.batch back to " + std::to_string(streams * world_size) +
+                                      " to resume (the segment memory holds one row per stream), or start a new run");
   const bool finished = opt.finished(st.epoch, st.global_step);
+  if (!finished && st.step >= it.steps_per_epoch())
+    fail(last / "state.json", "step " + std::to_string(st.step) + " is past the end of an epoch (" +
+                                  std::to_string(it.steps_per_epoch()) + " steps per epoch with this config and corpus): "
+                                  "the file was edited, or train.batch or train.segment changed since the checkpoint");
   if (!finished) it.seek(st.epoch, st.step);
   if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
   spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(), st.epoch,

@@ -52,6 +52,9 @@ void apply_threads(int64_t threads);
 void apply_runtime_threads(const config::Config& cfg, bool deterministic_by_default);
 // Whether runtime.deterministic is on (true, or auto with `by_default`).
 bool deterministic_runtime(const config::Config& cfg, bool by_default);
+// `message` with the file or --set that gave the config value it is about (Config::with_source),
+// for the config this command resolved; unchanged when it is about none.
+std::string with_config_source(const std::string& message);
 // The thread count given with --threads, if any.
 std::optional<int64_t> threads_from_command_line();
 

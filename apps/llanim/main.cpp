@@ -15,6 +15,13 @@ namespace llanim::cli {
 
 namespace {
 std::optional<int64_t> g_threads_cli;
+// The config the command resolved from --config and --set: an error about one of its values
+// says which file or --set gave it (Config::with_source).
+std::optional<config::Config> g_resolved_config;
+}
+
+std::string with_config_source(const std::string& message) {
+  return g_resolved_config ? g_resolved_config->with_source(message) : message;
 }
 
 std::vector<CommandInfo>& registry() {
@@ -36,6 +43,7 @@ void add_config_options(CLI::App& sub, ConfigOptions& opts) {
 config::Config ConfigOptions::resolve() const {
   auto cfg = config::Config::load(file.empty() ? std::nullopt : std::optional<std::filesystem::path>(file),
                                   overrides);
+  g_resolved_config = cfg;
   apply_runtime_threads(cfg, deterministic_by_default);
   return cfg;
 }
@@ -111,7 +119,7 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
   } catch (const Error& e) {
-    std::fprintf(stderr, "llanim: error: %s\n", e.what());
+    std::fprintf(stderr, "llanim: error: %s\n", cli::with_config_source(e.what()).c_str());
     return 1;
   } catch (const c10::Error& e) {
     std::fprintf(stderr, "llanim: error: %s\n", e.what_without_backtrace());

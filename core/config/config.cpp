@@ -185,7 +185,18 @@ YAML::Node load_yaml_file(const std::filesystem::path& path) {
   }
 }
 
-void apply_file(YAML::Node& root, const std::filesystem::path& path, int depth) {
+// Records `source` for every leaf key of `node` (a sequence counts as a leaf).
+void record_sources(const YAML::Node& node, const std::string& prefix, const std::string& source,
+                    std::map<std::string, std::string>& sources) {
+  if (!node.IsMap()) {
+    if (!prefix.empty()) sources[prefix] = source;
+    return;
+  }
+  for (const auto& kv : node) record_sources(kv.second, prefix.empty() ? kv.first.Scalar() : prefix + "." + kv.first.Scalar(),
+                                             source, sources);
+}
+
+void apply_file(YAML::Node& root, const std::filesystem::path& path, int depth, std::map<std::string, std::string>& sources) {
   if (depth > 16) fail(path, "inherit: chain deeper than 16 files (a cycle?)");
   YAML::Node file = load_yaml_file(path);
   if (file["inherit"]) {
@@ -200,12 +211,18 @@ void apply_file(YAML::Node& root, const std::filesystem::path& path, int depth) 
     for (const auto& b : bases) {
       std::filesystem::path base = b;
       if (base.is_relative()) base = path.parent_path() / base;
-      apply_file(root, base, depth + 1);
+      // Said here, naming the inheriting file: the base's own reader would name only the base.
+      std::error_code ec;
+      if (std::filesystem::is_directory(base, ec))
+        fail(path, "inherit: '" + b + "' is a directory (" + base.string() + "), not a config file");
+      if (!std::filesystem::exists(base, ec)) fail(path, "inherit: '" + b + "' not found (looked for " + base.string() + ")");
+      apply_file(root, base, depth + 1, sources);
     }
     file.remove("inherit");
   }
   check(schema(), file, "", path.string());
   merge(root, file);
+  record_sources(file, "", path.string(), sources);
 }
 
 YAML::Node lookup(const YAML::Node& root, const std::string& key) {
@@ -259,7 +276,7 @@ Config Config::defaults() {
 
 Config Config::load(const std::optional<std::filesystem::path>& file, const std::vector<std::string>& overrides) {
   Config c = defaults();
-  if (file) apply_file(c.root_, *file, 0);
+  if (file) apply_file(c.root_, *file, 0, c.sources_);
   for (const auto& o : overrides) c.set(o);
   return c;
 }
@@ -277,6 +294,7 @@ void Config::set(const std::string& assignment) {
   }
   if (!value.IsDefined() || (value.IsNull() && text.empty())) value = YAML::Node(YAML::NodeType::Null);
   assign(key, value, where);
+  sources_[key] = where;
 }
 
 void Config::set_string(const std::string& key, const std::string& value) {
@@ -294,6 +312,9 @@ void Config::set_double(const std::string& key, double value) {
 }
 
 void Config::assign(const std::string& key, const YAML::Node& value, const std::string& where) {
+  // The value no longer comes from where the key (or anything below it) was set before.
+  for (auto it = sources_.lower_bound(key); it != sources_.end() && it->first.rfind(key, 0) == 0;)
+    it = (it->first.size() == key.size() || it->first[key.size()] == '.') ? sources_.erase(it) : std::next(it);
   // Build the nested mapping {a: {b: value}} and check it like a file.
   YAML::Node wrapped = YAML::Clone(value);
   std::vector<std::string> parts;
@@ -395,12 +416,36 @@ std::vector<int64_t> Config::get_ints(const std::string& key) const {
 
 bool Config::is_null(const std::string& key) const { return type_of(lookup(root_, key)) == Type::Null; }
 
-Config::Config(const Config& other) : root_(YAML::Clone(other.root_)) {}
+Config::Config(const Config& other) : root_(YAML::Clone(other.root_)), sources_(other.sources_) {}
 
 Config& Config::operator=(const Config& other) {
   // reset, not operator=: yaml-cpp's assignment would write into the tree this node shares.
-  if (this != &other) root_.reset(YAML::Clone(other.root_));
+  if (this != &other) {
+    root_.reset(YAML::Clone(other.root_));
+    sources_ = other.sources_;
+  }
   return *this;
+}
+
+std::string Config::source_of(const std::string& key) const {
+  // The key itself, else the closest enclosing key that was set as a whole.
+  for (std::string k = key;;) {
+    if (const auto it = sources_.find(k); it != sources_.end()) return it->second;
+    const auto dot = k.rfind('.');
+    if (dot == std::string::npos) return "";
+    k.resize(dot);
+  }
+}
+
+std::string Config::with_source(const std::string& message) const {
+  const std::string tag = "config key '";
+  const auto at = message.find(tag);
+  if (at == std::string::npos) return message;
+  const auto end = message.find('\'', at + tag.size());
+  if (end == std::string::npos) return message;
+  const std::string source = source_of(message.substr(at + tag.size(), end - at - tag.size()));
+  if (source.empty() || message.find(source) != std::string::npos) return message;
+  return message + (source.rfind("--set ", 0) == 0 ? " (from " + source + ")" : " (set in " + source + ")");
 }
 
 YAML::Node Config::node(const std::string& key) const { return YAML::Clone(lookup(root_, key)); }

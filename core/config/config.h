@@ -6,6 +6,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -51,6 +52,14 @@ class Config {
   bool is_null(const std::string& key) const;
   YAML::Node node(const std::string& key) const;  // a copy of the subtree
 
+  // Where the value of `key` came from: "<file>" for a config file (or one it inherits), "--set
+  // <assignment>" for an override; "" for a default or a value a command set itself. For a key
+  // inside a section set as a whole, the section's source.
+  std::string source_of(const std::string& key) const;
+  // `message` with " (set in FILE)" or " (from --set ...)" appended when it is about a config
+  // value ("config key 'a.b': ...") whose source is known, so the user knows which line to fix.
+  std::string with_source(const std::string& message) const;
+
   // The resolved config as YAML text, and saved atomically next to an output.
   std::string to_yaml() const;
   void save(const std::filesystem::path& path) const;
@@ -58,6 +67,7 @@ class Config {
  private:
   void assign(const std::string& key, const YAML::Node& value, const std::string& where);
   YAML::Node root_;
+  std::map<std::string, std::string> sources_;   // dotted key -> file or "--set ..." (source_of)
 };
 
 }  // namespace llanim::config

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/llm/llama_weights.h"
+#include "core/util/dtype.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "core/util/json_file.h"
@@ -47,7 +48,7 @@ void read_shard(const fs::path& file, std::map<std::string, TensorEntry>& entrie
   try {
     h = json::parse(reinterpret_cast<const char*>(map->data()) + 8, reinterpret_cast<const char*>(map->data()) + 8 + n);
   } catch (const json::exception& e) {
-    fail(file, "safetensors header is not valid JSON (wrong format?): " + std::string(e.what()));
+    fail(file, "safetensors header is not valid JSON (wrong format?): " + json_error_text(e));
   }
   if (!h.is_object()) fail(file, "safetensors header is not a JSON object");
   const uint64_t data_start = 8 + n, data_size = size - data_start;
@@ -89,7 +90,7 @@ void read_shard(const fs::path& file, std::map<std::string, TensorEntry>& entrie
       e.nbytes = offs[1] - offs[0];
       entries[it.key()] = e;
     } catch (const json::exception& ex) {
-      fail(file, "tensor " + it.key() + ": bad header entry: " + std::string(ex.what()));
+      fail(file, "tensor " + it.key() + ": bad header entry: " + json_error_text(ex));
     }
   }
 }
@@ -109,13 +110,19 @@ double get_num(const json& j, const fs::path& p, const char* key, double dflt) {
   return j.at(key).get<double>();
 }
 
+bool get_flag(const json& j, const fs::path& p, const char* key, bool dflt) {
+  if (!j.contains(key) || j.at(key).is_null()) return dflt;
+  if (!j.at(key).is_boolean()) fail(p, std::string(key) + " must be true or false, not " + j.at(key).dump());
+  return j.at(key).get<bool>();
+}
+
 LlamaConfig parse_config(const fs::path& p) {
   const json j = read_json(p, "config.json (the model's Hugging Face config)");
   if (j.contains("model_type") && j["model_type"] != "llama")
     fail(p, "model_type " + j["model_type"].dump() + " is not supported (llama)");
   if (j.contains("hidden_act") && j["hidden_act"] != "silu")
     fail(p, "hidden_act " + j["hidden_act"].dump() + " is not supported (silu)");
-  if (j.value("attention_bias", false) || j.value("mlp_bias", false))
+  if (get_flag(j, p, "attention_bias", false) || get_flag(j, p, "mlp_bias", false))
     fail(p, "attention/mlp biases are not supported");
   if (j.contains("rope_scaling") && !j["rope_scaling"].is_null())
     fail(p, "rope_scaling " + j["rope_scaling"].dump() + " is not supported");
@@ -130,7 +137,7 @@ LlamaConfig parse_config(const fs::path& p) {
   c.max_seq_len = get_int(j, p, "max_position_embeddings", 2048);
   c.rms_eps = get_num(j, p, "rms_norm_eps", 1e-6);
   c.rope_theta = get_num(j, p, "rope_theta", 10000.0);
-  c.tied_embeddings = j.value("tie_word_embeddings", false);
+  c.tied_embeddings = get_flag(j, p, "tie_word_embeddings", false);
   c.bos_id = j.contains("bos_token_id") && j["bos_token_id"].is_number_integer() ? j["bos_token_id"].get<int64_t>() : 1;
   c.eos_id = j.contains("eos_token_id") && j["eos_token_id"].is_number_integer() ? j["eos_token_id"].get<int64_t>() : 2;
   c.validate(p);
@@ -271,8 +278,7 @@ void write_random_llama(const fs::path& dir, const LlamaConfig& c, torch::Dtype 
     if (e.shape.size() == 1) return torch::ones(e.shape, torch::kFloat32);
     return torch::randn(e.shape, gen, torch::kFloat32).mul_(init_std);
   });
-  const char* name = dtype == torch::kFloat32 ? "float32" : dtype == torch::kFloat16 ? "float16" : "bfloat16";
-  fs_util::write_file_atomic(dir / "config.json", hf_config_json(c, name));
+  fs_util::write_file_atomic(dir / "config.json", hf_config_json(c, float_dtype_name(dtype)));
 }
 
 }  // namespace llanim::llm

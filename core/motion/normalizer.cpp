@@ -45,10 +45,15 @@ std::filesystem::path with_suffix(const std::filesystem::path& stem, const std::
 
 }  // namespace
 
-Normalizer::Kind Normalizer::parse_kind(const std::string& name) {
+std::optional<Normalizer::Kind> Normalizer::kind_of(const std::string& name) {
   if (name == "standard") return Kind::Standard;
   if (name == "minmax") return Kind::MinMax;
-  throw Error("unknown normalizer kind '" + name + "' (expected standard or minmax)");
+  return std::nullopt;
+}
+
+Normalizer::Kind Normalizer::parse_kind(const std::string& name, const std::string& config_key) {
+  if (const auto k = kind_of(name)) return *k;
+  fail_config(config_key, "unknown normalizer kind '" + name + "' (expected standard or minmax)");
 }
 
 std::string Normalizer::kind_name(Kind k) { return k == Kind::Standard ? "standard" : "minmax"; }
@@ -160,11 +165,9 @@ Normalizer Normalizer::load(const std::filesystem::path& stem) {
   if (!j.is_object() || !j.contains("kind") || !j["kind"].is_string())
     fail(jpath, "expected an object with a string \"kind\" (standard or minmax)");
   Normalizer n;
-  try {
-    n.kind_ = parse_kind(j["kind"].get<std::string>());
-  } catch (const Error& e) {
-    fail(jpath, e.what());
-  }
+  const auto kind = kind_of(j["kind"].get<std::string>());
+  if (!kind) fail(jpath, "unknown normalizer kind '" + j["kind"].get<std::string>() + "' (expected standard or minmax)");
+  n.kind_ = *kind;
   const auto read = [](const std::filesystem::path& p) {
     auto t = npy::load(p);
     if (t.dim() != 1 || !t.is_floating_point()) fail(p, "expected a 1-D float array, got shape " + c10::str(t.sizes()));

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include <torch/torch.h>
@@ -50,7 +51,10 @@ class Normalizer {
   void save(const std::filesystem::path& stem) const;
   static Normalizer load(const std::filesystem::path& stem);
 
-  static Kind parse_kind(const std::string& name);  // "standard" | "minmax"
+  // "standard" | "minmax"; nullopt for another name.
+  static std::optional<Kind> kind_of(const std::string& name);
+  // The same for a config value: Error naming `config_key` for another name.
+  static Kind parse_kind(const std::string& name, const std::string& config_key);
   static std::string kind_name(Kind k);
 
  private:

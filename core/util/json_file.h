@@ -2,6 +2,7 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
@@ -11,5 +12,9 @@ namespace llanim {
 // error) when it cannot be read, "<path>: not valid JSON: <parser message>" when it does not parse.
 // What the document must hold is the caller's to check.
 nlohmann::json read_json_file(const std::filesystem::path& path);
+
+// nlohmann's message without its "[json.exception.type_error.302] " tag, which means nothing to a
+// user: "type must be boolean, but is string". Readers put the file and the field before it.
+std::string json_error_text(const nlohmann::json::exception& e);
 
 }  // namespace llanim

@@ -78,6 +78,13 @@ const char* gesture_name(GestureKind k) {
   return "?";
 }
 
+std::optional<GestureKind> parse_gesture(const std::string& name) {
+  for (const GestureKind k : {GestureKind::Beat, GestureKind::Nod, GestureKind::Shake, GestureKind::Wide,
+                              GestureKind::HandToMouth, GestureKind::HandToChest, GestureKind::Point, GestureKind::Laugh})
+    if (name == gesture_name(k)) return k;
+  return std::nullopt;
+}
+
 const char* hand_name(Hand h) {
   switch (h) {
     case Hand::None: return "none";

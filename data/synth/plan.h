@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -47,6 +48,7 @@ enum class GestureKind { Beat, Nod, Shake, Wide, HandToMouth, HandToChest, Point
 enum class Hand { None, Right, Left, Both };
 
 const char* gesture_name(GestureKind k);   // "beat", "nod", ...
+std::optional<GestureKind> parse_gesture(const std::string& name);   // gesture_name's inverse; nullopt for others
 const char* hand_name(Hand h);             // "none", "right", "left", "both"
 // Joints a gesture moves (BVH names), for the given hand.
 std::vector<std::string> gesture_joints(GestureKind k, Hand h);

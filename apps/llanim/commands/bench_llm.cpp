@@ -16,6 +16,7 @@
 #include "apps/llanim/commands/bench.h"
 #include "core/llm/llama.h"
 #include "core/model/bf16_gemm.h"
+#include "core/util/dtype.h"
 #include "core/util/error.h"
 #include "core/util/system_info.h"
 
@@ -78,8 +79,9 @@ BenchRegistrar reg("llm", "Layer-by-layer Llama evaluation: tokens/s, GFLOP/s vs
     llm::LlamaConfig c = shape_config(*shape);
     const int64_t full_layers = c.n_layers;
     c.n_layers = *layers;
-    const torch::Dtype dt = *dtype == "bfloat16" ? torch::kBFloat16 : *dtype == "float16" ? torch::kFloat16
-                            : *dtype == "float32" ? torch::kFloat32 : throw Error("bench llm: bad --dtype " + *dtype);
+    const auto parsed = parse_float_dtype(*dtype);
+    if (!parsed || *parsed == torch::kFloat64) throw Error("bench llm: --dtype must be bfloat16, float16 or float32, not " + *dtype);
+    const torch::Dtype dt = *parsed;
     const fs::path dir = fs::temp_directory_path() / ("llanim-bench-llm-" + std::to_string(::getpid()));
     using clock = std::chrono::steady_clock;
     const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };

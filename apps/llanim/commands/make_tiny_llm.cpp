@@ -11,6 +11,7 @@
 #include "apps/llanim/command.h"
 #include "core/llm/llama_weights.h"
 #include "core/llm/tokenizer.h"
+#include "core/util/dtype.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
 #include "data/genea.h"
@@ -106,8 +107,10 @@ Registrar reg("make-tiny-llm",
                   c.eos_id = tok.eos_id();
                   if (c.n_heads <= 0 || c.dim % c.n_heads != 0) fail_config("llm.tiny.dim", "must be a multiple of llm.tiny.heads");
                   const std::string dt = cfg.get_string("llm.tiny.dtype");
-                  const torch::Dtype dtype = dt == "float32" ? torch::kFloat32 : dt == "float16" ? torch::kFloat16
-                                             : dt == "bfloat16" ? torch::kBFloat16 : throw Error(config_message("llm.tiny.dtype", "float32, float16 or bfloat16, got " + dt));
+                  const auto parsed = parse_float_dtype(dt);
+                  if (!parsed || *parsed == torch::kFloat64)
+                    fail_config("llm.tiny.dtype", "float32, float16 or bfloat16, got " + dt);
+                  const torch::Dtype dtype = *parsed;
                   const uint64_t seed = static_cast<uint64_t>(a->seed >= 0 ? a->seed : cfg.get_int("llm.tiny.seed"));
                   llm::write_random_llama(out, c, dtype, seed, cfg.get_double("llm.tiny.init_std"));
                   cfg.save(out / "make_tiny_llm.yaml");
