@@ -56,10 +56,22 @@ add_custom_command(
   DEPENDS ${LLANIM_DEFAULTS_YAML} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
   COMMENT "Embedding configs/default.yaml")
 
+# The look of the rendered body (web/src/body_style.json, which the report's three.js player reads
+# too) is compiled into core/render, so `llanim render` draws the same body as the browser.
+set(LLANIM_BODY_STYLE_JSON ${CMAKE_SOURCE_DIR}/web/src/body_style.json)
+set(LLANIM_BODY_STYLE_CPP ${CMAKE_BINARY_DIR}/generated/body_style.cpp)
+add_custom_command(
+  OUTPUT ${LLANIM_BODY_STYLE_CPP}
+  COMMAND ${CMAKE_COMMAND} -DIN=${LLANIM_BODY_STYLE_JSON} -DOUT=${LLANIM_BODY_STYLE_CPP}
+          -DNAMESPACE=llanim::render -DFUNCTION=body_style_json -P ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${LLANIM_BODY_STYLE_JSON} ${CMAKE_SOURCE_DIR}/cmake/embed_text.cmake
+  COMMENT "Embedding web/src/body_style.json")
+
 llanim_module(llanim_core core
   ${TORCH_LIBRARIES} yaml-cpp spdlog::spdlog nlohmann_json::nlohmann_json
   PkgConfig::SNDFILE PkgConfig::SAMPLERATE Threads::Threads OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
-target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP})
+target_sources(llanim_core PRIVATE ${LLANIM_DEFAULTS_CPP} ${LLANIM_BODY_STYLE_CPP})
+set_source_files_properties(${LLANIM_BODY_STYLE_CPP} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
 
 # The module graph (cmake/module_graph.cmake, docs/architecture.md): each library links only the

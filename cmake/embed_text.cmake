@@ -1,4 +1,11 @@
-# Writes a C++ source defining `llanim::config::default_yaml()` with the text of IN.
+# Writes a C++ source defining `<NAMESPACE>::<FUNCTION>()` (default `llanim::config::default_yaml()`)
+# that returns the text of IN.
 file(READ ${IN} content)
+if(NOT DEFINED NAMESPACE)
+  set(NAMESPACE "llanim::config")
+endif()
+if(NOT DEFINED FUNCTION)
+  set(FUNCTION "default_yaml")
+endif()
 set(delim "LLANIM_EMBED")
-file(WRITE ${OUT} "// Generated from ${IN}; do not edit.\n#include <string>\nnamespace llanim::config {\nconst std::string& default_yaml() {\n  static const std::string text = R\"${delim}(${content})${delim}\";\n  return text;\n}\n}  // namespace llanim::config\n")
+file(WRITE ${OUT} "// Generated from ${IN}; do not edit.\n#include <string>\nnamespace ${NAMESPACE} {\nconst std::string& ${FUNCTION}() {\n  static const std::string text = R\"${delim}(${content})${delim}\";\n  return text;\n}\n}  // namespace ${NAMESPACE}\n")

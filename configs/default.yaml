@@ -337,6 +337,15 @@ distributed:              # data-parallel training over processes and machines (
   overlap: true           # start a bucket's all-reduce as soon as backward has its gradients, while backward
                           # goes on (PyTorch DDP's way); false: all buckets after backward
 
+render:                   # `llanim render`: BVH (+ WAV) to an MP4 video on the CPU (README "Render a video", docs/render.md)
+  width: 640              # frame width in pixels (even); figures side by side share it
+  height: 480             # frame height in pixels (even)
+  crf: 23                 # x264 quality, 0 (lossless) to 51 (worst); 18-28 is the usual range
+  preset: veryfast        # x264 speed preset (ultrafast, superfast, veryfast, faster, fast, medium, slow, ...)
+  audio_kbps: 128         # AAC bit rate of the soundtrack
+  ffmpeg: ffmpeg          # the ffmpeg executable: a name looked up on PATH, or a path
+  threads: 0              # rendering threads (0: the usable cores); ffmpeg encodes beside them
+
 report:                   # `llanim report` (README "Watch the results")
   title: llanim report    # page title
   max_clips: 4            # clips in the player (the first ones by name that every run generated)
