@@ -251,6 +251,31 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          return "evaluate --real " + (corpus / "val/main-agent/bvh").string() + " --generated " + (corpus / "val/main-agent/bvh").string() +
                 " --manifest " + (d / "m.json").string() + " --out " + (d / "out").string(); }, "m.json: clip val_2023_v0_000: trigger 'a'"},
       {"report of no run", write_then("x", "", "report --runs {d}/none --out {d}/out"), "none"},
+      // render: BVH, frame rates, WAV, ffmpeg.
+      {"render unreadable BVH", write_then("a.bvh", "HIERARCHY\nROOT a\n{\n", "render --bvh {d}/a.bvh --out {d}/out/a.mp4"), "a.bvh:"},
+      {"render frame rates differ", [=](const fs::path& d) {
+         const std::string bvh = fs_util::read_file(first_file(corpus / "val/main-agent/bvh", ".bvh"));
+         fs_util::write_file_atomic(d / "a.bvh", bvh);
+         const size_t i = bvh.find("Frame Time:");
+         fs_util::write_file_atomic(d / "b.bvh", bvh.substr(0, i) + "Frame Time: 0.05" + bvh.substr(bvh.find('\n', i)));
+         return "render --compare " + (d / "a.bvh").string() + " " + (d / "b.bvh").string() + " --out " + (d / "out" / "c.mp4").string(); },
+       "b.bvh: frame time 0.050000 s differs from"},
+      {"render WAV garbage", [=](const fs::path& d) {
+         fs_util::write_file_atomic(d / "w.wav", "RIFF not really a wave file");
+         return "render --bvh " + first_file(corpus / "val/main-agent/bvh", ".bvh").string() + " --wav " + (d / "w.wav").string() +
+                " --out " + (d / "out" / "a.mp4").string(); }, "w.wav: cannot read audio"},
+      {"render ffmpeg missing", [=](const fs::path& d) {
+         return "render --bvh " + first_file(corpus / "val/main-agent/bvh", ".bvh").string() +
+                " --set render.ffmpeg=/nonexistent/ffmpeg --out " + (d / "out" / "a.mp4").string(); },
+       "/nonexistent/ffmpeg: cannot run ffmpeg"},
+      {"render ffmpeg fails", [=](const fs::path& d) {
+         return "render --bvh " + first_file(corpus / "val/main-agent/bvh", ".bvh").string() +
+                " --set render.preset=nosuchpreset --width 64 --height 48 --out " + (d / "out" / "a.mp4").string(); },
+       "a.mp4: ffmpeg failed: "},
+      {"render odd width", [=](const fs::path& d) {
+         return "render --bvh " + first_file(corpus / "val/main-agent/bvh", ".bvh").string() + " --width 641 --out " +
+                (d / "out" / "a.mp4").string(); }, "config key 'render.width'"},
+
   };
   return v;
 }
