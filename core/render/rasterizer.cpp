@@ -88,6 +88,21 @@ ViewRenderer::ViewRenderer(const Camera& camera, const BodyStyle& style, float f
       const float fu = filtered_stripe(p.x / tile, w), fv = filtered_stripe(p.z / tile, w);
       background_[i] = lerp(style.floor_light, style.floor_dark, fu + fv - 2.0f * fu * fv);
     }
+  background_srgb_.resize(3 * n);
+  for (size_t i = 0; i < n; ++i) {
+    background_srgb_[3 * i] = linear_to_srgb(background_[i].x);
+    background_srgb_[3 * i + 1] = linear_to_srgb(background_[i].y);
+    background_srgb_[3 * i + 2] = linear_to_srgb(background_[i].z);
+  }
+}
+
+PixelBox PixelBox::clipped(float x0, float x1, float y0, float y1, int width, int height) {
+  PixelBox b;
+  b.x0 = std::max(0, static_cast<int>(std::floor(std::max(-1.0f, x0))));
+  b.x1 = std::min(width - 1, static_cast<int>(std::ceil(std::min(static_cast<float>(width), x1))));
+  b.y0 = std::max(0, static_cast<int>(std::floor(std::max(-1.0f, y0))));
+  b.y1 = std::min(height - 1, static_cast<int>(std::ceil(std::min(static_cast<float>(height), y1))));
+  return b;
 }
 
 Vec3 ViewRenderer::shade(Vec3 base, Vec3 normal, Vec3 d) const {
@@ -101,67 +116,70 @@ Vec3 ViewRenderer::shade(Vec3 base, Vec3 normal, Vec3 d) const {
   return c;
 }
 
-void ViewRenderer::draw_shadows(const std::vector<Capsule>& capsules, float softness, std::vector<float>& mask) const {
+ShadowShape ViewRenderer::shadow_shape(const Capsule& c, float softness) const {
   const int W = camera_.width, H = camera_.height;
   const Vec3 L = style_.light_direction;
-  for (const Capsule& c : capsules) {
-    // The capsule's shadow lies within the box of its ends moved along the light onto the floor,
-    // widened by the radius stretched by the light's slant.
-    const Vec3 af = c.a + L * ((floor_y_ - c.a.y) / L.y), bf = c.b + L * ((floor_y_ - c.b.y) / L.y);
-    // A floor point D away from the segment a'-b' is at least D |L.y| from the occluder's axis
-    // across the light; the penumbra reaches half its width past the radius.
-    const float t_far = (std::max(c.a.y, c.b.y) - floor_y_) / -L.y + c.radius;
-    const float reach = (c.radius + 0.5f * (softness + kPenumbraGrowth * std::max(0.0f, t_far))) / -L.y + softness;
-    float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
-    bool behind = false;
-    for (const float px : {std::min(af.x, bf.x) - reach, std::max(af.x, bf.x) + reach})
-      for (const float pz : {std::min(af.z, bf.z) - reach, std::max(af.z, bf.z) + reach}) {
-        float sx, sy, depth;
-        camera_.project({px, floor_y_, pz}, sx, sy, depth);
-        behind |= depth <= 1e-3f;
-        x0 = std::min(x0, sx), x1 = std::max(x1, sx), y0 = std::min(y0, sy), y1 = std::max(y1, sy);
-      }
-    const int ix0 = behind ? 0 : std::max(0, static_cast<int>(std::floor(x0)));
-    const int ix1 = behind ? W - 1 : std::min(W - 1, static_cast<int>(std::ceil(x1)));
-    const int iy0 = behind ? 0 : std::max(0, static_cast<int>(std::floor(y0)));
-    const int iy1 = behind ? H - 1 : std::min(H - 1, static_cast<int>(std::ceil(y1)));
-    const Vec3 ba = c.b - c.a;
-    for (int y = iy0; y <= iy1; ++y)
-      for (int x = ix0; x <= ix1; ++x) {
-        const size_t i = static_cast<size_t>(y) * W + x;
-        if (std::isnan(floor_x_[i])) continue;
-        if (segment_distance2(floor_x_[i], floor_z_[i], af.x, af.z, bf.x, bf.z) > reach * reach) continue;
-        const Vec3 p{floor_x_[i], floor_y_, floor_z_[i]};
-        const CapsuleFromOrigin k{p, c.a, c.a + ba};
-        float t, s;
-        const float d2 = closest_approach(k, to_light_, t, s);
-        if (t <= 0) continue;
-        // The penumbra widens with the distance from the floor to the occluder.
-        const float soft = softness + kPenumbraGrowth * t;
-        const float cover = clamp01(0.5f + (c.radius - std::sqrt(d2)) / soft);
-        mask[i] = std::max(mask[i], cover);
-      }
-  }
+  ShadowShape sh;
+  // The capsule's shadow lies around its ends moved along the light onto the floor. A floor point
+  // D away from the segment a'-b' is at least D |L.y| from the occluder's axis across the light;
+  // the penumbra reaches half its width past the radius.
+  sh.af = c.a + L * ((floor_y_ - c.a.y) / L.y);
+  sh.bf = c.b + L * ((floor_y_ - c.b.y) / L.y);
+  const float t_far = (std::max(c.a.y, c.b.y) - floor_y_) / -L.y + c.radius;
+  sh.reach = (c.radius + 0.5f * (softness + kPenumbraGrowth * std::max(0.0f, t_far))) / -L.y + softness;
+  float x0 = 1e30f, x1 = -1e30f, y0 = 1e30f, y1 = -1e30f;
+  bool behind = false;
+  for (const float px : {std::min(sh.af.x, sh.bf.x) - sh.reach, std::max(sh.af.x, sh.bf.x) + sh.reach})
+    for (const float pz : {std::min(sh.af.z, sh.bf.z) - sh.reach, std::max(sh.af.z, sh.bf.z) + sh.reach}) {
+      float sx, sy, depth;
+      camera_.project({px, floor_y_, pz}, sx, sy, depth);
+      behind |= depth <= 1e-3f;
+      x0 = std::min(x0, sx), x1 = std::max(x1, sx), y0 = std::min(y0, sy), y1 = std::max(y1, sy);
+    }
+  sh.box = behind ? PixelBox{0, W - 1, 0, H - 1} : PixelBox::clipped(x0, x1, y0, y1, W, H);
+  return sh;
 }
 
-void ViewRenderer::draw_capsule(const Capsule& c, ViewScratch& s) const {
-  const int W = camera_.width, H = camera_.height;
-  float ax, ay, az, bx, by, bz;
-  camera_.project(c.a, ax, ay, az);
-  camera_.project(c.b, bx, by, bz);
-  if (std::min(az, bz) <= c.radius) return;  // at or behind the camera: not in a framed clip
-  const float rpx = c.radius * camera_.pixels_per_unit(std::min(az, bz) - c.radius) + 2.0f;
-  const int x0 = std::max(0, static_cast<int>(std::floor(std::min(ax, bx) - rpx)));
-  const int x1 = std::min(W - 1, static_cast<int>(std::ceil(std::max(ax, bx) + rpx)));
-  const int y0 = std::max(0, static_cast<int>(std::floor(std::min(ay, by) - rpx)));
-  const int y1 = std::min(H - 1, static_cast<int>(std::ceil(std::max(ay, by) + rpx)));
+ScreenShape ViewRenderer::screen_shape(const Capsule& c) const {
+  ScreenShape sh;
+  float az, bz;
+  camera_.project(c.a, sh.ax, sh.ay, az);
+  camera_.project(c.b, sh.bx, sh.by, bz);
+  if (std::min(az, bz) <= c.radius) return sh;  // at or behind the camera: not in a framed clip
+  sh.rpx = c.radius * camera_.pixels_per_unit(std::min(az, bz) - c.radius) + 2.0f;
+  sh.box = PixelBox::clipped(std::min(sh.ax, sh.bx) - sh.rpx, std::max(sh.ax, sh.bx) + sh.rpx,
+                             std::min(sh.ay, sh.by) - sh.rpx, std::max(sh.ay, sh.by) + sh.rpx, camera_.width,
+                             camera_.height);
+  return sh;
+}
+
+void ViewRenderer::draw_shadow(const Capsule& c, const ShadowShape& sh, float softness, std::vector<float>& mask) const {
+  const int W = camera_.width;
+  const float reach2 = sh.reach * sh.reach;
+  for (int y = sh.box.y0; y <= sh.box.y1; ++y)
+    for (int x = sh.box.x0; x <= sh.box.x1; ++x) {
+      const size_t i = static_cast<size_t>(y) * W + x;
+      if (std::isnan(floor_x_[i])) continue;
+      if (segment_distance2(floor_x_[i], floor_z_[i], sh.af.x, sh.af.z, sh.bf.x, sh.bf.z) > reach2) continue;
+      const CapsuleFromOrigin k{Vec3{floor_x_[i], floor_y_, floor_z_[i]}, c.a, c.b};
+      float t, s;
+      const float d2 = closest_approach(k, to_light_, t, s);
+      if (t <= 0) continue;
+      // The penumbra widens with the distance from the floor to the occluder.
+      const float soft = softness + kPenumbraGrowth * t;
+      mask[i] = std::max(mask[i], clamp01(0.5f + (c.radius - std::sqrt(d2)) / soft));
+    }
+}
+
+void ViewRenderer::draw_capsule(const Capsule& c, const ScreenShape& sh, ViewScratch& s) const {
+  const int W = camera_.width;
   const CapsuleFromOrigin k{camera_.eye, c.a, c.b};
   // Perspective widens a capsule off the axis by a few percent: a 2D test with that margin
   // skips the pixels of the box the capsule cannot touch.
-  const float reach2 = (1.06f * rpx) * (1.06f * rpx);
-  for (int y = y0; y <= y1; ++y)
-    for (int x = x0; x <= x1; ++x) {
-      if (segment_distance2(static_cast<float>(x), static_cast<float>(y), ax, ay, bx, by) > reach2) continue;
+  const float reach2 = (1.06f * sh.rpx) * (1.06f * sh.rpx);
+  for (int y = sh.box.y0; y <= sh.box.y1; ++y)
+    for (int x = sh.box.x0; x <= sh.box.x1; ++x) {
+      if (segment_distance2(static_cast<float>(x), static_cast<float>(y), sh.ax, sh.ay, sh.bx, sh.by) > reach2) continue;
       const size_t i = static_cast<size_t>(y) * W + x;
       const Vec3 d = rays_[i];
       float t, sc;
@@ -190,27 +208,57 @@ void ViewRenderer::render(const std::vector<Capsule>& capsules, float shadow_sof
                           int stride) const {
   const int W = camera_.width, H = camera_.height;
   const size_t n = static_cast<size_t>(W) * H;
-  s.shadow.assign(n, 0.0f);
-  s.depth.assign(n, std::numeric_limits<float>::infinity());
+  s.shadow.resize(n);
+  s.depth.resize(n);
   s.color.resize(n);
-  draw_shadows(capsules, shadow_softness, s.shadow);
-  const float dark = 1.0f - style_.shadow;
-  for (size_t i = 0; i < n; ++i) s.color[i] = background_[i] * (1.0f - dark * s.shadow[i]);
   // Far to near, so that the antialiased edges of near capsules blend over what lies behind.
   s.capsules = capsules;
   const Vec3 eye = camera_.eye, fwd = camera_.forward;
   std::sort(s.capsules.begin(), s.capsules.end(), [&](const Capsule& a, const Capsule& b) {
     return dot((a.a + a.b) * 0.5f - eye, fwd) > dot((b.a + b.b) * 0.5f - eye, fwd);
   });
-  for (const Capsule& c : s.capsules) draw_capsule(c, s);
+  // Only the rows' spans that a capsule or its shadow may touch are drawn; the rest of the
+  // viewport is the background, copied as sRGB bytes.
+  s.span_lo.assign(static_cast<size_t>(H), W);
+  s.span_hi.assign(static_cast<size_t>(H), -1);
+  const auto cover = [&](const PixelBox& b) {
+    for (int y = b.y0; y <= b.y1; ++y) {
+      s.span_lo[static_cast<size_t>(y)] = std::min(s.span_lo[static_cast<size_t>(y)], b.x0);
+      s.span_hi[static_cast<size_t>(y)] = std::max(s.span_hi[static_cast<size_t>(y)], b.x1);
+    }
+  };
+  s.shadows.clear();
+  s.screens.clear();
+  for (const Capsule& c : s.capsules) {
+    s.shadows.push_back(shadow_shape(c, shadow_softness));
+    s.screens.push_back(screen_shape(c));
+    cover(s.shadows.back().box);
+    cover(s.screens.back().box);
+  }
+  for (int y = 0; y < H; ++y) {
+    const size_t row = static_cast<size_t>(y) * W;
+    for (int x = s.span_lo[static_cast<size_t>(y)]; x <= s.span_hi[static_cast<size_t>(y)]; ++x) {
+      s.shadow[row + x] = 0.0f;
+      s.depth[row + x] = std::numeric_limits<float>::infinity();
+    }
+  }
+  for (size_t k = 0; k < s.capsules.size(); ++k) draw_shadow(s.capsules[k], s.shadows[k], shadow_softness, s.shadow);
+  const float dark = 1.0f - style_.shadow;
+  for (int y = 0; y < H; ++y) {
+    const size_t row = static_cast<size_t>(y) * W;
+    for (int x = s.span_lo[static_cast<size_t>(y)]; x <= s.span_hi[static_cast<size_t>(y)]; ++x)
+      s.color[row + x] = background_[row + x] * (1.0f - dark * s.shadow[row + x]);
+  }
+  for (size_t k = 0; k < s.capsules.size(); ++k) draw_capsule(s.capsules[k], s.screens[k], s);
   const SrgbTable& srgb = srgb_table();
   for (int y = 0; y < H; ++y) {
-    uint8_t* row = rgb + static_cast<size_t>(y) * stride;
+    uint8_t* out = rgb + static_cast<size_t>(y) * stride;
+    std::copy_n(background_srgb_.data() + static_cast<size_t>(y) * W * 3, static_cast<size_t>(W) * 3, out);
     const Vec3* src = s.color.data() + static_cast<size_t>(y) * W;
-    for (int x = 0; x < W; ++x) {
-      row[3 * x] = srgb(src[x].x);
-      row[3 * x + 1] = srgb(src[x].y);
-      row[3 * x + 2] = srgb(src[x].z);
+    for (int x = s.span_lo[static_cast<size_t>(y)]; x <= s.span_hi[static_cast<size_t>(y)]; ++x) {
+      out[3 * x] = srgb(src[x].x);
+      out[3 * x + 1] = srgb(src[x].y);
+      out[3 * x + 2] = srgb(src[x].z);
     }
   }
 }

@@ -14,12 +14,34 @@
 
 namespace llanim::render {
 
+// Pixels [x0, x1] x [y0, y1] of a viewport (empty when x0 > x1 or y0 > y1).
+struct PixelBox {
+  int x0 = 0, x1 = -1, y0 = 0, y1 = -1;
+  // The pixels a float box touches, inside a width x height viewport.
+  static PixelBox clipped(float x0, float x1, float y0, float y1, int width, int height);
+};
+
+// Where a capsule lands: its shadow on the floor (the ends moved along the light, the reach
+// around them) and its screen image (the projected ends, a radius in pixels).
+struct ShadowShape {
+  Vec3 af, bf;
+  float reach = 0;
+  PixelBox box;
+};
+struct ScreenShape {
+  float ax = 0, ay = 0, bx = 0, by = 0, rpx = 0;
+  PixelBox box;
+};
+
 // A thread's working buffers (one viewport each).
 struct ViewScratch {
   std::vector<Vec3> color;
   std::vector<float> depth, shadow;
   std::vector<Capsule> posed;     // the caller's: one figure's capsules of this frame
   std::vector<Capsule> capsules;  // the renderer's: the same sorted far to near
+  std::vector<ShadowShape> shadows;
+  std::vector<ScreenShape> screens;
+  std::vector<int> span_lo, span_hi;  // (H) per row, the columns anything may touch
 };
 
 class ViewRenderer {
@@ -35,8 +57,10 @@ class ViewRenderer {
   const Camera& camera() const { return camera_; }
 
  private:
-  void draw_shadows(const std::vector<Capsule>& capsules, float softness, std::vector<float>& mask) const;
-  void draw_capsule(const Capsule& c, ViewScratch& s) const;
+  ShadowShape shadow_shape(const Capsule& c, float softness) const;
+  ScreenShape screen_shape(const Capsule& c) const;
+  void draw_shadow(const Capsule& c, const ShadowShape& shape, float softness, std::vector<float>& mask) const;
+  void draw_capsule(const Capsule& c, const ScreenShape& shape, ViewScratch& s) const;
   Vec3 shade(Vec3 base, Vec3 normal, Vec3 d) const;
 
   Camera camera_;
@@ -47,6 +71,7 @@ class ViewRenderer {
   float pixel_angle_;                // world size of a pixel at unit depth
   std::vector<Vec3> rays_;           // (H, W) unit ray per pixel
   std::vector<Vec3> background_;     // (H, W) floor or backdrop, linear RGB
+  std::vector<uint8_t> background_srgb_;  // (H, W, 3) the same as sRGB bytes
   std::vector<float> floor_x_, floor_z_;  // (H, W) where the ray meets the floor; NaN where not
 };
 
