@@ -18,6 +18,7 @@ PACKAGES=(
   nlohmann-json3-dev      # JSON (indexes, metrics, manifests)
   espeak-ng               # optional: speech-like audio for the synthetic corpus
   chromium                # headless browser for the tests of the report and study pages
+  ffmpeg                  # `llanim render`: H.264 (libx264) + AAC encoding of the rendered frames into MP4; ffprobe for its tests
   clang libclang-rt-14-dev  # fuzz targets (scripts/fuzz.sh): libFuzzer, AddressSanitizer, UBSan
   time bc                 # GNU time and bc: wall time and peak memory per stage in scripts/rehearsal.sh
 )
