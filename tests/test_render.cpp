@@ -13,6 +13,7 @@
 #include "core/audio/audio_io.h"
 #include "core/motion/bvh.h"
 #include "core/render/body_model.h"
+#include "core/render/bitmap_font.h"
 #include "core/render/body_style.h"
 #include "core/render/camera.h"
 #include "core/render/overlay.h"
@@ -140,6 +141,21 @@ TEST(RenderVideo, PixelsChangeNearTheArmThatMovesAndNotOnTheOtherSide) {
   EXPECT_EQ(right, 0) << "pixels changed on the side of the still arm";
 }
 
+TEST(RenderVideo, ALongerWavHoldsTheLastPoseUntilTheAudioEnds) {
+  SKIP_WITHOUT_FFMPEG();
+  testing::ScratchDir d;
+  motion::write_bvh(d / "short.bvh", still_motion(15));  // 0.5 s
+  audio::write_audio(d / "long.wav", std::vector<float>(16000, 0.05f), 1, 16000);  // 1 s
+  render::RenderRequest req;
+  req.figures = {{d / "short.bvh", "short"}};
+  req.wav = d / "long.wav";
+  req.width = 64, req.height = 48;
+  req.out = d / "long.mp4";
+  const auto report = render::render_video(req);
+  EXPECT_EQ(report.frames, 30);
+  EXPECT_EQ(probe(req.out, "v:0", "nb_read_frames", /*count=*/true), "30");
+}
+
 TEST(RenderCli, CompareBlindShufflesAndWritesTheKey) {
   SKIP_WITHOUT_FFMPEG();
   testing::ScratchDir d;
@@ -227,6 +243,7 @@ TEST(RenderCaptions, TheWordsOfTheCurrentTwoSecondsWhileSpoken) {
   EXPECT_EQ(render::caption_at(words, 2.7, 80), "moved on");
   EXPECT_EQ(render::caption_at(words, 2.7, 4), "on");       // the earliest words give way
   EXPECT_EQ(render::caption_at(words, 9.0, 80), "");
+  EXPECT_EQ(render::ascii_text("caf\xc3\xa9 \xe2\x80\x9cok\xe2\x80\x9d\t"), "caf? ?ok??");
 }
 
 }  // namespace

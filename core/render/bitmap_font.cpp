@@ -111,6 +111,16 @@ const char* glyph_of(unsigned char c) { return kGlyphs[(c >= 32 && c <= 126 ? c 
 
 }  // namespace
 
+std::string ascii_text(const std::string& utf8) {
+  std::string out;
+  for (const char ch : utf8) {
+    const auto c = static_cast<unsigned char>(ch);
+    if (c >= 0x80 && c < 0xc0) continue;  // a continuation byte: its lead byte gave the '?'
+    out.push_back(c >= 32 && c <= 126 ? ch : '?');
+  }
+  return out;
+}
+
 int text_width(const std::string& text, int scale) {
   return text.empty() ? 0 : (static_cast<int>(text.size()) * kGlyphAdvance - 1) * scale;
 }

@@ -20,6 +20,9 @@ struct Image {
 
 constexpr int kGlyphWidth = 5, kGlyphHeight = 8, kGlyphAdvance = 6;
 
+// The text as the font draws it: each UTF-8 character beyond ASCII (or a stray byte) one '?'.
+std::string ascii_text(const std::string& utf8);
+
 // Width and height in pixels of `text` drawn at `scale`.
 int text_width(const std::string& text, int scale);
 inline int text_height(int scale) { return kGlyphHeight * scale; }

@@ -25,11 +25,11 @@ void draw_line(Image& frame, int cx, int y, const std::string& text, int scale) 
 
 std::string caption_at(const std::vector<Caption>& captions, double t, size_t max_chars) {
   const double window = std::floor(t / kWindow) * kWindow;
+  // The words that started in [window, t], found by their start times (in time order).
+  const auto by_start = [](const Caption& c, double v) { return c.start < v; };
+  const auto first = std::lower_bound(captions.begin(), captions.end(), window, by_start);
   std::vector<const Caption*> words;
-  for (const Caption& c : captions) {
-    if (c.start > t) break;
-    if (c.start >= window) words.push_back(&c);
-  }
+  for (auto it = first; it != captions.end() && it->start <= t; ++it) words.push_back(&*it);
   if (words.empty() || t > words.back()->end + kLinger) return "";
   std::string line;
   for (auto it = words.rbegin(); it != words.rend(); ++it) {
@@ -52,12 +52,13 @@ void draw_overlays(Image& frame, const OverlayLayout& layout, const std::vector<
                    const std::string& caption) {
   const int s = layout.scale, line = text_height(s) + 5 * s;
   int bottom = frame.height - line;  // top of the lowest text line
-  if (!caption.empty()) draw_line(frame, frame.width / 2, bottom, caption, s);
+  if (!caption.empty()) draw_line(frame, frame.width / 2, bottom, ascii_text(caption), s);
   if (layout.caption_row) bottom -= line;  // labels stay put whether a word is spoken or not
   for (size_t i = 0; i < labels.size(); ++i) {
     if (labels[i].empty()) continue;
     const size_t fit = static_cast<size_t>(std::max(1, (layout.viewport_width - 4 * s) / (kGlyphAdvance * s)));
-    const std::string text = labels[i].size() > fit ? labels[i].substr(0, fit) : labels[i];
+    std::string text = ascii_text(labels[i]);
+    if (text.size() > fit) text.resize(fit);
     draw_line(frame, layout.left + layout.viewport_width * static_cast<int>(i) + layout.viewport_width / 2, bottom,
               text, s);
   }
