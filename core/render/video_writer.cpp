@@ -23,17 +23,20 @@ namespace llanim::render {
 
 namespace {
 
+// "file:" keeps a name with a colon or a leading '-' from reading as a protocol or an option.
+std::string file_url(const fs::path& p) { return "file:" + p.string(); }
+
 std::vector<std::string> ffmpeg_arguments(const VideoFormat& f, const fs::path& file) {
   std::vector<std::string> a = {f.ffmpeg, "-hide_banner", "-nostats", "-loglevel", "error", "-y",
                                 "-f", "rawvideo", "-pix_fmt", "rgb24",
                                 "-video_size", std::to_string(f.width) + "x" + std::to_string(f.height),
                                 "-framerate", f.fps, "-i", "pipe:0"};
-  if (!f.wav.empty()) a.insert(a.end(), {"-i", f.wav.string()});
+  if (!f.wav.empty()) a.insert(a.end(), {"-i", file_url(f.wav)});
   a.insert(a.end(), {"-map", "0:v:0"});
   if (!f.wav.empty()) a.insert(a.end(), {"-map", "1:a:0"});
   a.insert(a.end(), {"-c:v", "libx264", "-preset", f.preset, "-crf", std::to_string(f.crf), "-pix_fmt", "yuv420p"});
   if (!f.wav.empty()) a.insert(a.end(), {"-c:a", "aac", "-b:a", std::to_string(f.audio_kbps) + "k"});
-  a.insert(a.end(), {"-movflags", "+faststart", "-f", "mp4", file.string()});
+  a.insert(a.end(), {"-movflags", "+faststart", "-f", "mp4", file_url(file)});
   return a;
 }
 
