@@ -11,7 +11,7 @@ namespace {
 
 constexpr double kWindow = 2.0;   // seconds of words shown together
 constexpr double kLinger = 0.5;   // seconds a line stays after its last word ends
-const Rgb8 kText{255, 255, 255}, kBand{20, 24, 32};
+const Rgb8 kText{255, 255, 255}, kBand{20, 24, 32}, kRule{150, 156, 166};
 
 // A text line centred at cx with its top at y, on a band.
 void draw_line(Image& frame, int cx, int y, const std::string& text, int scale) {
@@ -51,6 +51,11 @@ OverlayLayout overlay_layout(int width, int height, int figures) {
 void draw_overlays(Image& frame, const OverlayLayout& layout, const std::vector<std::string>& labels,
                    const std::string& caption) {
   const int s = layout.scale, line = text_height(s) + 5 * s;
+  // A thin rule between figures side by side: each is a scene of its own (the floors differ).
+  for (size_t i = 1; i < labels.size(); ++i) {
+    const int x = layout.left + layout.viewport_width * static_cast<int>(i);
+    fill_box(frame, x - (s + 1) / 2, 0, x + s / 2 + 1, frame.height, kRule, 1.0f);
+  }
   int bottom = frame.height - line;  // top of the lowest text line
   if (!caption.empty()) draw_line(frame, frame.width / 2, bottom, ascii_text(caption), s);
   if (layout.caption_row) bottom -= line;  // labels stay put whether a word is spoken or not

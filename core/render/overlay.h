@@ -1,5 +1,5 @@
-// The text over the figures: each figure's label under it (unless blind) and the word captions at
-// the bottom of the frame while words are spoken, in the bitmap font.
+// What is drawn over the figures: each figure's label under it (unless blind), the word captions
+// at the bottom of the frame while words are spoken (in the bitmap font), a rule between figures.
 #pragma once
 
 #include <string>
@@ -23,7 +23,8 @@ struct OverlayLayout {
 };
 OverlayLayout overlay_layout(int width, int height, int figures);
 
-// Labels (one per figure; none when empty) and the caption line onto an rgb24 frame.
+// Rules between the figures, their labels (one per figure; none when empty) and the caption line
+// onto an rgb24 frame.
 void draw_overlays(Image& frame, const OverlayLayout& layout, const std::vector<std::string>& labels,
                    const std::string& caption);
 
