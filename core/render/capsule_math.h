@@ -15,9 +15,11 @@ namespace llanim::render {
 struct CapsuleFromOrigin {
   Vec3 oa, ba;          // origin - a, b - a
   float baba, baoa, oaoa;
+  float c0;             // baba oaoa - baoa^2: the cylinder's constant term without the radius
 
   CapsuleFromOrigin(Vec3 origin, Vec3 a, Vec3 b)
-      : oa(origin - a), ba(b - a), baba(dot(ba, ba)), baoa(dot(ba, oa)), oaoa(dot(oa, oa)) {}
+      : oa(origin - a), ba(b - a), baba(dot(ba, ba)), baoa(dot(ba, oa)), oaoa(dot(oa, oa)),
+        c0(baba * oaoa - baoa * baoa) {}
 };
 
 // Closest approach of the ray origin + t d (d unit) to the segment: t of the ray point, s in
@@ -42,7 +44,7 @@ inline bool hit_capsule(const CapsuleFromOrigin& c, Vec3 d, float r, float& t, V
   if (k2 > 1e-6f * c.baba && c.baba > 0) {
     // The infinite cylinder around the axis: k2 t^2 + 2 k1 t + k0 = 0 (scaled by baba).
     const float k1 = c.baba * rdoa - c.baoa * bard;
-    const float k0 = c.baba * c.oaoa - c.baoa * c.baoa - r * r * c.baba;
+    const float k0 = c.c0 - r * r * c.baba;
     const float h = k1 * k1 - k2 * k0;
     if (h < 0) return false;
     t = (-k1 - std::sqrt(h)) / k2;
@@ -72,6 +74,28 @@ inline bool hit_capsule(const CapsuleFromOrigin& c, Vec3 d, float r, float& t, V
     }
   }
   return any;
+}
+
+// One pixel's ray against a capsule drawn with edge coverage: false when the ray passes farther
+// than half a pixel (`pixel_angle` x distance) outside it; else the coverage of the pixel, the hit
+// distance and the normal. A ray whose centre misses by less than half a pixel is shaded as if on
+// a capsule just wide enough for it to hit.
+inline bool trace_capsule(const CapsuleFromOrigin& c, Vec3 d, float radius, float pixel_angle, float& cover, float& t_hit,
+                          Vec3& normal) {
+  float t, s;
+  const float d2 = closest_approach(c, d, t, s);
+  if (t <= 0) return false;
+  const float px = t * pixel_angle;
+  const float reach = radius + 0.5f * px;
+  if (d2 >= reach * reach) return false;  // most rejected pixels, without a square root
+  const float dist = std::sqrt(d2);
+  cover = clamp01(0.5f + (radius - dist) / px);
+  const float r = std::max(radius, dist * 1.0001f + 1e-6f);
+  if (!hit_capsule(c, d, r, t_hit, normal)) {
+    t_hit = t;
+    normal = normalize(c.oa + d * t - c.ba * s);
+  }
+  return true;
 }
 
 }  // namespace llanim::render

@@ -166,7 +166,8 @@ void ViewRenderer::draw_shadow(const Capsule& c, const ShadowShape& sh, float so
       const float d2 = closest_approach(k, to_light_, t, s);
       if (t <= 0) continue;
       // The penumbra widens with the distance from the floor to the occluder.
-      const float soft = softness + kPenumbraGrowth * t;
+      const float soft = softness + kPenumbraGrowth * t, edge = c.radius + 0.5f * soft;
+      if (d2 >= edge * edge) continue;
       mask[i] = std::max(mask[i], clamp01(0.5f + (c.radius - std::sqrt(d2)) / soft));
     }
 }
@@ -182,21 +183,9 @@ void ViewRenderer::draw_capsule(const Capsule& c, const ScreenShape& sh, ViewScr
       if (segment_distance2(static_cast<float>(x), static_cast<float>(y), sh.ax, sh.ay, sh.bx, sh.by) > reach2) continue;
       const size_t i = static_cast<size_t>(y) * W + x;
       const Vec3 d = rays_[i];
-      float t, sc;
-      const float d2 = closest_approach(k, d, t, sc);
-      if (t <= 0) continue;
-      const float px = t * pixel_angle_;  // a pixel's width at the capsule
-      const float dist = std::sqrt(d2);
-      if (dist >= c.radius + 0.5f * px) continue;
-      const float cover = clamp01(0.5f + (c.radius - dist) / px);
-      // Edge pixels whose centre misses are shaded as if on a capsule just wide enough to hit.
-      const float r = std::max(c.radius, dist * 1.0001f + 1e-6f);
-      float th;
+      float cover, th;
       Vec3 n;
-      if (!hit_capsule(k, d, r, th, n)) {
-        th = t;
-        n = normalize(k.oa + d * t - k.ba * sc);
-      }
+      if (!trace_capsule(k, d, c.radius, pixel_angle_, cover, th, n)) continue;
       if (th >= s.depth[i]) continue;
       const Vec3 lit = shade(c.color, n, d);
       s.color[i] = cover >= 1.0f ? lit : lerp(s.color[i], lit, cover);
