@@ -81,7 +81,6 @@ export function initStudy(data) {
     st.stage = new Stage(holder, {
       systems: [{ label: 'Left', bvh: payload.bvh[t.left] }, { label: 'Right', bvh: payload.bvh[t.right] }],
       audioSrc: t.clip.audio, words: null, showControls: false,
-      colors: [0x2060c0, 0x2060c0],   // the same for both sides: colour must not tell the systems apart
       onEnded: () => {
         played = true;
         hint.textContent = '';

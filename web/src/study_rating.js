@@ -133,7 +133,6 @@ export function initRatingStudy(data) {
       const stage = new Stage(holder, {
         systems: [{ label: `Video ${k + 1}`, bvh: payload.bvh[s.system] }],
         audioSrc: data.audio ? p.clip.audio : null, words: null, showControls: false,
-        colors: [0x2060c0],   // one colour for every system: nothing but the motion tells them apart
         onEnded: () => {
           s.played = true;
           controls[k].input.disabled = false;

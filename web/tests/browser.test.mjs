@@ -1,8 +1,9 @@
 // Browser tests of the report and study pages in Debian's chromium, headless, driven by
 // playwright-core. Builds a tiny sweep with the llanim binary (synthetic corpus, two audio runs),
 // writes the report and the study page, then: the report plays (every skeleton has the BVH's
-// joint count, frames advance, the screenshot is not blank, scrubbing moves the clock, curves and
-// tables are there); the study page is clicked through as a participant (attention checks
+// joint count, frames advance, the screenshot is not blank, each view draws the shaded body of
+// web/src/body_style.json on its floor with a shadow and the picture moves with the clip,
+// scrubbing moves the clock, curves and tables are there); the study page is clicked through as a participant (attention checks
 // answered as asked) and the downloaded CSV is analysed by `llanim study`.
 //
 //   node web/tests/browser.test.mjs build/llanim
@@ -54,6 +55,39 @@ run('study-page', '--runs', 'sweep', '--clips', 'val_2023_v0_000,val_2023_v0_001
 
 const gtBvh = fs.readFileSync(path.join(work, 'corpus/val/main-agent/bvh/val_2023_v0_000_main-agent.bvh'), 'utf8');
 const expectedJoints = (gtBvh.match(/^\s*(ROOT|JOINT|End Site)\b/gm) || []).length;
+
+// The shaded body's colours as the canvas shows them (sRGB bytes of the json's linear RGB).
+const style = JSON.parse(fs.readFileSync(new URL('../src/body_style.json', import.meta.url), 'utf8'));
+const srgb = (x) => Math.round(255 * (x <= 0.0031308 ? 12.92 * x : 1.055 * Math.pow(x, 1 / 2.4) - 0.055));
+const shown = (rgb) => rgb.map(srgb);
+
+// Pixel classes of a PNG (decoded in the page): the body's blue (lit or in its own shade), the
+// floor's two tile shades, the shadow (the floor darkened to color.shadow of its linear shade),
+// the hands and head. Also the pixels themselves, to compare two pictures.
+async function pixelClasses(page, png) {
+  return page.evaluate(async ({ b64, floorLight, floorDark, shadowLight }) => {
+    const img = new Image();
+    img.src = 'data:image/png;base64,' + b64;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const g = c.getContext('2d');
+    g.drawImage(img, 0, 0);
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    const near = (i, rgb, tol) => Math.abs(d[i] - rgb[0]) <= tol && Math.abs(d[i + 1] - rgb[1]) <= tol && Math.abs(d[i + 2] - rgb[2]) <= tol;
+    const n = { body: 0, floor: 0, shadow: 0, skin: 0, pixels: d.length / 4 };
+    for (let i = 0; i < d.length; i += 4) {
+      const [r, gg, b] = [d[i], d[i + 1], d[i + 2]];
+      if (b > r + 30 && b > gg + 10) n.body++;
+      else if (near(i, floorLight, 4) || near(i, floorDark, 4)) n.floor++;
+      else if (Math.abs(r - gg) <= 3 && Math.abs(gg - b) <= 4 && r <= shadowLight + 4 && r >= shadowLight - 24) n.shadow++;
+      else if (r > b + 25 && r > gg) n.skin++;
+    }
+    return { ...n, rgb: Array.from(d.filter((_, i) => i % 4 !== 3)) };
+  }, { b64: png.toString('base64'), floorLight: shown(style.color.floor_light), floorDark: shown(style.color.floor_dark),
+       shadowLight: srgb(style.color.shadow * style.color.floor_light[0]) });
+}
 
 const profile = fs.mkdtempSync(path.join(os.tmpdir(), 'llanim-chromium-profile-'));
 const context = await chromium.launchPersistentContext(profile, {
@@ -122,6 +156,30 @@ try {
   check(Math.abs(s.time - 3.0) < 0.05 && !s.playing, `scrubbed to 3.0 s, at ${s.time}`);
   for (const v of s.views) check(Math.abs(v.frame - 90) <= 1, `${v.label}: frame ${v.frame} at 3.0 s`);
   check(await page.locator('select.speed option').count() === 5, 'five playback speeds');
+  // The shaded body: every view in WebGL, with its segments; the ground truth's canvas (the
+  // backdrop of background and floor is its CSS background, so a screenshot of the element is
+  // what the viewer sees) has the body's blue, the floor's tiles, the shadow, hands and head; the
+  // picture at 1.0 s is not the one at 4.0 s.
+  for (const v of s.views) check(v.webgl && v.segments > 40, `${v.label}: drawn in WebGL as ${v.segments} segments`);
+  const gtCanvas = page.locator('.view canvas').first();
+  const atTime = async (t, file) => {
+    await page.evaluate((t) => {
+      const r = document.querySelector('input.scrub');
+      r.value = t;
+      r.dispatchEvent(new Event('input'));
+    }, t);
+    return gtCanvas.screenshot({ path: path.join(work, file) });
+  };
+  const p1 = await pixelClasses(page, await atTime(1.0, 'view-1s.png'));
+  const p4 = await pixelClasses(page, await atTime(4.0, 'view-4s.png'));
+  const { rgb: _pixels, ...counts } = p1;
+  check(p1.body > 0.03 * p1.pixels, `the body's colour covers the figure: ${JSON.stringify(counts)}`);
+  check(p1.floor > 0.2 * p1.pixels, `the floor's tiles fill the lower view: ${JSON.stringify(counts)}`);
+  check(p1.shadow > 150, `the body casts a shadow on the floor: ${JSON.stringify(counts)}`);
+  check(p1.skin > 30, `hands and head in their colour: ${JSON.stringify(counts)}`);
+  let moved = 0;
+  for (let i = 0; i < p1.rgb.length; i++) if (Math.abs(p1.rgb[i] - p4.rgb[i]) > 24) moved++;
+  check(moved > 150, `the picture changes between 1.0 s and 4.0 s of the clip (${moved} channel values)`);
   const terms = await page.evaluate(() => [...document.querySelectorAll('canvas.chart')].map((c) => c.dataset.term));
   for (const t of ['loss', 'rot', 'pos', 'vel', 'acc', 'kinetic', 'val_loss'])
     check(terms.includes(t), `a training curve of ${t} (charts: ${terms.join(', ')})`);
@@ -199,14 +257,20 @@ try {
   const s = await page.evaluate(() => window.llanimReport.state());
   check(s.views.every((v) => !v.webgl && v.joints === expectedJoints && v.frame > 0),
         `2D fallback plays every skeleton: ${JSON.stringify(s.views)}`);
-  const ink = await page.evaluate(() => {
+  // The same segments as thick lines in the json's colours: the body's blue, hands and head.
+  const ink = await page.evaluate(({ body, skin }) => {
     const c = document.querySelector('.view canvas');
     const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-    let n = 0;
-    for (let i = 0; i < d.length; i += 4) if (d[i] + d[i + 1] + d[i + 2] < 500) n++;
-    return n;
-  });
-  check(ink > 200, `the 2D skeleton is drawn (${ink} dark pixels)`);
+    const near = (i, rgb) => Math.abs(d[i] - rgb[0]) <= 3 && Math.abs(d[i + 1] - rgb[1]) <= 3 && Math.abs(d[i + 2] - rgb[2]) <= 3;
+    let n = 0, m = 0;
+    for (let i = 0; i < d.length; i += 4) {
+      if (near(i, body)) n++;
+      if (near(i, skin)) m++;
+    }
+    return { body: n, skin: m };
+  }, { body: shown(style.color.body), skin: shown(style.color.hands) });
+  check(ink.body > 2000 && ink.skin > 50, `the 2D body is drawn (${ink.body} pixels of the body's colour, ${ink.skin} of hands and head)`);
+  await page.locator('.view canvas').first().screenshot({ path: path.join(work, 'view-2d.png') });
 } finally {
   await plain.close();
   fs.rmSync(profile2, { recursive: true, force: true });
