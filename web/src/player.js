@@ -46,9 +46,10 @@ const UP = new THREE.Vector3(0, 1, 0);
 
 // The body's shading, the json's light as written: colour x (ambient + diffuse max(0, n.l)) plus
 // specular max(0, n.h)^shininess (Blinn), per pixel, in world space, the colours per vertex.
-// A shader of its own rather than MeshPhongMaterial: software WebGL runs every pixel's shader on
-// the CPU, and three.js's general one costs twice this (docs/report.md has the figures). The
-// floor is not in the depth buffer (it is the backdrop), so a foot below it is cut here.
+// A shader of its own rather than MeshPhongMaterial: the json's formula exactly (three.js's is
+// normalised Blinn-Phong with its lights divided by pi), and less work per pixel, which software
+// WebGL runs on the CPU (docs/report.md). The floor is not in the depth buffer (it is the
+// backdrop), so a foot below it is cut here.
 function bodyMaterial() {
   const l = style.light;
   return new THREE.ShaderMaterial({
@@ -418,6 +419,19 @@ export class SkeletonView {
   get joints() {
     return this.skeleton.bones.length;
   }
+
+  // Frees the view's GPU buffers and its context now (the study pages make a view per screen, and
+  // a page may hold only so many WebGL contexts).
+  dispose() {
+    if (!this.renderer) return;
+    for (const o of [this.body, this.bodyShadow, this.floor]) {
+      o.geometry.dispose();
+      o.material.dispose();
+    }
+    this.floorTexture.dispose();
+    this.renderer.dispose();
+    this.renderer.forceContextLoss();
+  }
 }
 
 // The clock every view follows: the audio element's time while it plays, else a wall clock (no
@@ -609,7 +623,7 @@ export class Stage {
 
   dispose() {
     this.clock.pause();
-    for (const v of this.views) if (v.renderer) v.renderer.dispose();
+    for (const v of this.views) v.dispose();
     this.el.remove();
   }
 }
