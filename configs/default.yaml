@@ -371,6 +371,10 @@ study_page:               # `llanim study-page`: the pairwise study (README "Wat
     bootstrap: 10000      # resamples of the percentile-bootstrap 95% intervals of each system's median and mean
     seed: 1               # seed of those resamples (each system's stream also depends on its name)
     alpha: 0.05           # level of the Holm-Bonferroni-adjusted pairwise Wilcoxon signed-rank tests
+  videos:                 # `study-page --videos`: the MP4 files of a study run elsewhere (docs/study.md "Videos for a study elsewhere")
+    width: 640            # pixels of one body's view; a pair's video is twice as wide
+    height: 480
+    seed: 1               # draws the pairs' order and sides (pairwise) or the systems' order (rating); videos/key.csv says who is where
 
 sweep:                    # `llanim sweep`: the ablation of the paper's Table 1 (README "Training and sweeps")
   variants: [audio, text, concat, cross]  # model.variant of each run

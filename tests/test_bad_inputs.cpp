@@ -255,7 +255,7 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          llm::LlamaConfig c;
          c.dim = 64, c.hidden_dim = 128, c.n_layers = 1, c.n_heads = 4, c.n_kv_heads = 4, c.head_dim = 16;
          c.vocab_size = 512, c.max_seq_len = 256;
-         fs_util::write_file_atomic(d / "config.json", replace_first(llm::hf_config_json(c, "float32"), "{", "{\"tie_word_embeddings\": \"true\", "));
+         fs_util::write_file_atomic(d / "config.json", replace_first(llm::hf_config_json(c, "float32"), "\"tie_word_embeddings\": false", "\"tie_word_embeddings\": \"true\""));
          fs_util::write_file_atomic(d / "m.safetensors", u64le(2) + "{}");
          return "embed-text --model " + (d / "m.safetensors").string() + " --tokenizer " + (d / "m.safetensors").string() +
                 " --text hello --words --out " + (d / "out" / "x.npy").string(); }, "config.json: tie_word_embeddings must be true or false"},
@@ -288,9 +288,15 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          fs_util::write_file_atomic(state, j.dump());
          return "train --resume " + r.string(); }, "state.json: epoch is -1, but must not be negative"},
       {"resume with another train.batch", [=](const fs::path& d) {
-         const fs::path r = edited_run(run, d, "epochs: 1\n", "epochs: 3\n");
-         fs_util::write_file_atomic(r / "config.yaml", replace_first(fs_util::read_file(r / "config.yaml"), "batch: 2\n", "batch: 4\n"));
-         return "train --resume " + r.string(); }, "config.yaml: train.batch is 4, but"},
+         // A run stopped mid-epoch (max_steps), so its checkpoint holds the segment memory of 2 streams.
+         const auto t = run_llanim("--threads 1 train --quiet --cache " + cache.string() + " --out " + (d / "run").string() +
+                                   testing::kTinyModel + " --set model.variant=audio --set train.batch=2 --set train.epochs=1 --set train.max_steps=3"
+                                   " --set train.val_every=0");
+         if (t.status != 0) throw std::runtime_error("test bug: the mid-epoch run failed: " + t.output);
+         std::string text = fs_util::read_file(d / "run" / "config.yaml");
+         text = replace_first(replace_first(text, "max_steps: 3\n", "max_steps: 6\n"), "batch: 2\n", "batch: 4\n");
+         fs_util::write_file_atomic(d / "run" / "config.yaml", text);
+         return "train --resume " + (d / "run").string(); }, "config.yaml: train.batch is 4, but"},
       {"animate transcript not JSON", [=](const fs::path& d) {
          fs_util::write_file_atomic(d / "t.json", "{\"words\": [");
          return "animate --run " + run.string() + " --wav " + first_file(corpus / "val/main-agent/wav", ".wav").string() +
@@ -307,7 +313,7 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
       {"evaluate manifest trigger after the clip's end", [=](const fs::path& d) {
          fs_util::write_file_atomic(d / "m.json", R"({"lexicon": {}, "clips": [{"prefix": "val_2023_v0_000", "roles": {"main-agent": {"triggers": [{"word": "a", "gesture": "nod", "start": 1e9, "end": 1.5e9}]}}}, {"prefix": "val_2023_v0_001", "roles": {"main-agent": {"triggers": []}}}]})");
          return "evaluate --real " + (corpus / "val/main-agent/bvh").string() + " --generated " + (corpus / "val/main-agent/bvh").string() +
-                " --manifest " + (d / "m.json").string() + " --out " + (d / "out").string(); }, "m.json: clip val_2023_v0_000: trigger 'a' (nod) starts at 1000000000.000 s, after the clip's end"},
+                " --manifest " + (d / "m.json").string() + " --out " + (d / "out").string(); }, "m.json: clip val_2023_v0_000_main-agent: trigger 'a' (nod) starts at 1000000000.000 s, after the clip's end (6.000 s of motion)"},
       {"report of no run", write_then("x", "", "report --runs {d}/none --out {d}/out"), "none"},
       // render: BVH, frame rates, WAV, ffmpeg.
       {"render unreadable BVH", write_then("a.bvh", "HIERARCHY\nROOT a\n{\n", "render --bvh {d}/a.bvh --out {d}/out/a.mp4"), "a.bvh:"},

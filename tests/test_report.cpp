@@ -3,10 +3,16 @@
 // one-line errors that leave nothing behind.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "core/audio/audio_io.h"
 #include "core/util/fs.h"
 #include "eval/report/web_assets.h"
 #include "test_util.h"
@@ -168,6 +174,61 @@ TEST_F(ReportCommand, StudyPageHasEveryPairAndChecksItsInputs) {
   EXPECT_NE(r.output.find("has no audio"), std::string::npos) << r.output;
   // The earlier study site is untouched by the failed runs.
   EXPECT_EQ(page_data(tmp / "study" / "study-data.js", "LLANIM_STUDY")["clips"].size(), 2u);
+}
+
+// `study-page --videos`: one blind side-by-side video per pair and clip (one per system with the
+// rating design), the key says who is where, and the same seed gives the same key.
+TEST_F(ReportCommand, StudyPageVideosAreBlindWithAKey) {
+  if (testing::run_command("ffprobe -version").status != 0) GTEST_SKIP() << "ffprobe not installed (scripts/setup.sh)";
+  testing::ScratchDir tmp;
+  const fs::path sweep = make_sweep(tmp.path());
+  std::vector<float> tone(16000 / 15);   // two frames at 30 fps
+  for (size_t i = 0; i < tone.size(); ++i) tone[i] = 0.3f * static_cast<float>(std::sin(0.2 * static_cast<double>(i)));
+  for (const char* clip : {"val_2023_v0_000", "val_2023_v0_001"})
+    audio::write_audio(tmp / "data" / "val" / "main-agent" / "wav" / (std::string(clip) + "_main-agent.wav"), tone, 1, 16000);
+  const std::string base = "study-page --runs " + sweep.string() + " --clips val_2023_v0_000,val_2023_v0_001 --videos "
+                           "--set study_page.videos.width=64 --set study_page.videos.height=48 --out ";
+  auto r = run_llanim(base + (tmp / "study").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("6 videos"), std::string::npos) << r.output;
+  const std::string key = fs_util::read_file(tmp / "study" / "videos" / "key.csv");
+  std::istringstream lines(key);
+  std::string line;
+  std::getline(lines, line);
+  EXPECT_EQ(line, "video,clip,left,right");
+  std::map<std::string, std::set<std::set<std::string>>> pairs;   // clip -> the pairs shown
+  int rows = 0;
+  while (std::getline(lines, line)) {
+    std::vector<std::string> f;
+    std::istringstream fields(line);
+    for (std::string x; std::getline(fields, x, ',');) f.push_back(x);
+    ASSERT_EQ(f.size(), 4u) << line;
+    EXPECT_EQ(f[0].rfind(f[1] + "_pair", 0), 0u) << "named by clip and number only: " << line;
+    EXPECT_NE(f[2], f[3]);
+    pairs[f[1]].insert({f[2], f[3]});
+    const auto probe = testing::run_command("ffprobe -v error -count_frames -select_streams v:0 -show_entries "
+                                            "stream=nb_read_frames -of csv=p=0 " + (tmp / "study" / "videos" / f[0]).string());
+    EXPECT_EQ(probe.status, 0) << probe.output;
+    EXPECT_EQ(std::atoi(probe.output.c_str()), 2) << f[0] << ": " << probe.output;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 6);
+  for (const auto& [clip, shown] : pairs) EXPECT_EQ(shown.size(), 3u) << clip << ": every pair once";
+  // The same seed, the same key; the rating design: one video per system and clip.
+  r = run_llanim(base + (tmp / "again").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_EQ(fs_util::read_file(tmp / "again" / "videos" / "key.csv"), key);
+  r = run_llanim(base + (tmp / "rating").string() + " --design rating");
+  ASSERT_EQ(r.status, 0) << r.output;
+  const std::string rating_key = fs_util::read_file(tmp / "rating" / "videos" / "key.csv");
+  EXPECT_EQ(rating_key.rfind("video,clip,system\n", 0), 0u) << rating_key;
+  EXPECT_EQ(std::count(rating_key.begin(), rating_key.end(), '\n'), 7) << rating_key;
+  // A clip without audio: an error, and nothing written.
+  fs::remove(tmp / "data" / "val" / "main-agent" / "wav" / "val_2023_v0_001_main-agent.wav");
+  r = run_llanim(base + (tmp / "noaudio").string() + " --design rating --set study_page.rating.audio=false");
+  EXPECT_NE(r.status, 0);
+  EXPECT_NE(r.output.find("clip 'val_2023_v0_001' has no audio"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(tmp / "noaudio"));
 }
 
 }  // namespace

@@ -52,7 +52,7 @@ export function bodySegments(bones, height) {
     const joint = child.parent;
     if (!isJoint(joint)) continue;
     const part = jointPart(joint.name);
-    if (part === 'hidden') continue;
+    if (part === 'hidden' || jointPart(child.name) === 'hidden') continue;   // no segment to a hidden joint either
     a.setFromMatrixPosition(joint.matrixWorld);
     b.setFromMatrixPosition(child.matrixWorld);
     if (a.distanceTo(b) < 1e-6 * height) continue;
@@ -61,6 +61,8 @@ export function bodySegments(bones, height) {
   }
   for (const joint of bones) {
     if (jointPart(joint.name) !== 'head' || joint.children.some(isJoint)) continue;
+    // An end site below a head segment adds no sphere of its own (parts_about).
+    if (isJoint(joint.parent) && jointPart(joint.parent.name) === 'head') continue;
     out.push({ kind: 'sphere', from: joint, to: joint, part: 'head', radius: style.radius.head * height, color: style.color.head });
   }
   return out;
