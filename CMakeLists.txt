@@ -27,6 +27,19 @@ find_package(OpenMP REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(SAMPLERATE REQUIRED IMPORTED_TARGET samplerate)
+# Word timings from speech (data/speech/, docs/speech.md): Debian's pocketsphinx 0.8+5prealpha and
+# sphinxbase. Unlike sentencepiece it shares no library with LibTorch, so it links directly
+# (docs/platform.md "pocketsphinx lives beside LibTorch").
+pkg_check_modules(POCKETSPHINX REQUIRED IMPORTED_TARGET pocketsphinx)
+# Debian's pocketsphinx.pc names /usr/include/sphinxbase, which does not exist (the headers are
+# under the multiarch directory), and CMake refuses an imported target with a missing directory.
+set(LLANIM_POCKETSPHINX_INCLUDES "")
+foreach(dir ${POCKETSPHINX_INCLUDE_DIRS})
+  if(EXISTS ${dir})
+    list(APPEND LLANIM_POCKETSPHINX_INCLUDES ${dir})
+  endif()
+endforeach()
+set_target_properties(PkgConfig::POCKETSPHINX PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${LLANIM_POCKETSPHINX_INCLUDES}")
 
 set(LLANIM_WARNINGS -Wall -Wextra -Wno-unused-parameter)
 
@@ -74,6 +87,11 @@ foreach(module ${LLANIM_MODULES})
   endif()
 endforeach()
 list(TRANSFORM LLANIM_MODULES PREPEND llanim_ OUTPUT_VARIABLE LLANIM_MODULES)
+target_link_libraries(llanim_data PRIVATE PkgConfig::POCKETSPHINX)
+# The speech files need no torch: compiled without the shared precompiled header (and so without
+# sphinxbase's global typedefs meeting LibTorch's headers).
+file(GLOB LLANIM_SPEECH_SRCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/data/speech/*.cpp)
+set_source_files_properties(${LLANIM_SPEECH_SRCS} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 
 # The report and study pages (web/): bundled with esbuild from npm on every build and compiled
 # into llanim_eval (eval/report/web_assets.h).

@@ -133,6 +133,17 @@ animate:                  # `llanim animate`: a run applied to your own WAV + wo
   max_overlap: 0.05       # seconds a word may start before the previous word ends (recogniser jitter); more is an error
   end_tolerance: 0.05     # seconds the last word may end after the WAV does; more is an error
 
+speech:                   # `llanim align`, `llanim transcribe`, `animate --text` / without a transcript (docs/speech.md)
+  acoustic_model: /usr/share/pocketsphinx/model/en-us/en-us           # pocketsphinx acoustic model directory (pocketsphinx-en-us)
+  dictionary: /usr/share/pocketsphinx/model/en-us/cmudict-en-us.dict  # pronunciations (CMU dictionary); other words get letter-to-sound rules
+  language_model: /usr/share/pocketsphinx/model/en-us/en-us.lm.bin    # n-gram LM for recognition without a transcript
+  phone_language_model: /usr/share/pocketsphinx/model/en-us/en-us-phone.lm.bin  # phone LM of the free phone loop the confidence compares with
+  min_confidence: 0.001     # an aligned word scoring below this (0-1, docs/speech.md "Confidence") is not in the audio: an error
+  min_mean_confidence: 0.1  # a transcript whose words' frame-weighted mean confidence is below this does not match the audio:
+                            # an error naming its words below this value
+  min_voiced_seconds: 0.3   # less voiced sound than this in a WAV is "no speech found"
+  silence_probability: 0.1  # of an optional silence between two words of the alignment grammar (0-1]
+
 evaluate:                 # `llanim evaluate`, `llanim train-fgd` (README "Evaluation")
   fgd_checkpoint: ~       # FGD feature extractor: the official GENEA 2023 fgd_autoencoder_30.bin or a
                           # `llanim train-fgd` checkpoint (--fgd-checkpoint overrides); null and no
