@@ -28,6 +28,7 @@
 #include "data/audio_cache.h"
 #include "data/motion_cache.h"
 #include "data/text_cache.h"
+#include "data/speech/speech.h"
 #include "data/word_transcript.h"
 #include "infer/generator.h"
 #include "train/stream_iterator.h"
@@ -175,6 +176,9 @@ class RunAudioEncoder {
 struct Recording {
   std::vector<data::Word> words, interlocutor_words;
   int64_t frames = 0;
+  std::string words_source;                    // the transcript's path, or what gave the words
+  std::vector<data::speech::TimedWord> timed;  // aligned or recognised words (none with --transcript)
+  std::string speech_summary;
 };
 
 Recording read_recording(const AnimateRequest& req, const config::Config& cfg, double fps) {
@@ -182,13 +186,29 @@ Recording read_recording(const AnimateRequest& req, const config::Config& cfg, d
   tcheck.max_overlap = cfg.get_double("animate.max_overlap");
   const double end_tolerance = cfg.get_double("animate.end_tolerance");
   Recording r;
-  r.words = data::read_word_transcript(req.transcript, tcheck);
+  if (!req.transcript.empty()) {
+    r.words = data::read_word_transcript(req.transcript, tcheck);
+    r.words_source = req.transcript.string();
+  } else {
+    // No timed transcript: the words aligned to --text / --text-file, or recognised (docs/speech.md).
+    data::speech::WordTimingRequest sreq;
+    sreq.wav = req.wav;
+    sreq.text = req.text;
+    sreq.has_text = req.has_text;
+    sreq.text_file = req.text_file;
+    const auto sr = data::speech::word_timings(sreq, data::speech::SpeechOptions::from_config(cfg));
+    r.timed = sr.words;
+    r.words = data::speech::transcript_words(sr.words);
+    r.speech_summary = sr.summary();
+    r.words_source = sreq.aligned() ? "the words aligned to " + (req.text_file.empty() ? std::string("--text") : req.text_file.string())
+                                    : "the recognised words";
+  }
   if (!req.interlocutor_transcript.empty())
     r.interlocutor_words = data::read_word_transcript(req.interlocutor_transcript, tcheck);
   const audio::AudioInfo main_info = audio::read_audio_info(req.wav);
   r.frames = audio::frames_for_duration(main_info.frames, main_info.sample_rate, fps);
   if (r.frames < 1) fail(req.wav, "too short: no motion frame at " + fmt("%g", fps) + " fps");
-  check_covers(req.wav, main_info.seconds(), req.transcript, r.words, end_tolerance);
+  check_covers(req.wav, main_info.seconds(), r.words_source, r.words, end_tolerance);
   if (!req.interlocutor_wav.empty()) {
     const audio::AudioInfo ii = audio::read_audio_info(req.interlocutor_wav);
     if (!r.interlocutor_words.empty())
@@ -322,6 +342,8 @@ void add_text_features(const AnimateRequest& req, const config::Config& cfg, con
 
 }  // namespace
 
+fs::path words_file_for(const fs::path& bvh) { return bvh.parent_path() / (bvh.stem().string() + ".words.tsv"); }
+
 std::string AnimateReport::summary() const {
   char buf[320];
   std::snprintf(buf, sizeof buf,
@@ -331,7 +353,9 @@ std::string AnimateReport::summary() const {
                 static_cast<long long>(interlocutor_words), static_cast<long long>(speaker),
                 static_cast<long long>(interlocutor_speaker), static_cast<long long>(model_calls), seconds_audio,
                 seconds_text, seconds_model, seconds);
-  return buf;
+  std::string s = buf;
+  if (!words_file.empty()) s += "; words " + words_from + " (" + speech_summary + ") -> " + words_file.string();
+  return s;
 }
 
 AnimateReport animate(const AnimateRequest& req, const std::function<void(const std::string&)>& info) {
@@ -340,7 +364,9 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
     if (info) info(s);
   };
   if (req.out.empty()) throw Error("animate: no output file (--out FILE.bvh)");
-  if (req.wav.empty() || req.transcript.empty()) throw Error("animate: the main speaker needs --wav and --transcript");
+  if (req.wav.empty()) throw Error("animate: the main speaker needs --wav");
+  if (int(!req.transcript.empty()) + int(req.has_text) + int(!req.text_file.empty()) > 1)
+    throw Error("animate: give the words once: --transcript, --text or --text-file");
   if (!req.interlocutor_transcript.empty() && req.interlocutor_wav.empty() && req.interlocutor_audio_features.empty())
     throw Error("animate: --interlocutor-transcript needs --interlocutor-wav (the interlocutor's speech)");
 
@@ -391,13 +417,21 @@ AnimateReport animate(const AnimateRequest& req, const std::function<void(const 
 
   // 5. The model, as `llanim generate` runs it; the BVH with the run's skeleton header.
   const auto t0 = clock_type::now();
-  gen.check(clip, req.wav.string(), req.transcript.string());
+  gen.check(clip, req.wav.string(), rec.words_source);
   prepare_track(clip.main, sources);   // look-ahead and standardisation, as in training
   prepare_track(clip.interlocutor, sources);
   const auto motions = gen.run({&clip}, &report.model_calls);
   report.seconds_model = since(t0);
   if (req.out.has_parent_path()) fs::create_directories(req.out.parent_path());
   motion::write_bvh(req.out, motions.front());
+  if (req.transcript.empty()) {
+    // What was aligned or recognised, beside the BVH, so that the words the motion was made from
+    // can be checked and reused (--transcript).
+    report.words_file = words_file_for(req.out);
+    data::speech::write_words_tsv(report.words_file, rec.timed);
+    report.words_from = req.has_text || !req.text_file.empty() ? "aligned" : "recognised";
+    report.speech_summary = rec.speech_summary;
+  }
   report.seconds = since(t_start);
   return report;
 }

@@ -8,9 +8,12 @@
 
 #include <nlohmann/json.hpp>
 
+#include "core/audio/audio_io.h"
 #include "core/motion/bvh.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "data/speech/speech.h"
+#include "data/speech/synthetic_speech.h"
 #include "data/tsv.h"
 #include "data/word_transcript.h"
 #include "test_util.h"
@@ -150,6 +153,34 @@ TEST_F(AnimateCommand, WritesTheTrainingSkeletonFromTsvAndWhisperJson) {
   const auto s2 = run_llanim(animate(wav, tsv, dir_ / "spk2.bvh", " --speaker 2"));
   ASSERT_EQ(s2.status, 0) << s2.output;
   EXPECT_NE(fs_util::read_file(dir_ / "spk1.bvh"), fs_util::read_file(dir_ / "spk2.bvh"));
+}
+
+// Without a timed transcript: --text is aligned to the WAV, nothing at all is recognised; the
+// words are written beside the BVH (data/speech/, docs/speech.md).
+TEST_F(AnimateCommand, AlignsTextOrRecognisesWordsWithoutATranscript) {
+  if (!fs::is_directory(data::speech::SpeechOptions{}.acoustic_model) || !data::speech::espeak_available())
+    GTEST_SKIP() << "needs pocketsphinx-en-us and espeak-ng";
+  const auto u = data::speech::speak_word_by_word({"we", "walked", "along", "the", "river"}, {0.1, 0.0, 0.2, 0.05},
+                                                  dir_ / "espeak");
+  const fs::path wav = dir_ / "speech.wav";
+  audio::write_audio(wav, u.samples, 1, audio::kEncoderRate);
+  const std::string base = "--threads 1 animate --run " + run_dir().string() + " --wav " + wav.string();
+  const auto a = run_llanim(base + " --text \"We walked along the river.\" --out " + (dir_ / "out" / "text.bvh").string());
+  ASSERT_EQ(a.status, 0) << a.output;
+  EXPECT_NE(a.output.find("words aligned (5 words"), std::string::npos) << a.output;
+  const auto words = data::read_word_transcript(dir_ / "out" / "text.words.tsv");
+  ASSERT_EQ(words.size(), 5u);
+  EXPECT_EQ(words.back().text, "river");
+  EXPECT_NEAR(words.back().end, u.words.back().end, 0.05);
+  EXPECT_EQ(motion::read_bvh(dir_ / "out" / "text.bvh").num_frames, std::lround(u.samples.size() * 30.0 / audio::kEncoderRate));
+
+  const auto r = run_llanim(base + " --out " + (dir_ / "out" / "heard.bvh").string());
+  ASSERT_EQ(r.status, 0) << r.output;
+  EXPECT_NE(r.output.find("words recognised"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(dir_ / "out" / "heard.words.tsv"));
+  // A transcript and a text at once is a usage error.
+  EXPECT_NE(run_llanim(base + " --text hi --transcript " + (dir_ / "out" / "text.words.tsv").string() + " --out " +
+                       (dir_ / "x.bvh").string()).status, 0);
 }
 
 TEST_F(AnimateCommand, BadInputsAreClearErrorsAndWriteNothing) {

@@ -246,6 +246,41 @@ std::vector<Case> cases(const fs::path& corpus, const fs::path& cache, const fs:
          fs_util::write_file_atomic(d / "t.tsv", "0.1\t0.5\thello\n");
          return "animate --run " + run.string() + " --wav " + (d / "slow.wav").string() + " --transcript " + (d / "t.tsv").string() +
                 " --out " + (d / "out" / "a.bvh").string(); }, "slow.wav: sample rate 1 Hz is below 8000 Hz"},
+      // Word timings: align, transcribe, animate without a transcript (data/speech/).
+      {"align WAV garbage", write_then("x.wav", "RIFF not really a wave file",
+                                       "align --wav {d}/x.wav --text hello --out {d}/out/w.tsv"), "x.wav: cannot read audio"},
+      {"align text file missing", [=](const fs::path& d) {
+         audio::write_audio(d / "s.wav", std::vector<float>(16000, 0.0f), 1, 16000);
+         return "align --wav " + (d / "s.wav").string() + " --text-file " + (d / "missing.txt").string() +
+                " --out " + (d / "out" / "w.tsv").string(); }, "missing.txt: file not found"},
+      {"align text of punctuation only", [=](const fs::path& d) {
+         audio::write_audio(d / "s.wav", std::vector<float>(16000, 0.0f), 1, 16000);
+         fs_util::write_file_atomic(d / "t.txt", "... -- !?\n");
+         return "align --wav " + (d / "s.wav").string() + " --text-file " + (d / "t.txt").string() +
+                " --out " + (d / "out" / "w.tsv").string(); }, "t.txt: no words to align"},
+      {"align silent WAV", [=](const fs::path& d) {
+         audio::write_audio(d / "quiet.wav", std::vector<float>(48000, 0.0f), 1, 16000);
+         return "align --wav " + (d / "quiet.wav").string() + " --text \"hello there\" --out " + (d / "out" / "w.tsv").string(); },
+       "quiet.wav: no speech found"},
+      {"transcribe noise WAV", [=](const fs::path& d) {
+         std::vector<float> x(48000);
+         uint32_t r = 1;
+         for (auto& v : x) v = static_cast<float>((r = r * 1664525u + 1013904223u) >> 8) / 16777216.0f * 0.4f - 0.2f;
+         audio::write_audio(d / "hiss.wav", x, 1, 16000);
+         return "transcribe --wav " + (d / "hiss.wav").string() + " --out " + (d / "out" / "w.tsv").string(); },
+       "hiss.wav: no speech found"},
+      {"align confidence out of range", [=](const fs::path& d) {
+         audio::write_audio(d / "s.wav", std::vector<float>(16000, 0.0f), 1, 16000);
+         return "align --wav " + (d / "s.wav").string() + " --text hi --set speech.min_confidence=2 --out " +
+                (d / "out" / "w.tsv").string(); }, "config key 'speech.min_confidence'"},
+      {"align acoustic model missing", [=](const fs::path& d) {
+         audio::write_audio(d / "s.wav", std::vector<float>(16000, 0.0f), 1, 16000);
+         return "align --wav " + (d / "s.wav").string() + " --text hi --set speech.acoustic_model=" + (d / "nomodel").string() +
+                " --out " + (d / "out" / "w.tsv").string(); }, "config key 'speech.acoustic_model'"},
+      {"animate silent WAV without transcript", [=](const fs::path& d) {
+         audio::write_audio(d / "quiet.wav", std::vector<float>(48000, 0.0f), 1, 16000);
+         return "animate --run " + run.string() + " --wav " + (d / "quiet.wav").string() + " --out " + (d / "out" / "a.bvh").string(); },
+       "quiet.wav: no speech found"},
       {"evaluate manifest trigger backwards", [=](const fs::path& d) {
          fs_util::write_file_atomic(d / "m.json", R"({"lexicon": {}, "clips": [{"prefix": "val_2023_v0_000", "roles": {"main-agent": {"triggers": [{"word": "a", "gesture": "nod", "start": 3, "end": 1}]}}}]})");
          return "evaluate --real " + (corpus / "val/main-agent/bvh").string() + " --generated " + (corpus / "val/main-agent/bvh").string() +

@@ -253,7 +253,12 @@ struct SpeechDecoder::Impl {
     for (int i = 0; i < n; ++i) {
       const int wid = fsg_model_word_add(fsg, words[static_cast<size_t>(i)].c_str());
       fsg_model_trans_add(fsg, i, i + 1, 0, wid);
-      if (skippable) fsg_model_null_trans_add(fsg, i, i + 1, logmath_log(lmath, kSkipProbability));
+      // Skipping one word, or all the rest at once: the usual mismatch is a transcript longer than
+      // the speech, and a path past many words one by one would fall out of the decoder's beam.
+      if (skippable) {
+        fsg_model_null_trans_add(fsg, i, i + 1, logmath_log(lmath, kSkipProbability));
+        if (i + 1 < n) fsg_model_null_trans_add(fsg, i, n, logmath_log(lmath, kSkipProbability));
+      }
     }
     fsg_model_add_silence(fsg, "<sil>", -1, static_cast<float32>(opt.silence_probability));
     const int r = ps_set_fsg(ps, name, fsg);
