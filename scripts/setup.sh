@@ -16,7 +16,10 @@ PACKAGES=(
   libgtest-dev            # unit tests (one GoogleTest binary; GMock is not used)
   libcli11-dev            # command-line parsing
   nlohmann-json3-dev      # JSON (indexes, metrics, manifests)
-  espeak-ng               # optional: speech-like audio for the synthetic corpus
+  espeak-ng               # speech-like audio for the synthetic corpus; spoken test sentences for the speech tests and `bench align`
+  libpocketsphinx-dev     # word timings from speech: forced alignment and recognition (data/speech/, docs/speech.md)
+  pocketsphinx-en-us      # its en-us acoustic model, CMU dictionary and n-gram language models
+  pocketsphinx-testdata   # optional: recorded utterances with transcripts for `llanim bench align`
   chromium                # headless browser for the tests of the report and study pages
   clang libclang-rt-14-dev  # fuzz targets (scripts/fuzz.sh): libFuzzer, AddressSanitizer, UBSan
   time bc                 # GNU time and bc: wall time and peak memory per stage in scripts/rehearsal.sh
