@@ -43,16 +43,24 @@ std::string fmt(const char* f, double v) {
   return buf;
 }
 
-// pocketsphinx and sphinxbase log through one global callback: into the debug log.
+// pocketsphinx and sphinxbase log through one global callback, a message often in several calls
+// (a table row by row): joined up to each newline, into the debug log.
 void log_to_debug(void*, err_lvl_t, const char* format, ...) {
+  static std::mutex mutex;
+  static std::string pending;
   char buf[1024];
   va_list ap;
   va_start(ap, format);
   std::vsnprintf(buf, sizeof buf, format, ap);
   va_end(ap);
-  std::string s(buf);
-  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
-  if (!s.empty()) spdlog::debug("pocketsphinx: {}", s);
+  const std::lock_guard<std::mutex> lock(mutex);
+  pending += buf;
+  for (size_t nl; (nl = pending.find('\n')) != std::string::npos;) {
+    std::string line = pending.substr(0, nl);
+    pending.erase(0, nl + 1);
+    while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+    if (!line.empty()) spdlog::debug("pocketsphinx: {}", line);
+  }
 }
 
 void route_logging() {
