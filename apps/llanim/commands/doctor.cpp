@@ -1,6 +1,7 @@
 // `llanim doctor`: checks the machine before a long run: LibTorch version, BLAS in use, thread
 // count, measured float32 and bf16 matrix-product rates with a loud warning for the reference
-// BLAS, and the precision runtime.precision: auto gives on this machine (core/model/precision.h).
+// BLAS, the precision runtime.precision: auto gives on this machine (core/model/precision.h), and
+// whether the speech models of `align` / `transcribe` (docs/speech.md) are installed.
 #include <cstdio>
 
 #include "apps/llanim/command.h"
@@ -8,6 +9,8 @@
 #include "core/model/precision.h"
 #include "core/model/thread_governor.h"
 #include "core/util/system_info.h"
+#include "data/speech/speech.h"
+#include "data/speech/synthetic_speech.h"
 
 namespace llanim::cli {
 namespace {
@@ -36,6 +39,14 @@ Registrar reg("doctor", "Report LibTorch, BLAS, threads, measured float32 and bf
                   mixed, mixed / gflops, torch_bf16);
     }
     std::printf("precision    %s\n", model::choose_precision("auto", false, bf16).reason.c_str());
+    // The defaults of the speech: section (a config may name other models).
+    const data::speech::SpeechOptions speech;
+    const bool models = std::filesystem::is_directory(speech.acoustic_model) &&
+                        std::filesystem::is_regular_file(speech.dictionary) &&
+                        std::filesystem::is_regular_file(speech.language_model);
+    std::printf("speech       pocketsphinx en-us models: %s; espeak-ng (speech tests, bench align): %s\n",
+                models ? "installed" : "missing (apt-get install pocketsphinx-en-us)",
+                data::speech::espeak_available() ? "installed" : "missing");
     if (gflops < sysinfo::kSlowBlasGflops) {
       std::printf(
           "\n"
