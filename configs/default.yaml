@@ -141,6 +141,7 @@ speech:                   # `llanim align`, `llanim transcribe`, `animate --text
   min_confidence: 0.001     # an aligned word scoring below this (0-1, docs/speech.md "Confidence") is not in the audio: an error
   min_mean_confidence: 0.1  # a transcript whose words' frame-weighted mean confidence is below this does not match the audio:
                             # an error naming its words below this value
+  min_judged_seconds: 0.2   # an aligned word shorter than this is not judged by min_confidence alone (short words score erratically)
   min_voiced_seconds: 0.3   # less voiced sound than this in a WAV is "no speech found"
   silence_probability: 0.1  # of an optional silence between two words of the alignment grammar (0-1]
 

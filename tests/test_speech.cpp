@@ -112,6 +112,23 @@ TEST_F(SpeechAlign, EspeakSentencesMeetTheBoundaryTargets) {
   EXPECT_LE(p95, 0.150) << "95th percentile " << p95 << " s";
 }
 
+// A right transcript of continuous speech (one espeak-ng sentence, words run together) is
+// accepted: with the decoder's default beams its one path was pruned and it was refused.
+TEST_F(SpeechAlign, AContinuousSentenceWithItsTextIsAccepted) {
+  const std::string text = "Yes, I think you should see it. No, it was really big, and then you came to me and we "
+                           "laughed about it for a long time.";
+  const fs::path wav = dir_ / "sentence.wav";
+  ASSERT_EQ(testing::run_command("espeak-ng -v en-us -s 140 -w " + wav.string() + " \"" + text + "\"").status, 0);
+  sp::SpeechDecoder decoder{sp::SpeechOptions{}};
+  const auto audio = audio::read_audio_16k(wav, audio::ResampleQuality::SincMedium);
+  const sp::SpeechReport r = decoder.align(audio.samples, text, wav.string(), "its text");
+  ASSERT_EQ(r.words.size(), 27u);
+  EXPECT_EQ(r.words.front().text, "Yes");
+  EXPECT_EQ(r.words.back().text, "time");
+  for (size_t i = 1; i < r.words.size(); ++i) EXPECT_GE(r.words[i].start, r.words[i - 1].end - 1e-9) << i;
+  EXPECT_GT(r.mean_confidence(), 0.1);
+}
+
 TEST_F(SpeechAlign, WordsOutsideTheDictionaryGetRulePronunciations) {
   sp::SpeechDecoder decoder{sp::SpeechOptions{}};
   const auto u = speak("please tell zorblat about the meeting", {0.1, 0.1, 0.1, 0.1, 0.1});

@@ -114,6 +114,8 @@ SpeechOptions SpeechOptions::from_config(const config::Config& cfg) {
   o.min_confidence = cfg.get_double("speech.min_confidence");
   o.min_mean_confidence = cfg.get_double("speech.min_mean_confidence");
   o.min_voiced_seconds = cfg.get_double("speech.min_voiced_seconds");
+  o.min_judged_seconds = cfg.get_double("speech.min_judged_seconds");
+  if (!(o.min_judged_seconds >= 0)) fail_config("speech.min_judged_seconds", "must be >= 0");
   o.silence_probability = cfg.get_double("speech.silence_probability");
   if (!(o.min_confidence >= 0 && o.min_confidence < 1)) fail_config("speech.min_confidence", "must be in [0, 1)");
   if (!(o.min_mean_confidence >= 0 && o.min_mean_confidence < 1))
@@ -289,7 +291,8 @@ SpeechDecoder::SpeechDecoder(const SpeechOptions& options) : impl_(std::make_uni
   // -allphone_ci: the phone loop of the confidence over context-independent phones (the triphone
   // loop has two million arcs and decodes at a fraction of real time).
   cmd_ln_t* cfg = cmd_ln_init(nullptr, ps_args(), TRUE, "-hmm", hmm.c_str(), "-dict", dict.c_str(), "-bestpath", "no",
-                              "-remove_silence", "no", "-dither", "yes", "-seed", "1", "-allphone_ci", "yes", nullptr);
+                              "-remove_silence", "no", "-dither", "yes", "-seed", "1", "-allphone_ci", "yes", "-beam", "1e-80",
+                              "-wbeam", "1e-60", "-pbeam", "1e-80", nullptr);
   if (!cfg) throw Error("pocketsphinx: cannot set up the decoder's configuration");
   impl_->ps = ps_init(cfg);
   cmd_ln_free_r(cfg);  // the decoder holds its own reference
@@ -348,7 +351,11 @@ SpeechReport SpeechDecoder::align(const std::vector<float>& samples, const std::
       out[t].text = tokens[t].text;
       token_confidence[t] = std::exp(log_conf[t] / static_cast<double>(std::max<int64_t>(frames[t], 1)));
       out[t].confidence = token_confidence[t];
-      if (out[t].confidence < impl_->opt.min_confidence) placed[t] = false;
+      // A short word's score is erratic even when it is right (docs/speech.md "Confidence"): it is
+      // judged only through the transcript's mean.
+      if (out[t].confidence < impl_->opt.min_confidence &&
+          static_cast<double>(frames[t]) * kFrameSeconds >= impl_->opt.min_judged_seconds)
+        placed[t] = false;
     }
     // The whole transcript: the frame-weighted mean confidence. Short words score erratically, so
     // one word's low score says little; a transcript of other words scores low almost throughout.

@@ -37,6 +37,7 @@ struct SpeechOptions {
   fs::path phone_language_model = "/usr/share/pocketsphinx/model/en-us/en-us-phone.lm.bin";  // the confidence's phone loop
   double min_confidence = 0.001;      // an aligned word below it was not found in the audio
   double min_mean_confidence = 0.1;   // a transcript whose frame-weighted mean is below it does not match
+  double min_judged_seconds = 0.2;    // words shorter than this are not judged alone (only in the mean)
   double min_voiced_seconds = 0.3;    // less voiced sound than this is "no speech"
   double silence_probability = 0.1;   // of a silence between two words of the alignment grammar
   audio::ResampleQuality resample_quality = audio::ResampleQuality::SincMedium;  // audio.resample_quality
