@@ -162,12 +162,12 @@ try {
   // picture at 1.0 s is not the one at 4.0 s.
   for (const v of s.views) check(v.webgl && v.segments > 40, `${v.label}: drawn in WebGL as ${v.segments} segments`);
   // The json's name rules, the first that matches winning ('forearm' before 'arm', 'upleg' before
-  // 'leg'; the face hidden).
+  // 'leg'; the face and GENEA's body_world, the floor point under the hips, hidden).
   const classes = await page.evaluate(() => ['b_r_forearm', 'b_l_arm_twist', 'b_l_upleg', 'b_l_leg', 'b_jaw', 'b_l_eye',
                                              'b_head', 'b_r_index2', 'b_l_wrist', 'b_spine3', 'Hips', 'LeftFoot', 'body_world']
                                                .map((n) => window.LlanimWeb.jointPart(n)));
   check(JSON.stringify(classes) === JSON.stringify(['arm_lower', 'arm_upper', 'leg_upper', 'leg_lower', 'hidden', 'hidden', 'head',
-                                                    'finger', 'hand', 'torso', 'torso', 'foot', 'other']),
+                                                    'finger', 'hand', 'torso', 'torso', 'foot', 'hidden']),
         `joint classes from the json's rules: ${classes.join(', ')}`);
   const gtCanvas = page.locator('.view canvas').first();
   const atTime = async (t, file) => {
