@@ -271,7 +271,19 @@ struct SpeechDecoder::Impl {
       }
     }
     fsg_model_add_silence(fsg, "<sil>", -1, static_cast<float32>(opt.silence_probability));
+    // Wide beams for this search only (a search reads them when it is built; docs/speech.md): the
+    // linear grammar's one path must not be pruned, while recognition and the phone loop keep
+    // pocketsphinx's defaults (wide beams there cost several times real time).
+    cmd_ln_t* config = ps_get_config(ps);
+    const char* beams[] = {"-beam", "-wbeam", "-pbeam"};
+    const double wide[] = {1e-80, 1e-60, 1e-80};
+    double saved[3];
+    for (int k = 0; k < 3; ++k) {
+      saved[k] = cmd_ln_float_r(config, beams[k]);
+      cmd_ln_set_float_r(config, beams[k], wide[k]);
+    }
     const int r = ps_set_fsg(ps, name, fsg);
+    for (int k = 0; k < 3; ++k) cmd_ln_set_float_r(config, beams[k], saved[k]);
     fsg_model_free(fsg);  // the search keeps its own reference
     if (r < 0) throw Error("pocketsphinx: cannot build the alignment grammar");
   }
@@ -291,8 +303,7 @@ SpeechDecoder::SpeechDecoder(const SpeechOptions& options) : impl_(std::make_uni
   // -allphone_ci: the phone loop of the confidence over context-independent phones (the triphone
   // loop has two million arcs and decodes at a fraction of real time).
   cmd_ln_t* cfg = cmd_ln_init(nullptr, ps_args(), TRUE, "-hmm", hmm.c_str(), "-dict", dict.c_str(), "-bestpath", "no",
-                              "-remove_silence", "no", "-dither", "yes", "-seed", "1", "-allphone_ci", "yes", "-beam", "1e-80",
-                              "-wbeam", "1e-60", "-pbeam", "1e-80", nullptr);
+                              "-remove_silence", "no", "-dither", "yes", "-seed", "1", "-allphone_ci", "yes", nullptr);
   if (!cfg) throw Error("pocketsphinx: cannot set up the decoder's configuration");
   impl_->ps = ps_init(cfg);
   cmd_ln_free_r(cfg);  // the decoder holds its own reference
