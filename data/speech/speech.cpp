@@ -289,6 +289,21 @@ struct SpeechDecoder::Impl {
   }
 };
 
+namespace {
+
+// The recording's length and voiced sound into `report`; "no speech found" (naming `name`) below
+// speech.min_voiced_seconds, before either decoder runs.
+void measure_speech(const std::vector<float>& samples, const std::string& name, const SpeechOptions& opt,
+                    SpeechReport& report) {
+  report.audio_seconds = static_cast<double>(samples.size()) / audio::kEncoderRate;
+  report.voiced_seconds = voiced_seconds(samples);
+  if (report.voiced_seconds < opt.min_voiced_seconds)
+    fail(name, "no speech found (" + fmt("%.2f", report.voiced_seconds) + " s of voiced sound, less than speech.min_voiced_seconds " +
+                   fmt("%g", opt.min_voiced_seconds) + ")");
+}
+
+}  // namespace
+
 SpeechDecoder::SpeechDecoder(const SpeechOptions& options) : impl_(std::make_unique<Impl>()) {
   route_logging();
   impl_->opt = options;
@@ -320,11 +335,7 @@ SpeechReport SpeechDecoder::align(const std::vector<float>& samples, const std::
   const std::vector<TranscriptToken> tokens = normalise_transcript(text);
   if (tokens.empty()) fail(text_name, "no words to align");
   SpeechReport report;
-  report.audio_seconds = static_cast<double>(samples.size()) / audio::kEncoderRate;
-  report.voiced_seconds = voiced_seconds(samples);
-  if (report.voiced_seconds < impl_->opt.min_voiced_seconds)
-    fail(name, "no speech found (" + fmt("%.2f", report.voiced_seconds) + " s of voiced sound, less than speech.min_voiced_seconds " +
-                   fmt("%g", impl_->opt.min_voiced_seconds) + ")");
+  measure_speech(samples, name, impl_->opt, report);
 
   std::vector<std::string> spoken;
   std::vector<size_t> token_of;  // spoken word -> its token
@@ -421,11 +432,7 @@ SpeechReport SpeechDecoder::align(const std::vector<float>& samples, const std::
 SpeechReport SpeechDecoder::recognise(const std::vector<float>& samples, const std::string& name) {
   const auto t0 = clock_type::now();
   SpeechReport report;
-  report.audio_seconds = static_cast<double>(samples.size()) / audio::kEncoderRate;
-  report.voiced_seconds = voiced_seconds(samples);
-  if (report.voiced_seconds < impl_->opt.min_voiced_seconds)
-    fail(name, "no speech found (" + fmt("%.2f", report.voiced_seconds) + " s of voiced sound, less than speech.min_voiced_seconds " +
-                   fmt("%g", impl_->opt.min_voiced_seconds) + ")");
+  measure_speech(samples, name, impl_->opt, report);
   if (!impl_->lm_loaded) {
     if (!fs::is_regular_file(impl_->opt.language_model))
       fail_config("speech.language_model", "no such file: " + impl_->opt.language_model.string() +

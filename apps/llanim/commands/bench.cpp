@@ -49,6 +49,18 @@ std::filesystem::path find_asset(const std::string& relative) {
   return {};
 }
 
+ScratchDir::ScratchDir(const std::string& name)
+    : path_(std::filesystem::temp_directory_path() / ("llanim-bench-" + name + "-" + std::to_string(::getpid()))) {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+  std::filesystem::create_directories(path_);
+}
+
+ScratchDir::~ScratchDir() {
+  std::error_code ec;
+  std::filesystem::remove_all(path_, ec);
+}
+
 BusyProcesses::BusyProcesses(int count) {
   for (int i = 0; i < count; ++i) {
     const pid_t pid = ::fork();

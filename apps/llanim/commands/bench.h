@@ -28,6 +28,20 @@ std::vector<BenchInfo>& bench_registry();
 // executable; empty when absent (benchmarks then fall back to built-in inputs).
 std::filesystem::path find_asset(const std::string& relative);
 
+// A benchmark's scratch directory, <tmp>/llanim-bench-<name>-<pid>, created empty and removed
+// with everything in it when the object goes, also when the benchmark throws.
+class ScratchDir {
+ public:
+  explicit ScratchDir(const std::string& name);
+  ~ScratchDir();
+  ScratchDir(const ScratchDir&) = delete;
+  ScratchDir& operator=(const ScratchDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
 // K busy processes (each spins on one core) for the lifetime of the object: the other jobs of a
 // shared machine, for `--contend K` (docs/performance.md "Shared machines"). They die with this
 // process, even when it is killed.

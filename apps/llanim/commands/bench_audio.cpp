@@ -79,34 +79,26 @@ BenchRegistrar reg("audio", "Built-in audio encoder speed (x real time, one thre
                 *seconds / te >= kTargetSpeed ? "met" : "NOT met");
 
     // Reading + resampling a 44.1 kHz stereo WAV, for information (not part of the target).
-    const fs::path dir = fs::temp_directory_path() / ("llanim-bench-audio-" + std::to_string(::getpid()));
-    fs::create_directories(dir);
-    try {
-      const int rate = 44100;
-      const std::vector<float> src = audio::resample(x, audio::kEncoderRate, rate, audio::ResampleQuality::SincFastest);
-      std::vector<float> stereo(src.size() * 2);
-      for (size_t i = 0; i < src.size(); ++i) stereo[2 * i] = stereo[2 * i + 1] = src[i];
-      const fs::path wav = dir / "clip.wav";
-      audio::write_audio(wav, stereo, 2, rate);
-      for (const auto q : {audio::ResampleQuality::SincFastest, audio::ResampleQuality::SincMedium,
-                           audio::ResampleQuality::SincBest}) {
-        std::vector<double> t;
-        for (int r = 0; r < std::min(*repeats, 3); ++r) {
-          const auto a = Clock::now();
-          const audio::Audio in = audio::read_audio_16k(wav, q);
-          t.push_back(std::chrono::duration<double>(Clock::now() - a).count());
-        }
-        const double tr = median(t);
-        std::printf("read+resample  %8.2f ms  %8.0fx real time  (44.1 kHz stereo WAV -> 16 kHz, %s)\n", 1e3 * tr,
-                    *seconds / tr, audio::resample_quality_name(q));
+    const ScratchDir scratch("audio");
+    const fs::path& dir = scratch.path();
+    const int rate = 44100;
+    const std::vector<float> src = audio::resample(x, audio::kEncoderRate, rate, audio::ResampleQuality::SincFastest);
+    std::vector<float> stereo(src.size() * 2);
+    for (size_t i = 0; i < src.size(); ++i) stereo[2 * i] = stereo[2 * i + 1] = src[i];
+    const fs::path wav = dir / "clip.wav";
+    audio::write_audio(wav, stereo, 2, rate);
+    for (const auto q : {audio::ResampleQuality::SincFastest, audio::ResampleQuality::SincMedium,
+                         audio::ResampleQuality::SincBest}) {
+      std::vector<double> t;
+      for (int r = 0; r < std::min(*repeats, 3); ++r) {
+        const auto a = Clock::now();
+        const audio::Audio in = audio::read_audio_16k(wav, q);
+        t.push_back(std::chrono::duration<double>(Clock::now() - a).count());
       }
-    } catch (...) {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-      throw;
+      const double tr = median(t);
+      std::printf("read+resample  %8.2f ms  %8.0fx real time  (44.1 kHz stereo WAV -> 16 kHz, %s)\n", 1e3 * tr,
+                  *seconds / tr, audio::resample_quality_name(q));
     }
-    std::error_code ec;
-    fs::remove_all(dir, ec);
   });
 });
 

@@ -45,8 +45,8 @@ BenchRegistrar reg("prepare", "BVH parse + forward kinematics + pose vectors of 
         header_path.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header_path);
     const std::string source = header_path.empty() ? "built-in GENEA 2023 skeleton (assets not found)" : header_path.string();
 
-    const fs::path dir = fs::temp_directory_path() / ("llanim-bench-prepare-" + std::to_string(::getpid()));
-    fs::create_directories(dir);
+    const ScratchDir scratch("prepare");
+    const fs::path& dir = scratch.path();
     const fs::path clip = dir / "clip.bvh";
     motion::write_bvh(clip, random_motion(skeleton, *frames, 1));
     const auto bytes = fs::file_size(clip);
@@ -55,30 +55,22 @@ BenchRegistrar reg("prepare", "BVH parse + forward kinematics + pose vectors of 
     const auto secs = [](clock::time_point a, clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
     std::vector<double> t_parse, t_fk, t_pose, t_total;
     int64_t joints = 0, dim = 0;
-    try {
-      for (int r = 0; r < *repeats + 1; ++r) {  // the first run warms caches and is not counted
-        const auto a = clock::now();
-        const motion::BvhMotion m = motion::read_bvh(clip);
-        const auto b = clock::now();
-        const torch::Tensor pos = motion::world_positions(m);
-        const auto c = clock::now();
-        const torch::Tensor pose = motion::bvh_to_pose(m);
-        const auto d = clock::now();
-        joints = pos.size(1);
-        dim = pose.size(1);
-        if (r == 0) continue;
-        t_parse.push_back(secs(a, b));
-        t_fk.push_back(secs(b, c));
-        t_pose.push_back(secs(c, d));
-        t_total.push_back(secs(a, d));
-      }
-    } catch (...) {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-      throw;
+    for (int r = 0; r < *repeats + 1; ++r) {  // the first run warms caches and is not counted
+      const auto a = clock::now();
+      const motion::BvhMotion m = motion::read_bvh(clip);
+      const auto b = clock::now();
+      const torch::Tensor pos = motion::world_positions(m);
+      const auto c = clock::now();
+      const torch::Tensor pose = motion::bvh_to_pose(m);
+      const auto d = clock::now();
+      joints = pos.size(1);
+      dim = pose.size(1);
+      if (r == 0) continue;
+      t_parse.push_back(secs(a, b));
+      t_fk.push_back(secs(b, c));
+      t_pose.push_back(secs(c, d));
+      t_total.push_back(secs(a, d));
     }
-    std::error_code ec;
-    fs::remove_all(dir, ec);
 
     const double n = static_cast<double>(*frames);
     const double total = median(t_total);

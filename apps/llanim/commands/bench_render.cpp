@@ -80,45 +80,37 @@ BenchRegistrar reg("render", "`llanim render` speed: a 30 s clip at 640x480 with
     render::apply_render_config(cfg, req);
     const fs::path header = find_asset("genea2023/skeleton_header.bvh");
     const motion::Skeleton skeleton = header.empty() ? data::synth::genea2023_skeleton() : motion::read_bvh_skeleton(header);
-    const fs::path dir = fs::temp_directory_path() / ("llanim-bench-render-" + std::to_string(::getpid()));
-    fs::create_directories(dir);
-    try {
-      data::synth::RandomMotionOptions o;
-      o.position_offset_width = 10.0;
-      o.rotation_offset_width = 16.0;
-      o.bands = {{/*rotation_amplitude=*/12.0, /*position_amplitude=*/4.0, /*min_hz=*/0.1, /*max_hz=*/0.7},
-                 {/*rotation_amplitude=*/4.0, /*position_amplitude=*/1.0, /*min_hz=*/0.8, /*max_hz=*/2.5}};
-      const int64_t frames = static_cast<int64_t>(std::llround(a->seconds * 30.0));
-      motion::write_bvh(dir / "clip.bvh", data::synth::random_smooth_motion(skeleton, frames, 1, o));
-      audio::write_audio(dir / "clip.wav", soundtrack(static_cast<double>(frames) / 30.0, 44100), 1, 44100);
-      req.figures = {{dir / "clip.bvh", "random motion"}};
-      req.wav = dir / "clip.wav";
-      req.captions = words(a->seconds);
-      req.out = a->keep.empty() ? dir / "clip.mp4" : fs::path(a->keep);
-      std::printf("clip       %.1f s, %lld frames at 30 fps on the %s skeleton (%d joints), %dx%d, WAV + captions\n",
-                  a->seconds, static_cast<long long>(frames), header.empty() ? "built-in GENEA 2023" : "real GENEA 2023",
-                  skeleton.num_joints(), req.width, req.height);
-      std::printf("encoder    libx264 preset %s crf %d, AAC %d kbit/s; %d render thread(s) on %d usable core(s)\n",
-                  req.preset.c_str(), req.crf, req.audio_kbps, req.threads > 0 ? req.threads : sysinfo::usable_cores(),
-                  sysinfo::usable_cores());
-      const render::RenderReport idle = render::render_video(req);
-      print_run("idle", idle);
-      if (a->contend > 0) {
-        BusyProcesses busy(a->contend);
-        const render::RenderReport r = render::render_video(req);
-        char what[32];
-        std::snprintf(what, sizeof what, "contend %d", a->contend);
-        print_run(what, r);
-        std::printf("contended  %.0f%% of the idle speed next to %d busy process(es)\n",
-                    100.0 * idle.seconds / r.seconds, a->contend);
-      }
-    } catch (...) {
-      std::error_code ec;
-      fs::remove_all(dir, ec);
-      throw;
+    const ScratchDir scratch("render");
+    const fs::path& dir = scratch.path();
+    data::synth::RandomMotionOptions o;
+    o.position_offset_width = 10.0;
+    o.rotation_offset_width = 16.0;
+    o.bands = {{/*rotation_amplitude=*/12.0, /*position_amplitude=*/4.0, /*min_hz=*/0.1, /*max_hz=*/0.7},
+               {/*rotation_amplitude=*/4.0, /*position_amplitude=*/1.0, /*min_hz=*/0.8, /*max_hz=*/2.5}};
+    const int64_t frames = static_cast<int64_t>(std::llround(a->seconds * 30.0));
+    motion::write_bvh(dir / "clip.bvh", data::synth::random_smooth_motion(skeleton, frames, 1, o));
+    audio::write_audio(dir / "clip.wav", soundtrack(static_cast<double>(frames) / 30.0, 44100), 1, 44100);
+    req.figures = {{dir / "clip.bvh", "random motion"}};
+    req.wav = dir / "clip.wav";
+    req.captions = words(a->seconds);
+    req.out = a->keep.empty() ? dir / "clip.mp4" : fs::path(a->keep);
+    std::printf("clip       %.1f s, %lld frames at 30 fps on the %s skeleton (%d joints), %dx%d, WAV + captions\n",
+                a->seconds, static_cast<long long>(frames), header.empty() ? "built-in GENEA 2023" : "real GENEA 2023",
+                skeleton.num_joints(), req.width, req.height);
+    std::printf("encoder    libx264 preset %s crf %d, AAC %d kbit/s; %d render thread(s) on %d usable core(s)\n",
+                req.preset.c_str(), req.crf, req.audio_kbps, req.threads > 0 ? req.threads : sysinfo::usable_cores(),
+                sysinfo::usable_cores());
+    const render::RenderReport idle = render::render_video(req);
+    print_run("idle", idle);
+    if (a->contend > 0) {
+      BusyProcesses busy(a->contend);
+      const render::RenderReport r = render::render_video(req);
+      char what[32];
+      std::snprintf(what, sizeof what, "contend %d", a->contend);
+      print_run(what, r);
+      std::printf("contended  %.0f%% of the idle speed next to %d busy process(es)\n",
+                  100.0 * idle.seconds / r.seconds, a->contend);
     }
-    std::error_code ec;
-    fs::remove_all(dir, ec);
   });
 });
 
