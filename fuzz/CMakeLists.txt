@@ -36,6 +36,7 @@ add_custom_command(
 # The readers and what they need, instrumented for coverage and the sanitizers.
 add_library(llanim_readers STATIC
   ${ROOT}/core/util/error.cpp ${ROOT}/core/util/fs.cpp ${ROOT}/core/util/json_file.cpp ${ROOT}/core/util/npy.cpp
+  ${ROOT}/core/util/dtype.cpp
   ${ROOT}/core/config/config.cpp ${DEFAULTS_CPP}
   ${ROOT}/core/motion/bvh.cpp ${ROOT}/core/motion/skeleton.cpp ${ROOT}/core/motion/rotations.cpp
   ${ROOT}/core/motion/forward_kinematics.cpp
