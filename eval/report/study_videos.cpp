@@ -2,7 +2,6 @@
 // study_videos.h).
 #include "eval/report/study_videos.h"
 
-#include <algorithm>
 #include <cstdio>
 #include <random>
 #include <sstream>
@@ -36,7 +35,8 @@ std::string csv_field(const std::string& s) {
 }
 
 struct Video {
-  std::string file, clip;
+  std::string file;
+  const Clip* clip = nullptr;
   std::vector<std::string> systems;   // left to right
 };
 
@@ -54,12 +54,12 @@ std::vector<Video> plan_videos(const std::vector<Clip>& clips, const std::vector
       for (size_t k = 0; k < pairs.size(); ++k) {
         auto [left, right] = pairs[k];
         if (rng() & 1) std::swap(left, right);
-        videos.push_back({numbered(clip.name, "pair", k), clip.name, {left, right}});
+        videos.push_back({numbered(clip.name, "pair", k), &clip, {left, right}});
       }
     } else {
       auto order = systems;
       seeded_shuffle(order, rng);
-      for (size_t k = 0; k < order.size(); ++k) videos.push_back({numbered(clip.name, "", k), clip.name, {order[k]}});
+      for (size_t k = 0; k < order.size(); ++k) videos.push_back({numbered(clip.name, "", k), &clip, {order[k]}});
     }
   }
   return videos;
@@ -80,7 +80,7 @@ StudyVideosResult write_study_videos(const fs::path& site, const std::vector<Cli
   key << (options.pairwise ? "video,clip,left,right\n" : "video,clip,system\n");
   for (size_t i = 0; i < videos.size(); ++i) {
     const auto& v = videos[i];
-    const auto& clip = *std::find_if(clips.begin(), clips.end(), [&](const Clip& c) { return c.name == v.clip; });
+    const Clip& clip = *v.clip;
     render::RenderRequest req = options.render;
     req.figures.clear();
     for (const auto& s : v.systems) req.figures.push_back({clip.motion.at(s), ""});
@@ -93,7 +93,7 @@ StudyVideosResult write_study_videos(const fs::path& site, const std::vector<Cli
     const auto r = render::render_video(req);
     result.videos++;
     result.seconds_video += r.seconds_video;
-    key << csv_field(v.file) << ',' << csv_field(v.clip);
+    key << csv_field(v.file) << ',' << csv_field(clip.name);
     for (const auto& s : v.systems) key << ',' << csv_field(s);
     key << '\n';
     if (info) info("video " + std::to_string(i + 1) + "/" + std::to_string(videos.size()) + ": " + v.file + " (" + r.summary() + ")");
