@@ -62,7 +62,7 @@ struct EmbedAudioOptions {
   int64_t torchscript_stack = 1;      // audio.torchscript.stack
   double fps = 30.0;                  // data.fps
   int threads = 1;                    // tracks encoded in parallel (builtin, pase-npy)
-  std::vector<std::string> splits = {"trn", "val", "tst"};  // those present are embedded
+  std::vector<std::string> splits = kSplits;  // those present are embedded
   bool progress = true;               // progress line on stderr
   static EmbedAudioOptions from_config(const config::Config& cfg);
 };

@@ -4,6 +4,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "data/audio_cache.h"
+#include "data/genea.h"
 #include "data/text_cache.h"
 
 namespace llanim::data {
@@ -29,7 +30,7 @@ fs::path feature_stats_stem(const fs::path& dir, FeatureKind kind) {
 std::optional<motion::Normalizer> write_audio_stats(const AudioFeatureCache& cache) {
   std::optional<motion::Normalizer::Accumulator> acc;
   for (const auto& e : cache.entries()) {
-    if (e.split != "trn") continue;
+    if (e.split != kTrainSplit) continue;
     if (!acc) acc.emplace(motion::Normalizer::Kind::Standard, cache.dim());
     acc->add(cache.features(e.split, e.prefix, e.role).to(torch::kFloat64));
   }
@@ -42,10 +43,10 @@ std::optional<motion::Normalizer> write_text_stats(const TextFeatureCache& cache
     // "<split>/<prefix>_<role>"
     const auto slash = track.find('/'), us = track.rfind('_');
     if (slash == std::string::npos || us == std::string::npos || us < slash) continue;
-    if (track.substr(0, slash) != "trn") continue;
+    if (track.substr(0, slash) != kTrainSplit) continue;
     const std::string prefix = track.substr(slash + 1, us - slash - 1), role = track.substr(us + 1);
     const Role r = role == role_name(Role::MainAgent) ? Role::MainAgent : Role::Interlocutor;
-    const WordEmbeddings w = cache.words("trn", prefix, r);
+    const WordEmbeddings w = cache.words(kTrainSplit, prefix, r);
     if (w.emb.size(0) == 0) continue;
     if (!acc) acc.emplace(motion::Normalizer::Kind::Standard, cache.dim());
     acc->add(w.emb.to(torch::kFloat64));

@@ -180,7 +180,7 @@ std::vector<Clip> read_split(const fs::path& root, const std::string& split) {
         fail_at(csv, r.line, "clip " + r.prefix + " is listed but its file is missing: " + t.wav.string());
       if (!tsv)
         fail_at(csv, r.line, "clip " + r.prefix + " is listed but its file is missing: " + t.tsv.string());
-      const bool bvh_optional = split == "tst" && role == Role::MainAgent;
+      const bool bvh_optional = split == kTestSplit && role == Role::MainAgent;
       if (!bvh && !bvh_optional)
         fail_at(csv, r.line, "clip " + r.prefix + " is listed but its file is missing: " + t.bvh.string());
       if (!bvh) t.bvh.clear();
@@ -189,7 +189,7 @@ std::vector<Clip> read_split(const fs::path& root, const std::string& split) {
   }
 
   // tst main-agent motion: all clips or none, so a partial copy does not go unnoticed.
-  if (split == "tst" && !clips.empty()) {
+  if (split == kTestSplit && !clips.empty()) {
     const auto with = std::count_if(clips.begin(), clips.end(), [](const Clip& c) { return c.main.has_bvh(); });
     if (with != 0 && with != static_cast<long>(clips.size())) {
       const auto missing = std::find_if(clips.begin(), clips.end(), [](const Clip& c) { return !c.main.has_bvh(); });

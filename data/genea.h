@@ -25,6 +25,14 @@ namespace llanim::data {
 namespace fs = std::filesystem;
 
 enum class Role { MainAgent, Interlocutor };
+
+// The GENEA 2023 splits (docs/formats.md "Data layout"): the training split, the one the
+// normaliser, the feature statistics and the speaker counts are fitted on and the only one that
+// must exist; validation; and test, whose main agent has no motion.
+inline const std::string kTrainSplit = "trn";
+inline const std::string kValSplit = "val";
+inline const std::string kTestSplit = "tst";
+inline const std::vector<std::string> kSplits = {kTrainSplit, kValSplit, kTestSplit};
 // "main-agent" / "interloctr": the folder name and file-name suffix of a role.
 const char* role_name(Role role);
 // The role of a role_name; Error "<source>: unknown role '<name>'" for any other text.

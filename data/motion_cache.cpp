@@ -237,7 +237,7 @@ namespace {
 std::vector<PrepTrack> list_tracks(const fs::path& root, const std::vector<std::string>& splits) {
   std::vector<PrepTrack> tracks;
   for (const auto& split : splits) {
-    if (split != "trn" && !fs::is_directory(root / split)) {
+    if (split != kTrainSplit && !fs::is_directory(root / split)) {
       spdlog::info("prepare: no {} split under {}", split, root.string());
       continue;
     }
@@ -280,7 +280,7 @@ CorpusSkeleton corpus_skeleton(const std::vector<PrepTrack>& tracks, const fs::p
       c.source = t.src.bvh;
       return c;
     }
-  fail(root / "trn", "no BVH files: nothing to cache");
+  fail(root / kTrainSplit, "no BVH files: nothing to cache");
 }
 
 // What the previous index says: its tracks (a BVH hash only while the skeleton is unchanged) and
@@ -350,11 +350,11 @@ NormaliserPlan plan_normaliser(const std::vector<PrepTrack>& tracks, motion::Nor
   std::string fit_key_src = motion::Normalizer::kind_name(kind) +
                             (kind == motion::Normalizer::Kind::MinMax ? "|constant -1" : "") + "|" + skeleton_hash;
   for (const auto& t : tracks)
-    if (t.split == "trn" && t.src.has_bvh()) {
+    if (t.split == kTrainSplit && t.src.has_bvh()) {
       fit_key_src += "|" + t.key() + "=" + t.bvh_hash;
       ++plan.train_tracks;
     }
-  if (plan.train_tracks == 0) fail(root / "trn", "no training BVH files to fit the normaliser on");
+  if (plan.train_tracks == 0) fail(root / kTrainSplit, "no training BVH files to fit the normaliser on");
   plan.fit_key = fs_util::hash_bytes(fit_key_src);
   plan.refit = old_normalizer.value("fit_key", "") != plan.fit_key || !fs::exists(with_suffix(norm_stem, ".json")) ||
                !fs::exists(with_suffix(norm_stem, ".center.npy")) || !fs::exists(with_suffix(norm_stem, ".scale.npy"));
@@ -368,7 +368,7 @@ void compute_stale(std::vector<PrepTrack>& tracks, const CorpusSkeleton& sk, dou
                    std::optional<motion::Normalizer::Accumulator>& acc, BackgroundWriter& writer, PrepareReport& report) {
   for (auto& t : tracks) {
     const fs::path stem = cache / stem_of(t);
-    const bool trn_motion = acc && t.split == "trn" && t.src.has_bvh();
+    const bool trn_motion = acc && t.split == kTrainSplit && t.src.has_bvh();
     if (!t.motion_stale && !t.words_stale) {
       ++report.skipped;
       if (trn_motion) acc->add(npy::load(with_suffix(stem, ".pose.npy")));
@@ -386,7 +386,7 @@ void compute_stale(std::vector<PrepTrack>& tracks, const CorpusSkeleton& sk, dou
       const torch::Tensor world = motion::world_positions(m);                          // (F, J, 3) float64
       motion::check_world_positions(world, t.src.bvh);  // before the statistics see them
       const torch::Tensor positions = world.to(torch::kFloat32);
-      if (acc && t.split == "trn") acc->add(pose);
+      if (acc && t.split == kTrainSplit) acc->add(pose);
       job.files.emplace_back(with_suffix(stem, ".pose.npy"), npy::serialize(pose));
       job.files.emplace_back(with_suffix(stem, ".positions.npy"), npy::serialize(positions));
       t.frames = m.num_frames;
@@ -539,7 +539,7 @@ motion::Normalizer MotionCache::normalizer_of_kind(motion::Normalizer::Kind kind
   if (normalizer_.kind() == kind) return normalizer_;
   std::optional<motion::Normalizer::Accumulator> acc;
   for (const Entry& e : entries_) {
-    if (e.split != "trn" || !e.has_motion()) continue;
+    if (e.split != kTrainSplit || !e.has_motion()) continue;
     const torch::Tensor p = pose(e);
     if (!acc) acc.emplace(kind, p.size(1));
     acc->add(p.to(torch::kFloat64));

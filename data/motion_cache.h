@@ -49,7 +49,7 @@ struct PrepareOptions {
   motion::Normalizer::Kind normalizer = motion::Normalizer::Kind::Standard;  // motion.normalizer
   double fps = 30.0;    // data.fps: every BVH's Frame Time must be 1/fps
   // Splits to cache. trn is required (the normaliser); val and tst are cached when present.
-  std::vector<std::string> splits = {"trn", "val", "tst"};
+  std::vector<std::string> splits = kSplits;
   // From a config: data.root, prepare.out, motion.normalizer, data.fps (root/out may be null).
   static PrepareOptions from_config(const config::Config& cfg);
 };

@@ -215,7 +215,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   // 1. Read and check every transcript, and the model and tokenizer, before writing anything.
   std::vector<TextTrack> tracks;
   for (const auto& split : options.splits) {
-    if (split != "trn" && !fs::is_directory(root / split)) continue;
+    if (split != kTrainSplit && !fs::is_directory(root / split)) continue;
     for (const Clip& c : read_split(root, split))
       for (const Role role : {Role::MainAgent, Role::Interlocutor}) {
         TextTrack t;

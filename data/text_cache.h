@@ -93,7 +93,7 @@ struct EmbedTextOptions {
   fs::path cache_dir;   // text.out / --out
   fs::path model;       // llm.model / --model
   fs::path tokenizer;   // llm.tokenizer / --tokenizer
-  std::vector<std::string> splits = {"trn", "val", "tst"};  // splits that exist are embedded
+  std::vector<std::string> splits = kSplits;  // splits that exist are embedded
   double fps = 30.0;    // data.fps (only for the size report)
   llm::TextEmbedOptions embed;
   llm::LlamaOptions llama;

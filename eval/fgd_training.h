@@ -21,6 +21,7 @@
 
 #include <torch/torch.h>
 
+#include "data/genea.h"
 #include "eval/fgd_autoencoder.h"
 
 namespace llanim::config {
@@ -54,7 +55,7 @@ torch::Tensor fgd_reconstruction_loss(const torch::Tensor& recon, const torch::T
 
 struct FgdTrainOptions {
   std::filesystem::path cache;                    // `llanim prepare` output
-  std::vector<std::string> splits = {"trn"};
+  std::vector<std::string> splits = {data::kTrainSplit};
   std::vector<std::string> roles = {"main-agent"};
   std::string joint_set = "all";                  // fgd | all | list (eval/fd_stats.h)
   std::vector<std::string> joints;

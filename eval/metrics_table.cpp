@@ -2,7 +2,6 @@
 #include "eval/metrics_table.h"
 
 #include <cstdio>
-#include <map>
 #include <sstream>
 
 #include "core/util/error.h"
@@ -166,72 +165,6 @@ std::vector<std::string> table_csv_cells(const EvaluationReport& report, const s
     cells.push_back(m && m->value ? num(m->ci_high) : "");
   }
   return cells;
-}
-
-TableCsv read_table_csv(const std::filesystem::path& file) {
-  std::istringstream in(fs_util::read_file(file));
-  std::string line;
-  std::vector<std::vector<std::string>> raw;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (line.empty()) continue;
-    std::vector<std::string> cells;
-    std::string cur;
-    for (const char c : line) {
-      if (c == ',') {
-        cells.push_back(cur);
-        cur.clear();
-      } else {
-        cur += c;
-      }
-    }
-    cells.push_back(cur);
-    raw.push_back(std::move(cells));
-  }
-  TableCsv t;
-  if (raw.empty()) return t;
-  const auto& header = raw.front();
-  for (size_t r = 1; r < raw.size(); ++r)
-    if (raw[r].size() != header.size())
-      fail_at(file, long(r + 1), std::to_string(raw[r].size()) + " cells, the header has " + std::to_string(header.size()));
-  std::map<std::string, int> decimals;
-  for (const auto& c : table_columns()) decimals[c.name] = c.decimals;
-  const auto find = [&](const std::string& name) {
-    for (size_t k = 0; k < header.size(); ++k)
-      if (header[k] == name) return static_cast<long>(k);
-    return -1L;
-  };
-  const auto show = [&](const std::string& cell, const std::string& column) {
-    const auto it = decimals.find(column);
-    if (cell.empty() || it == decimals.end()) return cell;
-    try {
-      return fmt(std::stod(cell), it->second);
-    } catch (const std::exception&) {
-      return cell;
-    }
-  };
-  std::vector<size_t> keep;
-  for (size_t k = 0; k < header.size(); ++k) {
-    const auto& h = header[k];
-    const bool bound = (h.size() > 7 && h.compare(h.size() - 7, 7, "_ci_low") == 0) ||
-                       (h.size() > 8 && h.compare(h.size() - 8, 8, "_ci_high") == 0);
-    if (bound) continue;
-    keep.push_back(k);
-    t.columns.push_back(h);
-  }
-  for (size_t r = 1; r < raw.size(); ++r) {
-    std::vector<std::string> row;
-    for (const size_t k : keep) {
-      const std::string& name = header[k];
-      std::string cell = show(raw[r][k], name);
-      const long lo = find(name + "_ci_low"), hi = find(name + "_ci_high");
-      if (lo >= 0 && hi >= 0 && !raw[r][size_t(lo)].empty() && !raw[r][size_t(hi)].empty())
-        cell += " [" + show(raw[r][size_t(lo)], name) + ", " + show(raw[r][size_t(hi)], name) + "]";
-      row.push_back(cell);
-    }
-    t.rows.push_back(std::move(row));
-  }
-  return t;
 }
 
 }  // namespace llanim::eval

@@ -1,8 +1,8 @@
 // The comparison table of several systems (the paper's Table 1 form), with the columns a paper
 // needs chosen by name (`sweep.columns`): one row per system with its 95% interval where
 // computed, and a row for the real motion where a column has a value of its own (BA, recall,
-// jerk, acceleration, L1div, diversity, BC). Markdown, LaTeX and CSV; read back from CSV for
-// `llanim report`.
+// jerk, acceleration, L1div, diversity, BC). Markdown, LaTeX and the cells of a CSV row; the sweep's
+// table files that hold them are eval/sweep_table.h.
 #pragma once
 
 #include <filesystem>
@@ -43,14 +43,5 @@ std::vector<std::string> table_csv_cells(const EvaluationReport& report, const s
                                          bool real_row = false);
 // Whether any column has a real-motion value in these reports (the table then gets that row).
 bool has_real_row(const std::vector<const EvaluationReport*>& reports, const std::vector<TableColumn>& columns);
-
-// table.csv read back for display (`llanim report`): each column's `_ci_low` / `_ci_high` folded
-// into its cell as "value [low, high]", numbers at the column's decimals. Error naming the file
-// on a row with another number of cells than the header.
-struct TableCsv {
-  std::vector<std::string> columns;
-  std::vector<std::vector<std::string>> rows;
-};
-TableCsv read_table_csv(const std::filesystem::path& file);
 
 }  // namespace llanim::eval

@@ -26,6 +26,7 @@
 #include "core/util/npy.h"
 #include "core/util/system_info.h"
 #include "data/audio_cache.h"
+#include "data/genea.h"
 #include "data/motion_cache.h"
 #include "data/text_cache.h"
 #include "data/speech/speech.h"
@@ -85,7 +86,7 @@ SpeakerTable training_speakers(const DataSources& sources, int64_t n_speakers) {
   try {
     const auto cache = data::MotionCache::open(sources.motion_cache);
     for (const auto& e : cache.entries())
-      if (e.split == "trn" && e.has_motion() && e.speaker_id >= 0) t.frames[e.speaker_id] += e.frames;
+      if (e.split == data::kTrainSplit && e.has_motion() && e.speaker_id >= 0) t.frames[e.speaker_id] += e.frames;
     t.source = "motion cache " + sources.motion_cache.string();
   } catch (const Error& e) {
     spdlog::warn("animate: cannot read the run's motion cache ({}); any speaker id below {} is accepted", e.what(),

@@ -16,6 +16,8 @@
 
 #include <torch/torch.h>
 
+#include "data/genea.h"
+
 namespace llanim::config {
 class Config;
 }
@@ -38,7 +40,7 @@ struct GenerateRequest {
   fs::path run_dir;
   std::string checkpoint = "best";          // best | last | a checkpoint directory or model.pt
   std::optional<fs::path> cache;            // feature + motion cache (default: the run's train.cache)
-  std::string split = "tst";
+  std::string split = data::kTestSplit;
   fs::path out_dir;
   int64_t batch_clips = 16;                 // clips generated together
   std::vector<std::string> overrides;       // "key=value" on top of the run's config (runtime.precision, ...)

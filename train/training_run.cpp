@@ -26,6 +26,7 @@
 #include "core/util/memory_usage.h"
 #include "data/audio_cache.h"
 #include "data/feature_stats.h"
+#include "data/genea.h"
 #include "data/motion_cache.h"
 #include "data/text_cache.h"
 #include "train/checkpoint.h"
@@ -266,7 +267,7 @@ struct RunData {
 };
 
 RunData load_run_data(const DataSources& sources, const TrainOptions& opt) {
-  RunData d{load_training_data(sources, "trn", sources.swap_roles), std::nullopt};
+  RunData d{load_training_data(sources, data::kTrainSplit, sources.swap_roles), std::nullopt};
   if (opt.overfit_clips > 0) {
     if (static_cast<int64_t>(d.trn.clips.size()) > opt.overfit_clips) d.trn.clips.resize(static_cast<size_t>(opt.overfit_clips));
     d.val = d.trn;   // the same clips (tensors are shared, never written)
@@ -275,7 +276,7 @@ RunData load_run_data(const DataSources& sources, const TrainOptions& opt) {
     spdlog::info("fit check: training and validating on {} clip(s): {}", d.trn.clips.size(), names);
   } else if (opt.val_every > 0) {
     try {
-      d.val = load_training_data(sources, "val", false);
+      d.val = load_training_data(sources, data::kValSplit, false);
     } catch (const Error& e) {
       spdlog::warn("no validation data ({}); validation loss is skipped", e.what());
     }

@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "core/util/error.h"
+#include "data/genea.h"
 #include "data/synth/rng.h"
 
 namespace llanim::data::synth {
@@ -172,7 +173,8 @@ SpeakerStyle speaker_style(uint64_t seed, int id) {
 
 namespace {
 
-int split_id(const std::string& split) { return split == "trn" ? 0 : split == "val" ? 1 : 2; }
+// The index of a split in kSplits; anything else is the test split, as before.
+int split_id(const std::string& split) { return split == kTrainSplit ? 0 : split == kValSplit ? 1 : 2; }
 
 int lexicon_index(const std::string& w) {
   const auto& lex = lexicon();

@@ -8,6 +8,7 @@
 #include "core/config/config.h"
 #include "core/util/error.h"
 #include "core/util/fs.h"
+#include "data/genea.h"
 #include "data/tsv.h"
 #include "eval/report/web_assets.h"
 
@@ -54,7 +55,7 @@ DataSource resolve_data(const fs::path& runs_dir, const std::vector<Run>& runs, 
     if (d.root.empty() && !cfg.is_null("data.root")) d.root = cfg.get_string("data.root");
     if (d.split.empty() && file == runs_dir / "config.yaml") d.split = cfg.get_string("sweep.split");
   }
-  if (d.split.empty()) d.split = "val";
+  if (d.split.empty()) d.split = data::kValSplit;
   if (!d.root.empty() && !fs::is_directory(d.root / d.split))
     fail(d.root / d.split, "does not exist (the data root of the runs; give --data ROOT or --split S)");
   return d;

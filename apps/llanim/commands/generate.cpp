@@ -8,7 +8,7 @@ namespace llanim::cli {
 namespace {
 
 struct GenerateArgs {
-  std::string run, checkpoint = "best", data, split = "tst", out;
+  std::string run, checkpoint = "best", data, split = data::kTestSplit, out;
   int64_t batch = 16;
   std::vector<std::string> overrides;
   bool quiet = false;

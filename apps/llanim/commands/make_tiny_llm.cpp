@@ -33,7 +33,7 @@ struct MakeTinyArgs {
 std::string training_text(const fs::path& root) {
   std::string text;
   int64_t words = 0;
-  for (const auto& clip : data::read_split(root, "trn"))
+  for (const auto& clip : data::read_split(root, data::kTrainSplit))
     for (const auto role : {data::Role::MainAgent, data::Role::Interlocutor}) {
       int n = 0;
       for (const auto& w : data::read_transcript(clip.track(role).tsv)) {
@@ -46,7 +46,7 @@ std::string training_text(const fs::path& root) {
       }
       if (n) text += "\n";
     }
-  if (words == 0) fail(root / "trn", "no words in the training transcripts: nothing to train a tokenizer on");
+  if (words == 0) fail(root / data::kTrainSplit, "no words in the training transcripts: nothing to train a tokenizer on");
   return text;
 }
 

@@ -17,7 +17,7 @@
 #include "core/util/fs.h"
 #include "core/util/json_file.h"
 #include "core/motion/body_parts.h"
-#include "eval/metrics_table.h"
+#include "eval/sweep_table.h"
 #include "eval/report/site.h"
 #include "eval/report/web_assets.h"
 #include "train/metrics_log.h"
