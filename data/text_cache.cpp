@@ -195,24 +195,15 @@ struct TextTrack {
   std::string stem() const { return text_track_stem(split, prefix, role); }
 };
 
-}  // namespace
-
-EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::Config* cfg,
-                                 const std::function<void(const std::string&)>& progress_cb) {
-  using clock = std::chrono::steady_clock;
-  const auto t_start = clock::now();
+void check_embed_options(const EmbedTextOptions& options) {
   if (options.data_root.empty()) throw Error("embed-text: no corpus given (--data or data.root)");
   if (options.cache_dir.empty()) throw Error("embed-text: no cache directory given (--out or text.out)");
   if (options.model.empty()) throw Error("embed-text: no model given (--model or llm.model)");
   if (options.tokenizer.empty()) throw Error("embed-text: no tokenizer given (--tokenizer or llm.tokenizer)");
-  const auto progress = progress_cb ? progress_cb : [](const std::string& line) {
-    std::printf("%s\n", line.c_str());
-    std::fflush(stdout);
-  };
-  const fs::path root = fs::absolute(options.data_root).lexically_normal();
-  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+}
 
-  // 1. Read and check every transcript, and the model and tokenizer, before writing anything.
+// Every transcript of the splits that exist (the training split must), both roles, in corpus order.
+std::vector<TextTrack> read_text_tracks(const fs::path& root, const EmbedTextOptions& options) {
   std::vector<TextTrack> tracks;
   for (const auto& split : options.splits) {
     if (split != kTrainSplit && !fs::is_directory(root / split)) continue;
@@ -228,16 +219,12 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
         tracks.push_back(std::move(t));
       }
   }
-  const auto model = llm::LlamaModel::open(options.model, options.llama);
-  spdlog::info("embed-text: {}", model->residency());
-  const llm::TextEmbedder embedder(model, llm::Tokenizer::load(options.tokenizer), options.embed);
-  const std::string key = embedder.key();
-  const int64_t D = embedder.dim();
+  return tracks;
+}
 
-  // 2. What is already done: same key, same transcript hash, both files present. The previous
-  //    index counts only when it has this format and version (data/cache_index.h).
-  const fs::path ipath = cache / kIndexFile;
-  const auto old_index = read_previous_index(ipath, kIndexFormat, kIndexVersion, "the text cache");
+// The previous index's track entries by stem, when they were made with this key (none otherwise).
+std::map<std::string, json> reusable_entries(const std::optional<json>& old_index, const std::string& key,
+                                             const fs::path& ipath) {
   std::map<std::string, json> entries;   // stem -> track entry
   if (old_index && old_index->value("key", "") == key && old_index->contains("tracks") && (*old_index)["tracks"].is_array()) {
     for (const auto& e : (*old_index)["tracks"]) {
@@ -250,11 +237,17 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   } else if (old_index) {
     spdlog::info("embed-text: model, tokenizer or settings changed: recomputing every track");
   }
+  return entries;
+}
+
+// text_index.json without its tracks: what the features are made with (TextFeatureCache::Provenance).
+json index_header(const EmbedTextOptions& options, const llm::LlamaModel& model, const llm::TextEmbedder& embedder,
+                  const std::string& key, int64_t D) {
   json index = {{"format", kIndexFormat}, {"version", kIndexVersion}, {"complete", false}, {"key", key}, {"dim", D}};
   index["model"] = {{"path", fs::absolute(options.model).string()},
-                    {"format", llm::format_name(model->checkpoint().format())},
-                    {"fingerprint", model->checkpoint().fingerprint()},
-                    {"config", model->config().describe()}};
+                    {"format", llm::format_name(model.checkpoint().format())},
+                    {"fingerprint", model.checkpoint().fingerprint()},
+                    {"config", model.config().describe()}};
   index["tokenizer"] = {{"path", fs::absolute(options.tokenizer).string()}, {"hash", embedder.tokenizer().hash()}};
   index["settings"] = {{"layer", options.embed.layer},
                        {"window", embedder.window()},
@@ -263,13 +256,18 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
                        {"dtype", "float16"},
                        // the Llama's products (runtime.precision); not part of the key, so a cache
                        // serves machines of either precision (their features agree, docs/performance.md)
-                       {"precision", model->bf16() ? "bf16-mixed" : "32"}};
-  // Entries of tracks that are no longer in the corpus are dropped (their files at the end).
+                       {"precision", model.bf16() ? "bf16-mixed" : "32"}};
+  return index;
+}
+
+// The tracks to (re)compute, in corpus order; `entries` keeps only the tracks that are done and
+// still in the corpus (the dropped ones' files are removed at the end).
+std::vector<TextTrack*> tracks_to_embed(std::vector<TextTrack>& tracks, std::map<std::string, json>& entries,
+                                        const fs::path& cache, EmbedTextReport& report) {
   std::set<std::string> live;
   for (const auto& t : tracks) live.insert(t.stem());
   for (auto it = entries.begin(); it != entries.end();) it = live.count(it->first) ? std::next(it) : entries.erase(it);
   std::vector<TextTrack*> todo;
-  EmbedTextReport report;
   for (auto& t : tracks) {
     const std::string stem = t.stem();
     const auto it = entries.find(stem);
@@ -282,71 +280,174 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
       todo.push_back(&t);
     }
   }
+  return todo;
+}
+
+// Tokenizes the words of every track to embed; returns their tokens, each track's end token included.
+int64_t align_todo_words(const std::vector<TextTrack*>& todo, const llm::Tokenizer& tokenizer) {
   std::vector<std::string> words_text;
   int64_t todo_tokens = 0;
   for (auto* t : todo) {
     words_text.clear();
     for (const auto& w : t->words) words_text.push_back(w.text);
-    t->alignment = llm::align_words(embedder.tokenizer(), words_text);
+    t->alignment = llm::align_words(tokenizer, words_text);
     todo_tokens += static_cast<int64_t>(t->alignment.ids.size()) + 1;
   }
-  fs::create_directories(cache);
-  if (cfg) cfg->save(cache / "text_config.yaml");
-  auto write_index = [&] {
+  return todo_tokens;
+}
+
+// <stem>.text.json: [{"start", "end", "text", "tokens": [ids]}] per word.
+json word_table(const TextTrack& t) {
+  json table = json::array();
+  for (size_t w = 0; w < t.words.size(); ++w) {
+    std::vector<int64_t> ids;
+    for (int64_t j : t.alignment.word_tokens[w]) ids.push_back(t.alignment.ids[static_cast<size_t>(j)]);
+    table.push_back({{"start", t.words[w].start}, {"end", t.words[w].end}, {"text", t.words[w].text}, {"tokens", ids}});
+  }
+  return table;
+}
+
+json track_entry(const TextTrack& t) {
+  return {{"split", t.split},
+          {"prefix", t.prefix},
+          {"role", role_name(t.role)},
+          {"transcript", t.tsv.string()},
+          {"transcript_hash", t.tsv_hash},
+          {"n_words", static_cast<int64_t>(t.words.size())},
+          {"n_tokens", static_cast<int64_t>(t.alignment.ids.size())}};
+}
+
+// The cache directory being written and its text_index.json: the header and one entry per track
+// whose files are in place, by stem. The index is rewritten after every batch, so an interrupted
+// run resumes from the last one.
+struct TextCacheWriter {
+  fs::path dir, index_path;
+  json index;
+  std::map<std::string, json> entries;
+
+  void write_index() {
     index["tracks"] = json::array();
     for (const auto& [stem, e] : entries) index["tracks"].push_back(e);
-    fs_util::write_file_atomic(ipath, index.dump(1) + "\n");
-  };
-  write_index();
+    fs_util::write_file_atomic(index_path, index.dump(1) + "\n");
+  }
+  // states: (n_words, D), stored as float16. Both files are written before the entry goes in.
+  void write_track(const TextTrack& t, const torch::Tensor& states) {
+    const std::string stem = t.stem();
+    const json table = word_table(t);
+    npy::save(with_suffix(dir, stem, ".text.npy"), states.to(torch::kFloat16));
+    fs_util::write_file_atomic(with_suffix(dir, stem, ".text.json"), table.dump() + "\n");
+    entries[stem] = track_entry(t);
+  }
+};
 
-  // 3. Batches of tracks up to batch_tokens: one forward pass (one read of each layer) per batch.
+// todo[begin, end): tracks up to batch_tokens in all (at least one), `tokens` with their end tokens.
+struct TrackBatch {
+  size_t begin, end;
+  int64_t tokens;
+};
+
+TrackBatch next_batch(const std::vector<TextTrack*>& todo, size_t i0, int64_t batch_tokens) {
+  TrackBatch b{i0, i0, 0};
+  while (b.end < todo.size() &&
+         (b.end == i0 || b.tokens + static_cast<int64_t>(todo[b.end]->alignment.ids.size()) + 1 <= batch_tokens))
+    b.tokens += static_cast<int64_t>(todo[b.end++]->alignment.ids.size()) + 1;
+  return b;
+}
+
+// What the progress lines count against: every track of the corpus, the tokens to embed.
+struct EmbedProgress {
+  int64_t total_tracks, todo_tokens;
+  std::function<void(const std::string&)> print;
+};
+
+std::string progress_line(const EmbedTextReport& report, const EmbedProgress& progress, double rate,
+                          int64_t done_tokens) {
+  char line[256];
+  std::snprintf(line, sizeof line, "embed-text: tracks %lld/%lld done (%lld skipped), %.0f tokens/s, ETA %s",
+                static_cast<long long>(report.processed + report.skipped), static_cast<long long>(progress.total_tracks),
+                static_cast<long long>(report.skipped), rate,
+                format_duration(rate > 0 ? static_cast<double>(progress.todo_tokens - done_tokens) / rate : 0.0).c_str());
+  return line;
+}
+
+// One forward pass (one read of each layer) per batch; the index is rewritten after each.
+void embed_in_batches(const std::vector<TextTrack*>& todo, const llm::TextEmbedder& embedder, int64_t batch_tokens,
+                      TextCacheWriter& cache, EmbedTextReport& report, const EmbedProgress& progress) {
+  using clock = std::chrono::steady_clock;
   const auto t_model = clock::now();
   int64_t done_tokens = 0;
-  const int64_t total = static_cast<int64_t>(tracks.size());
   for (size_t i0 = 0; i0 < todo.size();) {
-    size_t i1 = i0;
-    int64_t batch_tokens = 0;
-    while (i1 < todo.size() &&
-           (i1 == i0 || batch_tokens + static_cast<int64_t>(todo[i1]->alignment.ids.size()) + 1 <= options.embed.batch_tokens))
-      batch_tokens += static_cast<int64_t>(todo[i1++]->alignment.ids.size()) + 1;
+    const TrackBatch b = next_batch(todo, i0, batch_tokens);
     std::vector<llm::WordAlignment> batch;
-    for (size_t i = i0; i < i1; ++i) batch.push_back(todo[i]->alignment);
+    for (size_t i = b.begin; i < b.end; ++i) batch.push_back(todo[i]->alignment);
     const auto states = embedder.word_states(batch);
-    for (size_t i = i0; i < i1; ++i) {
+    for (size_t i = b.begin; i < b.end; ++i) {
       const TextTrack& t = *todo[i];
-      const std::string stem = t.stem();
-      json table = json::array();
-      for (size_t w = 0; w < t.words.size(); ++w) {
-        std::vector<int64_t> ids;
-        for (int64_t j : t.alignment.word_tokens[w]) ids.push_back(t.alignment.ids[static_cast<size_t>(j)]);
-        table.push_back({{"start", t.words[w].start}, {"end", t.words[w].end}, {"text", t.words[w].text}, {"tokens", ids}});
-      }
-      npy::save(with_suffix(cache, stem, ".text.npy"), states[i - i0].to(torch::kFloat16));
-      fs_util::write_file_atomic(with_suffix(cache, stem, ".text.json"), table.dump() + "\n");
-      entries[stem] = {{"split", t.split},
-                       {"prefix", t.prefix},
-                       {"role", role_name(t.role)},
-                       {"transcript", t.tsv.string()},
-                       {"transcript_hash", t.tsv_hash},
-                       {"n_words", static_cast<int64_t>(t.words.size())},
-                       {"n_tokens", static_cast<int64_t>(t.alignment.ids.size())}};
+      cache.write_track(t, states[i - b.begin]);
       ++report.processed;
       report.words += static_cast<int64_t>(t.words.size());
     }
-    write_index();
-    done_tokens += batch_tokens;
+    cache.write_index();
+    done_tokens += b.tokens;
     const double el = std::chrono::duration<double>(clock::now() - t_model).count();
     const double rate = el > 0 ? static_cast<double>(done_tokens) / el : 0.0;
-    char line[256];
-    std::snprintf(line, sizeof line, "embed-text: tracks %lld/%lld done (%lld skipped), %.0f tokens/s, ETA %s",
-                  static_cast<long long>(report.processed + report.skipped), static_cast<long long>(total),
-                  static_cast<long long>(report.skipped), rate,
-                  format_duration(rate > 0 ? static_cast<double>(todo_tokens - done_tokens) / rate : 0.0).c_str());
-    progress(line);
-    i0 = i1;
+    progress.print(progress_line(report, progress, rate, done_tokens));
+    i0 = b.end;
   }
-  index["complete"] = true;
-  write_index();
+}
+
+// The cache's size against frame-level float32 features over the same spoken spans.
+void add_cache_sizes(const std::vector<TextTrack>& tracks, int64_t D, double fps, EmbedTextReport& report) {
+  for (const auto& t : tracks) {
+    report.word_bytes += static_cast<int64_t>(t.words.size()) * D * 2;
+    double end = 0;
+    for (const auto& w : t.words) end = std::max(end, w.end);
+    report.frame_bytes += static_cast<int64_t>(std::ceil(end * fps)) * D * 4;
+  }
+}
+
+}  // namespace
+
+EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::Config* cfg,
+                                 const std::function<void(const std::string&)>& progress_cb) {
+  using clock = std::chrono::steady_clock;
+  const auto t_start = clock::now();
+  check_embed_options(options);
+  const auto progress = progress_cb ? progress_cb : [](const std::string& line) {
+    std::printf("%s\n", line.c_str());
+    std::fflush(stdout);
+  };
+  const fs::path root = fs::absolute(options.data_root).lexically_normal();
+  const fs::path cache = fs::absolute(options.cache_dir).lexically_normal();
+
+  // 1. Read and check every transcript, and the model and tokenizer, before writing anything.
+  std::vector<TextTrack> tracks = read_text_tracks(root, options);
+  const auto model = llm::LlamaModel::open(options.model, options.llama);
+  spdlog::info("embed-text: {}", model->residency());
+  const llm::TextEmbedder embedder(model, llm::Tokenizer::load(options.tokenizer), options.embed);
+  const std::string key = embedder.key();
+  const int64_t D = embedder.dim();
+
+  // 2. What is already done: same key, same transcript hash, both files present. The previous
+  //    index counts only when it has this format and version (data/cache_index.h).
+  TextCacheWriter writer;
+  writer.dir = cache;
+  writer.index_path = cache / kIndexFile;
+  const auto old_index = read_previous_index(writer.index_path, kIndexFormat, kIndexVersion, "the text cache");
+  writer.entries = reusable_entries(old_index, key, writer.index_path);
+  writer.index = index_header(options, *model, embedder, key, D);
+  EmbedTextReport report;
+  const std::vector<TextTrack*> todo = tracks_to_embed(tracks, writer.entries, cache, report);
+  const int64_t todo_tokens = align_todo_words(todo, embedder.tokenizer());
+  fs::create_directories(cache);
+  if (cfg) cfg->save(cache / "text_config.yaml");
+  writer.write_index();
+
+  // 3. Batches of tracks up to batch_tokens.
+  embed_in_batches(todo, embedder, options.embed.batch_tokens, writer, report,
+                   {static_cast<int64_t>(tracks.size()), todo_tokens, progress});
+  writer.index["complete"] = true;
+  writer.write_index();
   if (old_index) {
     std::set<std::string> live_keys;
     for (const auto& t : tracks) live_keys.insert(track_key(t.split, t.prefix, role_name(t.role)));
@@ -354,12 +455,7 @@ EmbedTextReport embed_text_cache(const EmbedTextOptions& options, const config::
   }
   write_text_stats(TextFeatureCache::open(cache));   // standardisation statistics (data/feature_stats.h)
   report.tokens = embedder.tokens_processed();
-  for (const auto& t : tracks) {
-    report.word_bytes += static_cast<int64_t>(t.words.size()) * D * 2;
-    double end = 0;
-    for (const auto& w : t.words) end = std::max(end, w.end);
-    report.frame_bytes += static_cast<int64_t>(std::ceil(end * options.fps)) * D * 4;
-  }
+  add_cache_sizes(tracks, D, options.fps, report);
   report.seconds = std::chrono::duration<double>(clock::now() - t_start).count();
   return report;
 }

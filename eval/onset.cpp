@@ -208,19 +208,25 @@ std::vector<double> OnsetAnalysis::onset_times() const {
   return t;
 }
 
-OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const SpectralOptions& s,
-                            const OnsetOptions& o, bool keep_spectrogram) {
+namespace {
+
+void check_onset_input(const std::vector<double>& y, int sr, const SpectralOptions& s, const OnsetOptions& o) {
   if (y.empty()) throw Error("onset detection: empty signal");
   if (sr <= 0 || s.hop_length < 1 || s.n_mels < 1 || o.lag < 1 || o.max_size < 1)
     throw Error("onset detection: bad parameters (sample rate, n_fft, hop_length, n_mels, lag, max_size)");
-  const int64_t n = static_cast<int64_t>(y.size()), N = s.n_fft, hop = s.hop_length;
+  const int64_t n = static_cast<int64_t>(y.size()), N = s.n_fft;
   if (N < 4 || (N & (N - 1)) != 0) throw Error("onset detection: n_fft must be a power of two, got " + std::to_string(N));
-  // Centred frames: n_fft / 2 samples of padding on both sides (zeros, or numpy's 'reflect').
   const int64_t p = s.center ? N / 2 : 0;
   if (!s.center && n < N) throw Error("onset detection: uncentred frames need at least n_fft samples");
   if (s.center && s.pad_mode == PadMode::Reflect && n <= p)
     throw Error("onset detection: reflect padding needs more than " + std::to_string(p) + " samples, got " +
                 std::to_string(n));
+}
+
+// Centred frames: n_fft / 2 samples of padding on both sides (zeros, or numpy's 'reflect').
+std::vector<double> padded_signal(const std::vector<double>& y, const SpectralOptions& s) {
+  const int64_t n = static_cast<int64_t>(y.size()), N = s.n_fft;
+  const int64_t p = s.center ? N / 2 : 0;
   std::vector<double> xp(static_cast<size_t>(n + 2 * p), 0.0);
   std::copy(y.begin(), y.end(), xp.begin() + p);
   if (s.center && s.pad_mode == PadMode::Reflect)
@@ -228,42 +234,67 @@ OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const Spectral
       xp[static_cast<size_t>(p - i)] = y[static_cast<size_t>(i)];
       xp[static_cast<size_t>(p + n - 1 + i)] = y[static_cast<size_t>(n - 1 - i)];
     }
+  return xp;
+}
+
+// Row-major (T, width) values per frame: a power spectrum (width n_fft / 2 + 1) or a log-mel
+// spectrogram (width n_mels).
+struct FrameMatrix {
+  int64_t T = 0, width = 0;
+  std::vector<double> v;
+};
+
+// Power spectrum |X|^2 of every periodic-Hann-windowed frame of xp, (T, n_fft / 2 + 1).
+FrameMatrix power_spectrogram(const std::vector<double>& xp, const SpectralOptions& s) {
+  const int64_t N = s.n_fft, hop = s.hop_length;
   const int64_t T = 1 + (static_cast<int64_t>(xp.size()) - N) / hop;
-  const int64_t bins = N / 2 + 1, M = s.n_mels;
+  const int64_t bins = N / 2 + 1;
   std::vector<double> window(static_cast<size_t>(N));
   for (int64_t k = 0; k < N; ++k) window[static_cast<size_t>(k)] = 0.5 - 0.5 * std::cos(2.0 * M_PI * double(k) / double(N));
-  // Power spectrum |X|^2 of every windowed frame, (T, bins).
-  std::vector<double> power(static_cast<size_t>(T * bins));
-  {
-    const RealFft fft(N);
-    std::vector<double> frame(static_cast<size_t>(N));
-    for (int64_t t = 0; t < T; ++t) {
-      const double* src = xp.data() + t * hop;
-      for (int64_t k = 0; k < N; ++k) frame[static_cast<size_t>(k)] = src[k] * window[static_cast<size_t>(k)];
-      fft.power(frame.data(), power.data() + t * bins);
-    }
+  FrameMatrix power{T, bins, std::vector<double>(static_cast<size_t>(T * bins))};
+  const RealFft fft(N);
+  std::vector<double> frame(static_cast<size_t>(N));
+  for (int64_t t = 0; t < T; ++t) {
+    const double* src = xp.data() + t * hop;
+    for (int64_t k = 0; k < N; ++k) frame[static_cast<size_t>(k)] = src[k] * window[static_cast<size_t>(k)];
+    fft.power(frame.data(), power.v.data() + t * bins);
   }
+  return power;
+}
 
-  // Mel projection over each filter's nonzero bins only, then power_to_db.
-  const std::vector<double> fb = mel_filterbank(sr, static_cast<int>(N), s.n_mels, s.fmin, s.fmax);
-  std::vector<int64_t> lo_bin(static_cast<size_t>(M), 0), hi_bin(static_cast<size_t>(M), 0);
+// Each mel filter's nonzero bins [lo, hi), so the projection skips the zeros.
+struct FilterSupport {
+  std::vector<int64_t> lo, hi;
+};
+
+FilterSupport filter_support(const std::vector<double>& fb, int64_t M, int64_t bins) {
+  FilterSupport sup{std::vector<int64_t>(static_cast<size_t>(M), 0), std::vector<int64_t>(static_cast<size_t>(M), 0)};
   for (int64_t m = 0; m < M; ++m) {
     const double* w = fb.data() + m * bins;
     int64_t a = 0, b = bins;
     while (a < bins && w[a] == 0.0) ++a;
     while (b > a && w[b - 1] == 0.0) --b;
-    lo_bin[static_cast<size_t>(m)] = a;
-    hi_bin[static_cast<size_t>(m)] = b;
+    sup.lo[static_cast<size_t>(m)] = a;
+    sup.hi[static_cast<size_t>(m)] = b;
   }
-  std::vector<double> dbv(static_cast<size_t>(T * M));
+  return sup;
+}
+
+// Mel projection of the power spectrum, then power_to_db(ref=1, amin, top_db): (T, n_mels).
+FrameMatrix log_mel_spectrogram(const FrameMatrix& power, int sr, const SpectralOptions& s) {
+  const int64_t T = power.T, bins = power.width, M = s.n_mels;
+  const std::vector<double> fb = mel_filterbank(sr, s.n_fft, s.n_mels, s.fmin, s.fmax);
+  const FilterSupport sup = filter_support(fb, M, bins);
+  FrameMatrix db{T, M, std::vector<double>(static_cast<size_t>(T * M))};
+  std::vector<double>& dbv = db.v;
   const double ref_db = 10.0 * std::log10(std::max(s.amin, 1.0));
   double db_max = -std::numeric_limits<double>::infinity();
   for (int64_t t = 0; t < T; ++t) {
-    const double* p = power.data() + t * bins;
+    const double* p = power.v.data() + t * bins;
     for (int64_t m = 0; m < M; ++m) {
       const double* w = fb.data() + m * bins;
       double v = 0;
-      for (int64_t k = lo_bin[static_cast<size_t>(m)]; k < hi_bin[static_cast<size_t>(m)]; ++k) v += w[k] * p[k];
+      for (int64_t k = sup.lo[static_cast<size_t>(m)]; k < sup.hi[static_cast<size_t>(m)]; ++k) v += w[k] * p[k];
       const double d = 10.0 * std::log10(std::max(v, s.amin)) - ref_db;
       dbv[static_cast<size_t>(t * M + m)] = d;
       db_max = std::max(db_max, d);
@@ -271,56 +302,69 @@ OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const Spectral
   }
   if (s.top_db > 0)
     for (double& d : dbv) d = std::max(d, db_max - s.top_db);
+  return db;
+}
 
-  OnsetAnalysis out;
-  out.sample_rate = sr;
-  out.hop_length = s.hop_length;
-  out.frames = static_cast<int>(T);
-  out.n_mels = s.n_mels;
+// scipy.ndimage.maximum_filter1d(S, max_size, axis=bands), mode 'reflect': (T, n_mels).
+std::vector<double> max_filter_bands(const FrameMatrix& S, int max_size) {
+  const int64_t T = S.T, M = S.width;
+  std::vector<double> ref(static_cast<size_t>(T * M));
+  const int64_t half = max_size / 2;
+  for (int64_t t = 0; t < T; ++t)
+    for (int64_t m = 0; m < M; ++m) {
+      double best = -std::numeric_limits<double>::infinity();
+      for (int64_t j = m - half; j < m - half + max_size; ++j) {
+        int64_t r = j;
+        while (r < 0 || r >= M) r = r < 0 ? -r - 1 : 2 * M - r - 1;
+        best = std::max(best, S.v[static_cast<size_t>(t * M + r)]);
+      }
+      ref[static_cast<size_t>(t * M + m)] = best;
+    }
+  return ref;
+}
 
-  // Onset strength: positive flux against the (max-filtered) previous frame, mean over bands.
-  const double* S = dbv.data();
+// Onset strength: positive flux against the (max-filtered) previous frame, mean over bands,
+// shifted right by lag (+ n_fft / (2 hop) for centred frames). (T).
+std::vector<double> onset_envelope(const FrameMatrix& mel_db, const SpectralOptions& s, const OnsetOptions& o) {
+  const int64_t T = mel_db.T, M = mel_db.width, N = s.n_fft, hop = s.hop_length;
+  const double* S = mel_db.v.data();
   std::vector<double> ref;
   const double* R = S;
-  if (o.max_size > 1) {  // scipy.ndimage.maximum_filter1d(S, max_size, axis=bands), mode 'reflect'
-    ref.resize(static_cast<size_t>(T * M));
-    const int64_t half = o.max_size / 2;
-    for (int64_t t = 0; t < T; ++t)
-      for (int64_t m = 0; m < M; ++m) {
-        double best = -std::numeric_limits<double>::infinity();
-        for (int64_t j = m - half; j < m - half + o.max_size; ++j) {
-          int64_t r = j;
-          while (r < 0 || r >= M) r = r < 0 ? -r - 1 : 2 * M - r - 1;
-          best = std::max(best, S[t * M + r]);
-        }
-        ref[static_cast<size_t>(t * M + m)] = best;
-      }
+  if (o.max_size > 1) {
+    ref = max_filter_bands(mel_db, o.max_size);
     R = ref.data();
   }
   const int64_t lag = o.lag;
   const int64_t pad = lag + (s.center ? N / (2 * hop) : 0);
-  out.envelope.assign(static_cast<size_t>(T), 0.0);
+  std::vector<double> envelope(static_cast<size_t>(T), 0.0);
   for (int64_t t = pad; t < T; ++t) {
     const int64_t a = t - pad;  // flux between frames a and a + lag
     if (a + lag >= T) break;
     double sum = 0;
     for (int64_t m = 0; m < M; ++m) sum += std::max(0.0, S[(a + lag) * M + m] - R[a * M + m]);
-    out.envelope[static_cast<size_t>(t)] = sum / double(M);
+    envelope[static_cast<size_t>(t)] = sum / double(M);
   }
+  return envelope;
+}
 
-  // Frame RMS from the magnitude spectrum (librosa.feature.rms(S=|STFT|, frame_length=n_fft)):
-  // the DC and (even n_fft) Nyquist bins count half.
-  out.rms.resize(static_cast<size_t>(T));
+// Frame RMS from the magnitude spectrum (librosa.feature.rms(S=|STFT|, frame_length=n_fft)):
+// the DC and (even n_fft) Nyquist bins count half. (T).
+std::vector<double> frame_rms(const FrameMatrix& power, int64_t N) {
+  const int64_t T = power.T, bins = power.width;
+  std::vector<double> rms(static_cast<size_t>(T));
   for (int64_t t = 0; t < T; ++t) {
-    const double* p = power.data() + t * bins;
+    const double* p = power.v.data() + t * bins;
     double sum = 0;
     for (int64_t k = 0; k < bins; ++k) sum += p[k];
     sum -= 0.5 * p[0];
     if (N % 2 == 0) sum -= 0.5 * p[bins - 1];
-    out.rms[static_cast<size_t>(t)] = std::sqrt(2.0 * sum / double(N * N));
+    rms[static_cast<size_t>(t)] = std::sqrt(2.0 * sum / double(N * N));
   }
+  return rms;
+}
 
-  // onset_detect: normalise, peak-pick, backtrack.
+// onset_detect on out.envelope: normalise, peak-pick, backtrack (sets out.peaks, out.onsets).
+void pick_onsets(OnsetAnalysis& out, const OnsetOptions& o) {
   std::vector<double> env = out.envelope;
   const double lo = *std::min_element(env.begin(), env.end());
   for (double& v : env) v -= lo;
@@ -328,7 +372,7 @@ OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const Spectral
   const bool finite = std::all_of(env.begin(), env.end(), [](double v) { return std::isfinite(v); });
   if (hi > 0 && finite) {
     for (double& v : env) v /= hi + DBL_MIN;
-    const PeakPickFrames w = peak_pick_frames(o, sr, s.hop_length);
+    const PeakPickFrames w = peak_pick_frames(o, out.sample_rate, out.hop_length);
     out.peaks = peak_pick(env, w.pre_max, w.post_max, w.pre_avg, w.post_avg, o.delta, w.wait);
   }
   switch (o.backtrack) {
@@ -336,7 +380,24 @@ OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const Spectral
     case Backtrack::Rms: out.onsets = onset_backtrack(out.peaks, out.rms); break;
     case Backtrack::Envelope: out.onsets = onset_backtrack(out.peaks, env); break;
   }
-  if (keep_spectrogram) out.mel_db.assign(dbv.begin(), dbv.end());
+}
+
+}  // namespace
+
+OnsetAnalysis detect_onsets(const std::vector<double>& y, int sr, const SpectralOptions& s,
+                            const OnsetOptions& o, bool keep_spectrogram) {
+  check_onset_input(y, sr, s, o);
+  const FrameMatrix power = power_spectrogram(padded_signal(y, s), s);
+  const FrameMatrix mel_db = log_mel_spectrogram(power, sr, s);
+  OnsetAnalysis out;
+  out.sample_rate = sr;
+  out.hop_length = s.hop_length;
+  out.frames = static_cast<int>(power.T);
+  out.n_mels = s.n_mels;
+  out.envelope = onset_envelope(mel_db, s, o);
+  out.rms = frame_rms(power, s.n_fft);
+  pick_onsets(out, o);
+  if (keep_spectrogram) out.mel_db.assign(mel_db.v.begin(), mel_db.v.end());
   return out;
 }
 
