@@ -283,19 +283,127 @@ Plan plan_evaluation(const EvaluateOptions& opt) {
   return p;
 }
 
+// Both BVH files of a clip parsed and checked against the reference skeleton and the FGD chunk
+// length (worker threads).
+void parse_clip_pair(const Plan& p, ClipWork& w, motion::BvhMotion& gen, motion::BvhMotion& real) {
+  for (const bool generated : {true, false}) {
+    const fs::path& file = generated ? w.gen_bvh : w.real_bvh;
+    const auto t = clock_type::now();
+    motion::BvhMotion m = motion::read_bvh(file);
+    w.t_parse += since(t);
+    if (!m.skeleton.same_as(p.skeleton))
+      fail(file, "has another skeleton than " + p.clips.front().real_bvh.string() + ": " +
+                     skeleton_difference(m.skeleton, p.skeleton));
+    if (m.num_frames <= p.chunk_frames)
+      fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(p.chunk_frames) +
+                     "-frame FGD chunk (clips need more than " + std::to_string(p.chunk_frames) + " frames)");
+    (generated ? gen : real) = std::move(m);
+  }
+}
+
+// Per-clip metrics (BA, CCA, GAC, semantic triggers, the report's side-by-side player) pair frame
+// t of the generated clip with frame t of the real one and of the speech: a pair of different
+// lengths is cut to the shorter, with a note. The triggers scored are those within both motions.
+void pair_clip_frames(const Plan& p, ClipWork& w, motion::BvhMotion& g, motion::BvhMotion& r) {
+  if (w.triggers)
+    w.scored_triggers = triggers_in_clip(*w.triggers, static_cast<double>(r.num_frames) * r.frame_time,
+                                         static_cast<double>(g.num_frames) * g.frame_time, p.manifest->path(),
+                                         w.stem, w.note);
+  if (g.num_frames != r.num_frames) {
+    w.note += (w.note.empty() ? "" : "; ") + w.stem + ": generated " + std::to_string(g.num_frames) + " frames, real " +
+             std::to_string(r.num_frames) + "; both cut to the first " +
+             std::to_string(std::min(g.num_frames, r.num_frames));
+    for (motion::BvhMotion* m : {&g, &r}) {
+      m->num_frames = std::min(g.num_frames, r.num_frames);
+      m->values.resize(static_cast<size_t>(m->num_frames * m->skeleton.num_channels));
+    }
+  }
+}
+
+// The speech of a clip: its onsets for BA (and the figure), and BC's onsets at the generated
+// clip's frames (worker threads).
+void analyse_clip_audio(const Plan& p, ClipWork& w, const motion::BvhMotion& g) {
+  const auto t = clock_type::now();
+  const AudioSignal decoded = read_audio(w.wav);
+  w.audio = audio_beats(decoded, w.wav, p.beat, w.figure);
+  w.audio_times = w.audio.onset_times();
+  w.has_audio = true;
+  if (p.field_sets) {  // BC analyses the speech at 16 kHz (docs/field_metrics.md)
+    const auto tb = clock_type::now();
+    const AudioSignal a16 =
+        resample_polyphase(decoded, 16000, w.wav.string());
+    w.bc_onsets = bc_audio_onsets(a16.samples, g.num_frames, 1.0 / g.frame_time);
+    w.t_bc_audio += since(tb);
+  }
+  w.t_audio += since(t);
+}
+
+// Every motion feature of one side (generated or real) of a clip, from its world positions, on
+// this thread (LibTorch work); the BVH channel values are dropped once their rotation statistics
+// are taken. With the field metrics the positions are kept in `world_kept` for
+// field_pass_of_batch.
+void side_features(const Plan& p, ClipWork& w, motion::BvhMotion& m, bool generated, torch::Tensor* world_kept) {
+  const auto& fgd_model = p.fgd_model;
+  const auto& beat = p.beat;
+  auto t = clock_type::now();
+  const torch::Tensor world = motion::world_positions(m);
+  w.t_fk += since(t);
+  motion::check_world_positions(world, generated ? w.gen_bvh : w.real_bvh);
+  const double clip_fps = 1.0 / m.frame_time;
+  (generated ? w.frames : w.real_frames) = m.num_frames;
+  (generated ? w.frame_time : w.real_frame_time) = m.frame_time;
+  (generated ? w.rot_std_gen : w.rot_std_real) = rotation_channel_std(m);
+  m.values = {};
+  if (fgd_model) {
+    t = clock_type::now();
+    (generated ? w.lat_gen : w.lat_real) = fgd_model->latents(fgd_model->chunks(world, p.fgd_index));
+    w.t_fgd += since(t);
+  }
+  t = clock_type::now();
+  (generated ? w.vel_gen : w.vel_real) = Moments::of(velocity_vectors(world, p.fd_index));
+  (generated ? w.pose_gen : w.pose_real) = Moments::of(pose_vectors(world, p.fd_index));
+  w.t_fd += since(t);
+  if (world_kept) *world_kept = world;
+  t = clock_type::now();
+  (generated ? w.speed_gen : w.speed_real) = joint_speeds(world, p.beat_index, clip_fps, beat.variant);
+  if (w.figure)
+    (generated ? w.fig_speed_gen : w.fig_speed_real) = joint_speeds(world, p.fig_index, clip_fps, beat.variant)[0];
+  w.t_audio += since(t);
+  if (w.triggers) {
+    t = clock_type::now();
+    const GestureDetector det(world, p.skeleton, clip_fps, p.sem);
+    (generated ? w.sem_gen : w.sem_real) = score_clip(det, w.scored_triggers, p.sem);
+    w.t_sem += since(t);
+  }
+}
+
+// The field metrics' per-clip work for clips [b0, b1): the plain loops over the positions on the
+// worker threads, both sides of every clip of the batch at once; the pairing (a QR per clip for
+// CCA, whose LAPACK runs on LibTorch's OpenMP threads) on this thread after. `worlds` holds the
+// positions, generated then real per clip, and is emptied.
+void field_pass_of_batch(Plan& p, size_t b0, size_t b1, std::vector<torch::Tensor>& worlds, size_t workers) {
+  auto& clips = p.clips;
+  const auto t = clock_type::now();
+  run_indexed(worlds.size(), static_cast<int>(workers), [&](size_t k) {
+    const size_t i = b0 + k / 2;
+    FieldClip& fc = p.fields[i];
+    const double fps = 1.0 / (k % 2 == 0 ? clips[i].frame_time : clips[i].real_frame_time);
+    (k % 2 == 0 ? fc.gen : fc.real) = field_side(worlds[k], *p.field_sets, fps);
+    worlds[k] = torch::Tensor();
+  });
+  for (size_t i = b0; i < b1; ++i) {
+    FieldClip& fc = p.fields[i];
+    fc.has_audio = clips[i].has_audio;
+    fc.bc_onsets = clips[i].bc_onsets;
+    pair_field_clip(fc);
+  }
+  clips[b0].t_field += since(t);
+}
+
 // The per-clip pass; returns its wall time. Every motion feature of a clip is computed here and
 // the clip's world positions are dropped after.
 double run_clip_pass(Plan& p) {
   auto& clips = p.clips;
-  const auto& fgd_model = p.fgd_model;
-  const auto& skeleton = p.skeleton;
-  const auto& beat = p.beat;
-  const auto& sem = p.sem;
-  const auto& fd_index = p.fd_index;
-  const auto& beat_index = p.beat_index;
-  const auto& fig_index = p.fig_index;
-  const auto& fgd_index = p.fgd_index;
-  const int64_t chunk_frames = p.chunk_frames;
   // Per-clip pass. LibTorch work stays on this thread (its operations use the intra-op thread
   // pool); the torch-free work (BVH parsing, audio reading, resampling, onset detection) runs on
   // worker threads, a batch of clips at a time, so that no OpenMP region is ever nested in another
@@ -308,112 +416,18 @@ double run_clip_pass(Plan& p) {
     std::vector<motion::BvhMotion> gen(b1 - b0), rea(b1 - b0);
     // The first failing clip in name order is the error reported.
     run_indexed(b1 - b0, static_cast<int>(workers), [&](size_t j) {
-      const size_t i = b0 + j;
-      ClipWork& w = clips[i];
-      for (const bool generated : {true, false}) {
-        const fs::path& file = generated ? w.gen_bvh : w.real_bvh;
-        const auto t = clock_type::now();
-        motion::BvhMotion m = motion::read_bvh(file);
-        w.t_parse += since(t);
-        if (!m.skeleton.same_as(skeleton))
-          fail(file, "has another skeleton than " + clips.front().real_bvh.string() + ": " +
-                         skeleton_difference(m.skeleton, skeleton));
-        if (m.num_frames <= chunk_frames)
-          fail(file, std::to_string(m.num_frames) + " frames: too short for one " + std::to_string(chunk_frames) +
-                         "-frame FGD chunk (clips need more than " + std::to_string(chunk_frames) + " frames)");
-        (generated ? gen : rea)[i - b0] = std::move(m);
-      }
-      // Per-clip metrics (BA, CCA, GAC, semantic triggers, the report's side-by-side player) pair
-      // frame t of the generated clip with frame t of the real one and of the speech: a pair of
-      // different lengths is cut to the shorter.
-      auto& g = gen[i - b0];
-      auto& r = rea[i - b0];
-      if (w.triggers)
-        w.scored_triggers = triggers_in_clip(*w.triggers, static_cast<double>(r.num_frames) * r.frame_time,
-                                             static_cast<double>(g.num_frames) * g.frame_time, p.manifest->path(),
-                                             w.stem, w.note);
-      if (g.num_frames != r.num_frames) {
-        w.note += (w.note.empty() ? "" : "; ") + w.stem + ": generated " + std::to_string(g.num_frames) + " frames, real " +
-                 std::to_string(r.num_frames) + "; both cut to the first " +
-                 std::to_string(std::min(g.num_frames, r.num_frames));
-        for (motion::BvhMotion* m : {&g, &r}) {
-          m->num_frames = std::min(g.num_frames, r.num_frames);
-          m->values.resize(static_cast<size_t>(m->num_frames * m->skeleton.num_channels));
-        }
-      }
-      if (!w.wav.empty()) {
-        const auto t = clock_type::now();
-        const AudioSignal decoded = read_audio(w.wav);
-        w.audio = audio_beats(decoded, w.wav, beat, w.figure);
-        w.audio_times = w.audio.onset_times();
-        w.has_audio = true;
-        if (p.field_sets) {  // BC analyses the speech at 16 kHz (docs/field_metrics.md)
-          const auto tb = clock_type::now();
-          const AudioSignal a16 =
-              resample_polyphase(decoded, 16000, w.wav.string());
-          w.bc_onsets = bc_audio_onsets(a16.samples, g.num_frames, 1.0 / g.frame_time);
-          w.t_bc_audio += since(tb);
-        }
-        w.t_audio += since(t);
-      }
+      ClipWork& w = clips[b0 + j];
+      parse_clip_pair(p, w, gen[j], rea[j]);
+      pair_clip_frames(p, w, gen[j], rea[j]);
+      if (!w.wav.empty()) analyse_clip_audio(p, w, gen[j]);
     });
     std::vector<torch::Tensor> worlds(2 * (b1 - b0));  // the field metrics' positions: gen, real per clip
-    for (size_t i = b0; i < b1; ++i) {
-      ClipWork& w = clips[i];
+    for (size_t i = b0; i < b1; ++i)
       for (const bool generated : {true, false}) {
-        motion::BvhMotion& m = (generated ? gen : rea)[i - b0];
-        auto t = clock_type::now();
-        const torch::Tensor world = motion::world_positions(m);
-        w.t_fk += since(t);
-        motion::check_world_positions(world, generated ? w.gen_bvh : w.real_bvh);
-        const double clip_fps = 1.0 / m.frame_time;
-        (generated ? w.frames : w.real_frames) = m.num_frames;
-        (generated ? w.frame_time : w.real_frame_time) = m.frame_time;
-        (generated ? w.rot_std_gen : w.rot_std_real) = rotation_channel_std(m);
-        m.values = {};
-        if (fgd_model) {
-          t = clock_type::now();
-          (generated ? w.lat_gen : w.lat_real) = fgd_model->latents(fgd_model->chunks(world, fgd_index));
-          w.t_fgd += since(t);
-        }
-        t = clock_type::now();
-        (generated ? w.vel_gen : w.vel_real) = Moments::of(velocity_vectors(world, fd_index));
-        (generated ? w.pose_gen : w.pose_real) = Moments::of(pose_vectors(world, fd_index));
-        w.t_fd += since(t);
-        if (p.field_sets) worlds[2 * (i - b0) + (generated ? 0 : 1)] = world;
-        t = clock_type::now();
-        (generated ? w.speed_gen : w.speed_real) = joint_speeds(world, beat_index, clip_fps, beat.variant);
-        if (w.figure)
-          (generated ? w.fig_speed_gen : w.fig_speed_real) = joint_speeds(world, fig_index, clip_fps, beat.variant)[0];
-        w.t_audio += since(t);
-        if (w.triggers) {
-          t = clock_type::now();
-          const GestureDetector det(world, skeleton, clip_fps, sem);
-          (generated ? w.sem_gen : w.sem_real) = score_clip(det, w.scored_triggers, sem);
-          w.t_sem += since(t);
-        }
+        torch::Tensor* kept = p.field_sets ? &worlds[2 * (i - b0) + (generated ? 0 : 1)] : nullptr;
+        side_features(p, clips[i], (generated ? gen : rea)[i - b0], generated, kept);
       }
-    }
-    // The field metrics' per-clip work: the plain loops over the positions on the worker threads,
-    // both sides of every clip of the batch at once; the pairing (a QR per clip for CCA, whose
-    // LAPACK runs on LibTorch's OpenMP threads) on this thread after.
-    if (p.field_sets) {
-      const auto t = clock_type::now();
-      run_indexed(worlds.size(), static_cast<int>(workers), [&](size_t k) {
-        const size_t i = b0 + k / 2;
-        FieldClip& fc = p.fields[i];
-        const double fps = 1.0 / (k % 2 == 0 ? clips[i].frame_time : clips[i].real_frame_time);
-        (k % 2 == 0 ? fc.gen : fc.real) = field_side(worlds[k], *p.field_sets, fps);
-        worlds[k] = torch::Tensor();
-      });
-      for (size_t i = b0; i < b1; ++i) {
-        FieldClip& fc = p.fields[i];
-        fc.has_audio = clips[i].has_audio;
-        fc.bc_onsets = clips[i].bc_onsets;
-        pair_field_clip(fc);
-      }
-      clips[b0].t_field += since(t);
-    }
+    if (p.field_sets) field_pass_of_batch(p, b0, b1, worlds, workers);
   }
   return since(t_pass);
 }
@@ -639,23 +653,12 @@ class SetMetrics {
   const std::vector<std::string> channel_part;
 };
 
-// The set metrics over all clips, with a reason for each that cannot be computed, and semantic
-// recall per gesture with false alarms.
-void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals, const EvaluateOptions& opt,
-                       EvaluationReport& rep) {
+// FGD against the real clips and, with a training split, against the training set (fgd_trn).
+void fgd_metrics(const Plan& p, const SetMetrics& m, const Totals& totals, const std::vector<int64_t>& all,
+                 EvaluationReport& rep) {
   const int64_t n = p.n();
   const auto& fgd_model = p.fgd_model;
-  const auto& manifest = p.manifest;
-  const auto& clips = p.clips;
   const int64_t chunks_gen = totals.chunks_gen, chunks_real = totals.chunks_real;
-  std::vector<int64_t> all(static_cast<size_t>(n));
-  for (int64_t i = 0; i < n; ++i) all[static_cast<size_t>(i)] = i;
-  int64_t ba_clips = 0, triggers = 0;
-  for (const auto& c : rep.clips) {
-    ba_clips += c.ba.has_value();
-    triggers += std::max<int64_t>(0, c.triggers);
-  }
-
   if (fgd_model) {
     if (chunks_gen < 2 || chunks_real < 2)
       throw Error("FGD: " + std::to_string(chunks_gen) + " generated and " + std::to_string(chunks_real) +
@@ -669,40 +672,51 @@ void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals,
     if (p.lat_train.size(0) < 2)
       throw Error("--train-real: " + std::to_string(p.lat_train.size(0)) + " FGD chunks in the training clips; at least 2 are needed");
     std::vector<torch::Tensor> g;
-    for (const auto& w : clips) g.push_back(w.lat_gen);
+    for (const auto& w : p.clips) g.push_back(w.lat_gen);
     rep.fgd_trn.value = frechet_distance(torch::cat(g), p.lat_train);
     rep.fgd_trn.n = static_cast<int64_t>(p.train_real.size());
   } else {
     rep.fgd_trn = null_metric(fgd_model ? "no training split (give --train-real DIR)"
                                         : "no FGD checkpoint (give --fgd-checkpoint or set evaluate.fgd_checkpoint)");
   }
-  if (p.field_sets) {
-    for (const auto& list : {field_clip_means(p.fields, all), field_set_metrics(p.fields)})
-      for (const auto& [key, v] : list) {
-        Metric& fm = rep.field[key];
-        fm.value = v.value;
-        fm.reason = v.reason;
-        fm.n = v.n;
-      }
-    const FieldPictures pics = field_pictures(p.fields);
-    // The coverage maps at 2 cm (4 x 4 cells summed) keep metrics.json small.
-    const auto coarse = [](const std::vector<int32_t>& g) {
-      constexpr int f = 4, N = kGacCells / f;
-      std::vector<int32_t> out(static_cast<size_t>(N) * N, 0);
-      for (int y = 0; y < kGacCells; ++y)
-        for (int x = 0; x < kGacCells; ++x)
-          out[static_cast<size_t>(y / f) * N + static_cast<size_t>(x / f)] +=
-              g[static_cast<size_t>(y) * kGacCells + static_cast<size_t>(x)];
-      return out;
-    };
-    rep.pictures = {{"speed_histogram", {{"bin_width", kSpeedBinWidth}, {"bins", kSpeedBins},
-                                         {"generated", pics.speed_gen}, {"real", pics.speed_real}}},
-                    {"gac_map", {{"cells", kGacCells / 4}, {"cell_cm", 2.0}, {"x_from_cm", -100.0}, {"y_from_cm", 0.0},
-                                 {"clips", n}, {"generated", coarse(pics.gac_gen)}, {"real", coarse(pics.gac_real)},
-                                 {"cell_value", "clips whose bones cross the cell, summed over its 4 x 4 raster cells"}}}};
-  } else {
+}
+
+// A GAC coverage map (kGacCells x kGacCells) at 2 cm, 4 x 4 cells summed: keeps metrics.json small.
+std::vector<int32_t> coarse_gac_map(const std::vector<int32_t>& g) {
+  constexpr int f = 4, N = kGacCells / f;
+  std::vector<int32_t> out(static_cast<size_t>(N) * N, 0);
+  for (int y = 0; y < kGacCells; ++y)
+    for (int x = 0; x < kGacCells; ++x)
+      out[static_cast<size_t>(y / f) * N + static_cast<size_t>(x / f)] +=
+          g[static_cast<size_t>(y) * kGacCells + static_cast<size_t>(x)];
+  return out;
+}
+
+// The field metrics (eval/field_metrics.h) and their pictures, or each with the reason they are missing.
+void field_metrics(const Plan& p, const std::vector<int64_t>& all, EvaluationReport& rep) {
+  if (!p.field_sets) {
     for (const auto& key : field_metric_keys()) rep.field[key] = null_metric(p.field_reason);
+    return;
   }
+  for (const auto& list : {field_clip_means(p.fields, all), field_set_metrics(p.fields)})
+    for (const auto& [key, v] : list) {
+      Metric& fm = rep.field[key];
+      fm.value = v.value;
+      fm.reason = v.reason;
+      fm.n = v.n;
+    }
+  const FieldPictures pics = field_pictures(p.fields);
+  rep.pictures = {{"speed_histogram", {{"bin_width", kSpeedBinWidth}, {"bins", kSpeedBins},
+                                       {"generated", pics.speed_gen}, {"real", pics.speed_real}}},
+                  {"gac_map", {{"cells", kGacCells / 4}, {"cell_cm", 2.0}, {"x_from_cm", -100.0}, {"y_from_cm", 0.0},
+                               {"clips", p.n()}, {"generated", coarse_gac_map(pics.gac_gen)},
+                               {"real", coarse_gac_map(pics.gac_real)},
+                               {"cell_value", "clips whose bones cross the cell, summed over its 4 x 4 raster cells"}}}};
+}
+
+// FD_k, the movement ratio (over all channels and per body part) and FD_g.
+void motion_metrics(const SetMetrics& m, const std::vector<int64_t>& all, EvaluationReport& rep) {
+  const auto n = static_cast<int64_t>(all.size());
   rep.fd_k.value = m.fd(all, true);
   rep.fd_k.n = n;
   rep.movement.value = m.movement(all);
@@ -717,58 +731,89 @@ void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals,
     }
   rep.fd_g.value = m.fd(all, false);
   rep.fd_g.n = n;
+}
+
+// BA of the generated and of the real motion, over the clips with audio onsets.
+void beat_alignment_metrics(const SetMetrics& m, const EvaluateOptions& opt, const std::vector<int64_t>& all,
+                            EvaluationReport& rep) {
   if (opt.audio_dir.empty()) {
     rep.ba = null_metric("no audio (give --audio DIR with <clip>.wav files)");
     rep.ba_real = rep.ba;
-  } else {
-    rep.ba.value = m.ba(all, false);
-    rep.ba_real.value = m.ba(all, true);
-    rep.ba.n = rep.ba_real.n = ba_clips;
-    if (!rep.ba.value) rep.ba.reason = rep.ba_real.reason = "no audio onsets were detected in any clip";
+    return;
   }
-  if (!manifest) {
+  int64_t ba_clips = 0;
+  for (const auto& c : rep.clips) ba_clips += c.ba.has_value();
+  rep.ba.value = m.ba(all, false);
+  rep.ba_real.value = m.ba(all, true);
+  rep.ba.n = rep.ba_real.n = ba_clips;
+  if (!rep.ba.value) rep.ba.reason = rep.ba_real.reason = "no audio onsets were detected in any clip";
+}
+
+// Semantic recall per gesture, and false alarms at control windows, generated and real.
+void semantic_by_gesture(const std::vector<ClipWork>& clips, EvaluationReport& rep) {
+  std::map<std::string, std::array<int64_t, 3>> per;  // triggers, detected, detected_real
+  std::map<std::string, std::array<int64_t, 3>> ctl;  // windows, fired (generated), fired (real)
+  for (const auto& w : clips) {
+    for (size_t k = 0; k < w.sem_gen.triggers.size(); ++k) {
+      auto& p = per[w.sem_gen.triggers[k].trigger.gesture];
+      p[0] += 1;
+      p[1] += w.sem_gen.triggers[k].detection.detected;
+      p[2] += w.sem_real.triggers[k].detection.detected;
+    }
+    for (size_t k = 0; k < w.sem_gen.controls.size(); ++k) {
+      auto& p = ctl[w.sem_gen.controls[k].gesture];
+      p[0] += 1;
+      p[1] += w.sem_gen.controls[k].detection.detected;
+      p[2] += w.sem_real.controls[k].detection.detected;
+    }
+  }
+  json real_info = json::object();
+  for (const auto& [g, p] : per) {
+    Metric m;
+    m.value = double(p[1]) / double(p[0]);
+    m.n = p[0];
+    rep.recall_by_gesture[g] = m;
+    real_info["recall_real"][g] = double(p[2]) / double(p[0]);
+  }
+  for (const auto& [g, p] : ctl) {
+    Metric m;
+    m.value = double(p[1]) / double(p[0]);
+    m.n = p[0];
+    rep.false_alarm_by_gesture[g] = m;
+    real_info["false_alarm_real"][g] = double(p[2]) / double(p[0]);
+  }
+  rep.info["semantic_real"] = real_info;
+}
+
+// Semantic recall of the generated and of the real motion over the manifest's triggers.
+void semantic_metrics(const Plan& p, const SetMetrics& m, const std::vector<int64_t>& all, EvaluationReport& rep) {
+  if (!p.manifest) {
     rep.semantic_recall = null_metric("no synthetic-corpus manifest (give --manifest or set evaluate.manifest)");
     rep.semantic_recall_real = rep.semantic_recall;
-  } else {
-    rep.semantic_recall.value = m.recall(all, false);
-    rep.semantic_recall_real.value = m.recall(all, true);
-    rep.semantic_recall.n = rep.semantic_recall_real.n = triggers;
-    if (!rep.semantic_recall.value)
-      rep.semantic_recall.reason = rep.semantic_recall_real.reason = "the manifest lists no trigger word for these clips";
-    // Per gesture, and false alarms at control windows.
-    std::map<std::string, std::array<int64_t, 3>> per;  // triggers, detected, detected_real
-    std::map<std::string, std::array<int64_t, 3>> ctl;  // windows, fired (generated), fired (real)
-    for (const auto& w : clips) {
-      for (size_t k = 0; k < w.sem_gen.triggers.size(); ++k) {
-        auto& p = per[w.sem_gen.triggers[k].trigger.gesture];
-        p[0] += 1;
-        p[1] += w.sem_gen.triggers[k].detection.detected;
-        p[2] += w.sem_real.triggers[k].detection.detected;
-      }
-      for (size_t k = 0; k < w.sem_gen.controls.size(); ++k) {
-        auto& p = ctl[w.sem_gen.controls[k].gesture];
-        p[0] += 1;
-        p[1] += w.sem_gen.controls[k].detection.detected;
-        p[2] += w.sem_real.controls[k].detection.detected;
-      }
-    }
-    json real_info = json::object();
-    for (const auto& [g, p] : per) {
-      Metric m;
-      m.value = double(p[1]) / double(p[0]);
-      m.n = p[0];
-      rep.recall_by_gesture[g] = m;
-      real_info["recall_real"][g] = double(p[2]) / double(p[0]);
-    }
-    for (const auto& [g, p] : ctl) {
-      Metric m;
-      m.value = double(p[1]) / double(p[0]);
-      m.n = p[0];
-      rep.false_alarm_by_gesture[g] = m;
-      real_info["false_alarm_real"][g] = double(p[2]) / double(p[0]);
-    }
-    rep.info["semantic_real"] = real_info;
+    return;
   }
+  int64_t triggers = 0;
+  for (const auto& c : rep.clips) triggers += std::max<int64_t>(0, c.triggers);
+  rep.semantic_recall.value = m.recall(all, false);
+  rep.semantic_recall_real.value = m.recall(all, true);
+  rep.semantic_recall.n = rep.semantic_recall_real.n = triggers;
+  if (!rep.semantic_recall.value)
+    rep.semantic_recall.reason = rep.semantic_recall_real.reason = "the manifest lists no trigger word for these clips";
+  semantic_by_gesture(p.clips, rep);
+}
+
+// The set metrics over all clips, with a reason for each that cannot be computed, and semantic
+// recall per gesture with false alarms.
+void aggregate_metrics(const Plan& p, const SetMetrics& m, const Totals& totals, const EvaluateOptions& opt,
+                       EvaluationReport& rep) {
+  const int64_t n = p.n();
+  std::vector<int64_t> all(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) all[static_cast<size_t>(i)] = i;
+  fgd_metrics(p, m, totals, all, rep);
+  field_metrics(p, all, rep);
+  motion_metrics(m, all, rep);
+  beat_alignment_metrics(m, opt, all, rep);
+  semantic_metrics(p, m, all, rep);
 }
 
 void bootstrap_intervals(const Plan& p, const SetMetrics& m, EvaluationReport& rep) {

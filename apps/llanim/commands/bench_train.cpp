@@ -221,190 +221,250 @@ double run_python_reference(const std::string& python, int64_t batch, int thread
   return std::stod(out.substr(from + 1, at - from - 1));
 }
 
+// The options of `bench train`.
+struct TrainBenchArgs {
+  ConfigOptions config;
+  int64_t batch = 8;
+  int steps = 5;
+  int warmup = 2;
+  std::string header;
+  int contend = 0;
+  bool plain_runtime = false;
+  std::string profile;
+  std::vector<int64_t> processes{1, 2};
+  std::vector<std::string> precision_names;
+  std::string python_reference;
+};
+
+// A data-parallel worker started by time_processes: time its shard, print one line.
+void run_worker(const TrainBenchArgs& a, const config::Config& cfg) {
+  const int64_t B = a.batch;
+  const auto dist = train::DistributedConfig::from_config(cfg);
+  train::ProcessGroup group(dist);
+  if (B % dist.world_size != 0)
+    throw Error("bench train: --batch " + std::to_string(B) + " cannot be split over " +
+                std::to_string(dist.world_size) + " processes");
+  const model::PrecisionScope scope(bench_precisions(a.precision_names).back());
+  Workload w(cfg, a.header, B, group);
+  w.trainer->broadcast_from_main();
+  const StepTimes t = run_steps(w, a.warmup, a.steps);
+  std::printf("worker-result {\"step_s\": %.6f, \"comm_s\": %.6f}\n", median(t.step), median(t.comm));
+}
+
+// What the timed runs of one benchmark share: its options and config, the single-process
+// workload and the model's FLOPs per training frame (forward + backward products).
+struct TrainBench {
+  const TrainBenchArgs& a;
+  const config::Config& cfg;
+  Workload& w;
+  double flops = 0;
+};
+
+// One precision's training frames/s and its roofline (the frames/s its mean GEMM rate allows).
+struct Measured {
+  model::Precision precision;
+  double fps, roofline;
+};
+
+void print_model(const TrainBench& b) {
+  const auto& mc = b.w.mc;
+  const int64_t W = mc.seg_len;
+  std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
+              "W %lld, memory %lld; %.1f M parameters\n",
+              model::variant_name(mc.variant), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
+              static_cast<long long>(mc.d_model), static_cast<long long>(mc.n_head), static_cast<long long>(mc.d_head),
+              static_cast<long long>(mc.d_inner), static_cast<long long>(W), static_cast<long long>(mc.mem_len),
+              static_cast<double>(b.w.n_params) / 1e6);
+  std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", b.flops / 1e9);
+}
+
+// The first precision's "data" line: the batch, the features and the memory the steps carried.
+void print_data(const TrainBench& b, const StepTimes& t) {
+  const auto& mc = b.w.mc;
+  const int64_t B = b.a.batch, W = mc.seg_len;
+  std::printf("data         batch %lld x %lld frames, text %lld / audio %lld features, pose %lld (%s), memory %lld frames\n",
+              static_cast<long long>(B), static_cast<long long>(W), static_cast<long long>(mc.uses_text() ? mc.text_dim : 0),
+              static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(b.w.layout_dim),
+              b.w.header_path.empty() ? "built-in GENEA skeleton" : b.w.header_path.string().c_str(),
+              static_cast<long long>(t.memory));
+}
+
+// The timed steps at one precision on the benchmark's trainer, the GEMM rate of that precision
+// sampled before every timed step and after the last (bench.h, GemmRateSamples): its mean is the
+// roofline. The last precision also writes the --profile trace. Prints the precision's figures;
+// `t` gets its step times.
+Measured time_precision(TrainBench& b, model::Precision precision, bool first, bool last, StepTimes& t) {
+  const TrainBenchArgs& a = b.a;
+  const int64_t B = a.batch, W = b.w.mc.seg_len;
+  const model::PrecisionScope scope(precision);
+  GemmRateSamples gemm_samples(precision);
+  t = run_steps(b.w, a.warmup, a.steps, 0.0, last ? a.profile : std::string(), &gemm_samples);
+  gemm_samples.sample();
+  const double gemm = gemm_samples.mean();
+  const double step = median(t.step), fps = static_cast<double>(B * W) / step;
+  const double gflops = fps * b.flops / 1e9;
+  const double roofline = gemm * 1e9 / b.flops;
+  std::printf("\n== precision %s\n", model::precision_name(precision));
+  if (first) print_data(b, t);
+  std::printf("runtime      %d threads (%s); attention products on %s; %s allocator; train::Trainer::step with "
+              "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
+              t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
+              model::attention_gemm_library(),
+              a.plain_runtime ? "LibTorch's" : "caching", a.steps, a.warmup, t.last_loss);
+  std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
+              1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
+  // On a shared machine the wall time includes time the threads spent descheduled; the process
+  // CPU time per step (all threads) shows how much of the machine the run actually had.
+  const double cpu = median(t.cpu), threads = static_cast<double>(torch::get_num_threads());
+  std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
+              1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
+  std::printf("GEMM         %.1f GFLOP/s %s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
+              "-> roofline %.0f frames/s\n",
+              gemm, gemm_samples.kind(), gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
+  std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.0f%% of the measured %s roofline (target %s), %.2fx the "
+              "Python reference of the reference day (%.0f frames/s, float32; --python-reference measures today's)\n",
+              fps, gflops, 100.0 * fps / roofline, gemm_samples.kind(),
+              precision == model::Precision::BF16Mixed ? "60%" : "75%", fps / kPythonTrainFps, kPythonTrainFps);
+  return {precision, fps, roofline};
+}
+
+void print_precision_ratios(const std::vector<Measured>& measured) {
+  if (measured.size() <= 1) return;
+  std::printf("\n");
+  for (size_t i = 1; i < measured.size(); ++i)
+    std::printf("ratio        %s: %.2fx the %s frames/s of the same run (target 2.5x for bf16-mixed), %.0f%% of its own "
+                "roofline\n",
+                model::precision_name(measured[i].precision), measured[i].fps / measured[0].fps,
+                model::precision_name(measured[0].precision), 100.0 * measured[i].fps / measured[i].roofline);
+}
+
+// The Python reference in the same run, each precision with its PyTorch counterpart (float32;
+// torch.autocast("cpu", dtype=torch.bfloat16) for bf16-mixed), at the thread count of the steps.
+void compare_python_reference(const TrainBench& b, const std::vector<Measured>& measured, int threads) {
+  const TrainBenchArgs& a = b.a;
+  for (const auto& m : measured) {
+    const double peer = run_python_reference(a.python_reference, a.batch, threads, a.steps, a.warmup, m.precision);
+    std::printf("python       %s: llanim %.1f frames/s = %.2fx the Python reference's %.1f frames/s in this run "
+                "(target 1.5x)\n",
+                model::precision_name(m.precision), m.fps, m.fps / peer, peer);
+  }
+}
+
+// The same steps next to K busy processes, after the thread governor has had time to look;
+// `idle` is the run above at the machine's default precision.
+void time_contended(TrainBench& b, const Measured& idle) {
+  const TrainBenchArgs& a = b.a;
+  const int64_t B = a.batch, W = b.w.mc.seg_len;
+  const double fps = idle.fps;
+  BusyProcesses busy(a.contend);
+  const StepTimes c = run_steps(b.w, a.warmup, a.steps, /*settle_s=*/5.0);
+  const double cfps = static_cast<double>(B * W) / median(c.step);
+  std::printf("contended    %d busy process(es) on %d core(s): %8.1f frames/s with %d thread(s) = %.0f%% of the "
+              "idle %.1f frames/s (target 60%%; precision %s); step %.1f ms\n",
+              a.contend, sysinfo::usable_cores(), cfps, c.threads, 100.0 * cfps / fps, fps,
+              model::precision_name(idle.precision), 1e3 * median(c.step));
+}
+
+// The command line of a data-parallel worker: this run's batch, steps, config and precision.
+std::string worker_args(const TrainBenchArgs& a, model::Precision precision) {
+  std::string args = "--batch " + std::to_string(a.batch) + " --steps " + std::to_string(a.steps) + " --warmup " +
+                     std::to_string(a.warmup);
+  if (!a.config.file.empty()) args += " --config " + shell_quoted(a.config.file);
+  for (const auto& o : a.config.overrides) args += " --set " + shell_quoted(o);
+  if (!a.header.empty()) args += " --header " + shell_quoted(a.header);
+  if (a.plain_runtime) args += " --plain-runtime";
+  args += std::string(" --precision ") + model::precision_name(precision);
+  return args;
+}
+
+// Data-parallel scaling at the same global batch: P processes x threads/P threads, against the
+// one-process run `idle` with `threads_total` threads.
+void time_data_parallel(const TrainBench& b, const Measured& idle, int64_t threads_total) {
+  const TrainBenchArgs& a = b.a;
+  const int64_t B = a.batch, W = b.w.mc.seg_len;
+  const double fps = idle.fps;
+  std::vector<int64_t> multi;
+  for (int64_t P : a.processes)
+    if (P > 1) multi.push_back(P);
+  if (multi.empty()) return;
+  const std::string args = worker_args(a, idle.precision);
+  std::printf("processes    global batch %lld; gradients averaged over Gloo on loopback (%.1f M parameters, "
+              "%.0f MB per all-reduce)\n",
+              static_cast<long long>(B), static_cast<double>(b.w.n_params) / 1e6, 4.0 * static_cast<double>(b.w.n_params) / 1e6);
+  std::printf("  1 process  x %lld thread(s): %8.1f frames/s (the run above)\n", static_cast<long long>(threads_total), fps);
+  for (int64_t P : multi) {
+    if (B % P != 0) {
+      std::printf("  %lld processes: skipped, batch %lld does not split evenly\n", static_cast<long long>(P),
+                  static_cast<long long>(B));
+      continue;
+    }
+    const int64_t th = std::max<int64_t>(1, threads_total / P);
+    const auto [pstep, pcomm] = time_processes(P, th, args);
+    const double pfps = static_cast<double>(B * W) / pstep;
+    // Per-thread efficiency: frames/s per thread against the one-process run's (with
+    // `--threads 1` the data-parallel efficiency of P processes of one thread each).
+    const double eff = (pfps / static_cast<double>(P * th)) / (fps / static_cast<double>(threads_total));
+    std::printf("  %lld processes x %lld thread(s): %8.1f frames/s = %.2fx, %.0f%% per-thread efficiency; step "
+                "%.1f ms of which %.1f ms (%.1f%%) waiting for the gradient all-reduce after backward "
+                "(distributed.overlap %s)\n",
+                static_cast<long long>(P), static_cast<long long>(th), pfps, pfps / fps, 100.0 * eff, 1e3 * pstep,
+                1e3 * pcomm, 100.0 * pcomm / pstep, b.cfg.get_bool("distributed.overlap") ? "on" : "off");
+  }
+}
+
+void run_train_bench(const TrainBenchArgs& a) {
+  const auto cfg = a.config.resolve();
+  model::CpuRuntimeOptions rt;
+  rt.caching_allocator = !a.plain_runtime;
+  model::tune_cpu_runtime(rt);
+  if (std::getenv("LLANIM_BENCH_WORKER")) {
+    run_worker(a, cfg);
+    return;
+  }
+
+  train::ProcessGroup single(train::DistributedConfig{});
+  Workload w(cfg, a.header, a.batch, single);
+  TrainBench b{a, cfg, w};
+  b.flops = w.trainer->model()->flops_per_frame(true, a.batch);
+  print_model(b);
+  // Each precision in turn on the same trainer.
+  const auto precisions = bench_precisions(a.precision_names);
+  std::vector<Measured> measured;
+  StepTimes t;
+  for (size_t i = 0; i < precisions.size(); ++i)
+    measured.push_back(time_precision(b, precisions[i], i == 0, i + 1 == precisions.size(), t));
+  print_precision_ratios(measured);
+  if (!a.python_reference.empty()) compare_python_reference(b, measured, t.threads);
+
+  const model::PrecisionScope default_precision(measured.back().precision);
+  if (a.contend > 0) time_contended(b, measured.back());
+  time_data_parallel(b, measured.back(), t.threads);
+}
+
 BenchRegistrar reg("train", "Training frames/s and GFLOP/s of the gesture model (AdamW steps on random data)", [](CLI::App& sub) {
-  auto opts = std::make_shared<ConfigOptions>();
-  opts->deterministic_by_default = false;  // the benchmark measures the adaptive thread count
-  auto batch = std::make_shared<int64_t>(8);
-  auto steps = std::make_shared<int>(5);
-  auto warmup = std::make_shared<int>(2);
-  auto header = std::make_shared<std::string>();
-  auto contend = std::make_shared<int>(0);
-  auto plain_runtime = std::make_shared<bool>(false);
-  auto profile = std::make_shared<std::string>();
-  auto processes = std::make_shared<std::vector<int64_t>>(std::vector<int64_t>{1, 2});
-  auto precision_names = std::make_shared<std::vector<std::string>>();
-  auto python_reference = std::make_shared<std::string>();
-  add_config_options(sub, *opts);
-  add_precision_option(sub, *precision_names);
-  sub.add_option("--python-reference", *python_reference,
+  auto a = std::make_shared<TrainBenchArgs>();
+  a->config.deterministic_by_default = false;  // the benchmark measures the adaptive thread count
+  add_config_options(sub, a->config);
+  add_precision_option(sub, a->precision_names);
+  sub.add_option("--python-reference", a->python_reference,
                  "also time scripts/python_reference_train.py with this Python (e.g. /usr/bin/python3) in the same run, "
                  "each precision with its PyTorch counterpart (float32; torch.autocast bf16)");
-  sub.add_option("--batch", *batch, "streams per step (B)")->check(CLI::PositiveNumber);
-  sub.add_option("--steps", *steps, "timed steps (the median is reported)")->check(CLI::PositiveNumber);
-  sub.add_option("--warmup", *warmup, "untimed steps first (2 fill the memory to mem_len at the paper's sizes)")
+  sub.add_option("--batch", a->batch, "streams per step (B)")->check(CLI::PositiveNumber);
+  sub.add_option("--steps", a->steps, "timed steps (the median is reported)")->check(CLI::PositiveNumber);
+  sub.add_option("--warmup", a->warmup, "untimed steps first (2 fill the memory to mem_len at the paper's sizes)")
       ->check(CLI::NonNegativeNumber);
-  sub.add_option("--header", *header, "BVH file whose skeleton to use (default: the GENEA header from the assets)");
-  sub.add_option("--contend", *contend,
+  sub.add_option("--header", a->header, "BVH file whose skeleton to use (default: the GENEA header from the assets)");
+  sub.add_option("--contend", a->contend,
                  "then start K busy processes and time the steps again: the fraction of the idle throughput kept")
       ->check(CLI::NonNegativeNumber);
-  sub.add_flag("--plain-runtime", *plain_runtime, "keep LibTorch's allocator (no caching allocator, cpu_runtime.h)");
-  sub.add_option("--profile", *profile, "write a chrome trace of the last step to FILE and print the top operators");
-  sub.add_option("--processes", *processes,
+  sub.add_flag("--plain-runtime", a->plain_runtime, "keep LibTorch's allocator (no caching allocator, cpu_runtime.h)");
+  sub.add_option("--profile", a->profile, "write a chrome trace of the last step to FILE and print the top operators");
+  sub.add_option("--processes", a->processes,
                  "process counts to time the global batch with, each process with threads/P threads (default 1,2; "
                  "1 alone skips the data-parallel runs)")
       ->delimiter(',')
       ->check(CLI::PositiveNumber);
-  sub.callback([opts, batch, steps, warmup, header, contend, plain_runtime, profile, processes, precision_names,
-                python_reference] {
-    const auto cfg = opts->resolve();
-    model::CpuRuntimeOptions rt;
-    rt.caching_allocator = !*plain_runtime;
-    model::tune_cpu_runtime(rt);
-    const int64_t B = *batch;
-
-    // A data-parallel worker started by time_processes: time its shard, print one line.
-    if (std::getenv("LLANIM_BENCH_WORKER")) {
-      const auto dist = train::DistributedConfig::from_config(cfg);
-      train::ProcessGroup group(dist);
-      if (B % dist.world_size != 0)
-        throw Error("bench train: --batch " + std::to_string(B) + " cannot be split over " +
-                    std::to_string(dist.world_size) + " processes");
-      const model::PrecisionScope scope(bench_precisions(*precision_names).back());
-      Workload w(cfg, *header, B, group);
-      w.trainer->broadcast_from_main();
-      const StepTimes t = run_steps(w, *warmup, *steps);
-      std::printf("worker-result {\"step_s\": %.6f, \"comm_s\": %.6f}\n", median(t.step), median(t.comm));
-      return;
-    }
-
-    train::ProcessGroup single(train::DistributedConfig{});
-    Workload w(cfg, *header, B, single);
-    const auto& mc = w.mc;
-    const int64_t W = mc.seg_len;
-    const double flops = w.trainer->model()->flops_per_frame(true, B);
-    std::printf("model        %s variant: %lld self + %lld cross layers, d_model %lld, %lld x %lld heads, d_inner %lld, "
-                "W %lld, memory %lld; %.1f M parameters\n",
-                model::variant_name(mc.variant), static_cast<long long>(mc.n_self_layers), static_cast<long long>(mc.n_cross_layers),
-                static_cast<long long>(mc.d_model), static_cast<long long>(mc.n_head), static_cast<long long>(mc.d_head),
-                static_cast<long long>(mc.d_inner), static_cast<long long>(W), static_cast<long long>(mc.mem_len),
-                static_cast<double>(w.n_params) / 1e6);
-    std::printf("FLOPs        %.3f GFLOP per training frame (forward + backward products)\n", flops / 1e9);
-    // Each precision in turn on the same trainer, the GEMM rate of that precision sampled before
-    // every timed step and after the last (bench.h, GemmRateSamples): its mean is the roofline.
-    const auto precisions = bench_precisions(*precision_names);
-    struct Measured {
-      model::Precision precision;
-      double fps, roofline;
-    };
-    std::vector<Measured> measured;
-    StepTimes t;
-    for (size_t i = 0; i < precisions.size(); ++i) {
-      const model::PrecisionScope scope(precisions[i]);
-      const bool last = i + 1 == precisions.size();
-      GemmRateSamples gemm_samples(precisions[i]);
-      t = run_steps(w, *warmup, *steps, 0.0, last ? *profile : std::string(), &gemm_samples);
-      gemm_samples.sample();
-      const double gemm = gemm_samples.mean();
-      const double step = median(t.step), fps = static_cast<double>(B * W) / step;
-      const double gflops = fps * flops / 1e9;
-      const double roofline = gemm * 1e9 / flops;
-      measured.push_back({precisions[i], fps, roofline});
-      std::printf("\n== precision %s\n", model::precision_name(precisions[i]));
-      if (i == 0)
-        std::printf("data         batch %lld x %lld frames, text %lld / audio %lld features, pose %lld (%s), memory %lld frames\n",
-                    static_cast<long long>(B), static_cast<long long>(W), static_cast<long long>(mc.uses_text() ? mc.text_dim : 0),
-                    static_cast<long long>(mc.uses_audio() ? mc.audio_dim : 0), static_cast<long long>(w.layout_dim),
-                    w.header_path.empty() ? "built-in GENEA skeleton" : w.header_path.string().c_str(),
-                    static_cast<long long>(t.memory));
-      std::printf("runtime      %d threads (%s); attention products on %s; %s allocator; train::Trainer::step with "
-                  "FusedAdamW; median of %d steps after %d warm-up; loss %.4f\n",
-                  t.threads, model::adaptive_threads() ? "runtime.threads 0: the free cores" : "fixed",
-                  model::attention_gemm_library(),
-                  *plain_runtime ? "LibTorch's" : "caching", *steps, *warmup, t.last_loss);
-      std::printf("step         %8.1f ms  (forward %.1f, loss %.1f, backward %.1f, gradient norm + AdamW %.1f)\n", 1e3 * step,
-                  1e3 * median(t.fwd), 1e3 * median(t.loss), 1e3 * median(t.bwd), 1e3 * median(t.opt));
-      // On a shared machine the wall time includes time the threads spent descheduled; the process
-      // CPU time per step (all threads) shows how much of the machine the run actually had.
-      const double cpu = median(t.cpu), threads = static_cast<double>(torch::get_num_threads());
-      std::printf("CPU time     %8.1f ms per step = %.0f%% of %d thread(s) x wall time; %.1f frames per CPU-second\n",
-                  1e3 * cpu, 100.0 * cpu / (step * threads), torch::get_num_threads(), static_cast<double>(B * W) / cpu);
-      std::printf("GEMM         %.1f GFLOP/s %s (720x1024 * 1024x4096; mean of %zu samples between the steps, %.1f-%.1f) "
-                  "-> roofline %.0f frames/s\n",
-                  gemm, gemm_samples.kind(), gemm_samples.count(), gemm_samples.min(), gemm_samples.max(), roofline);
-      std::printf("training     %8.1f frames/s  %6.1f GFLOP/s  = %.0f%% of the measured %s roofline (target %s), %.2fx the "
-                  "Python reference of the reference day (%.0f frames/s, float32; --python-reference measures today's)\n",
-                  fps, gflops, 100.0 * fps / roofline, gemm_samples.kind(),
-                  precisions[i] == model::Precision::BF16Mixed ? "60%" : "75%", fps / kPythonTrainFps, kPythonTrainFps);
-    }
-    const double fps = measured.back().fps;
-    if (measured.size() > 1) {
-      std::printf("\n");
-      for (size_t i = 1; i < measured.size(); ++i)
-        std::printf("ratio        %s: %.2fx the %s frames/s of the same run (target 2.5x for bf16-mixed), %.0f%% of its own "
-                    "roofline\n",
-                    model::precision_name(measured[i].precision), measured[i].fps / measured[0].fps,
-                    model::precision_name(measured[0].precision), 100.0 * measured[i].fps / measured[i].roofline);
-    }
-    // The Python reference in the same run, each precision with its PyTorch counterpart (float32;
-    // torch.autocast("cpu", dtype=torch.bfloat16) for bf16-mixed).
-    if (!python_reference->empty()) {
-      for (const auto& m : measured) {
-        const double peer = run_python_reference(*python_reference, B, t.threads, *steps, *warmup, m.precision);
-        std::printf("python       %s: llanim %.1f frames/s = %.2fx the Python reference's %.1f frames/s in this run "
-                    "(target 1.5x)\n",
-                    model::precision_name(m.precision), m.fps, m.fps / peer, peer);
-      }
-    }
-
-    // The same steps next to K busy processes, after the thread governor has had time to look.
-    const model::PrecisionScope default_precision(measured.back().precision);
-    if (*contend > 0) {
-      BusyProcesses busy(*contend);
-      const StepTimes c = run_steps(w, *warmup, *steps, /*settle_s=*/5.0);
-      const double cfps = static_cast<double>(B * W) / median(c.step);
-      std::printf("contended    %d busy process(es) on %d core(s): %8.1f frames/s with %d thread(s) = %.0f%% of the "
-                  "idle %.1f frames/s (target 60%%; precision %s); step %.1f ms\n",
-                  *contend, sysinfo::usable_cores(), cfps, c.threads, 100.0 * cfps / fps, fps,
-                  model::precision_name(measured.back().precision), 1e3 * median(c.step));
-    }
-
-    // Data-parallel scaling at the same global batch: P processes x threads/P threads.
-    const int64_t threads_total = t.threads;
-    std::vector<int64_t> multi;
-    for (int64_t P : *processes)
-      if (P > 1) multi.push_back(P);
-    if (!multi.empty()) {
-      std::string args = "--batch " + std::to_string(B) + " --steps " + std::to_string(*steps) + " --warmup " +
-                         std::to_string(*warmup);
-      if (!opts->file.empty()) args += " --config " + shell_quoted(opts->file);
-      for (const auto& o : opts->overrides) args += " --set " + shell_quoted(o);
-      if (!header->empty()) args += " --header " + shell_quoted(*header);
-      if (*plain_runtime) args += " --plain-runtime";
-      args += std::string(" --precision ") + model::precision_name(measured.back().precision);
-      std::printf("processes    global batch %lld; gradients averaged over Gloo on loopback (%.1f M parameters, "
-                  "%.0f MB per all-reduce)\n",
-                  static_cast<long long>(B), static_cast<double>(w.n_params) / 1e6, 4.0 * static_cast<double>(w.n_params) / 1e6);
-      std::printf("  1 process  x %lld thread(s): %8.1f frames/s (the run above)\n", static_cast<long long>(threads_total), fps);
-      for (int64_t P : multi) {
-        if (B % P != 0) {
-          std::printf("  %lld processes: skipped, batch %lld does not split evenly\n", static_cast<long long>(P),
-                      static_cast<long long>(B));
-          continue;
-        }
-        const int64_t th = std::max<int64_t>(1, threads_total / P);
-        const auto [pstep, pcomm] = time_processes(P, th, args);
-        const double pfps = static_cast<double>(B * W) / pstep;
-        // Per-thread efficiency: frames/s per thread against the one-process run's (with
-        // `--threads 1` the data-parallel efficiency of P processes of one thread each).
-        const double eff = (pfps / static_cast<double>(P * th)) / (fps / static_cast<double>(threads_total));
-        std::printf("  %lld processes x %lld thread(s): %8.1f frames/s = %.2fx, %.0f%% per-thread efficiency; step "
-                    "%.1f ms of which %.1f ms (%.1f%%) waiting for the gradient all-reduce after backward "
-                    "(distributed.overlap %s)\n",
-                    static_cast<long long>(P), static_cast<long long>(th), pfps, pfps / fps, 100.0 * eff, 1e3 * pstep,
-                    1e3 * pcomm, 100.0 * pcomm / pstep, cfg.get_bool("distributed.overlap") ? "on" : "off");
-      }
-    }
-  });
+  sub.callback([a] { run_train_bench(*a); });
 });
 
 }  // namespace
