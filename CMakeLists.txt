@@ -88,9 +88,10 @@ set_source_files_properties(${LLANIM_BODY_STYLE_CPP} PROPERTIES SKIP_PRECOMPILE_
 target_compile_options(llanim_core PUBLIC ${TORCH_CXX_FLAGS})
 
 # The module graph (cmake/module_graph.cmake, docs/architecture.md): each library links only the
-# modules it may use, so a call across a forbidden edge fails to link; the layering test
-# (cmake/check_layering.cmake) checks the #include lines against the same graph.
-#   core <- data <- train <- infer        core <- data <- eval
+# modules it may use. The libraries are static and the program links them all, so linking alone
+# would not catch a call across a forbidden edge: the layering test (cmake/check_layering.cmake)
+# checks the #include lines against the same graph.
+#   core <- data <- train <- infer <- sweep        core <- data <- eval <- sweep
 include(${CMAKE_SOURCE_DIR}/cmake/module_graph.cmake)
 foreach(module ${LLANIM_MODULES})
   if(NOT module STREQUAL "core")

@@ -207,44 +207,50 @@ GestureDetector::GestureDetector(const torch::Tensor& world_in, const motion::Sk
   yaw_osc_ = oscillation(yaw, w);
 }
 
-Detection GestureDetector::held_max(const std::vector<double>& x, int64_t a, int64_t b, double thr) const {
+namespace {
+
+// The level a signal holds for h consecutive frames somewhere in [a, b): the largest of its
+// running h-frame minima. With sign -1 it is the smallest of the running maxima, computed on the
+// negated signal (negation is exact, so both give the same numbers as a loop of their own).
+double held_level(const std::vector<double>& x, int64_t a, int64_t b, int64_t h, double sign) {
+  double best = -kInf;
+  for (int64_t t = a; t + h <= b; ++t) {
+    double lo = kInf;
+    for (int64_t u = t; u < t + h; ++u) lo = std::min(lo, sign * x[static_cast<size_t>(u)]);
+    best = std::max(best, lo);
+  }
+  return sign * best;
+}
+
+// A detection over the window [a, b) whose statistic `level()` gives: detected at or above thr
+// (`above`) or at or below it; an empty window has no statistic.
+template <typename Level>
+Detection held_detection(int64_t a, int64_t b, double thr, bool above, const Level& level) {
   Detection d;
   d.threshold = thr;
   if (b <= a) {
     d.statistic = kNaN;
     return d;
   }
-  const int64_t h = std::min<int64_t>(hold_, b - a);
-  double best = -kInf;
-  for (int64_t t = a; t + h <= b; ++t) {
-    double lo = kInf;
-    for (int64_t u = t; u < t + h; ++u) lo = std::min(lo, x[static_cast<size_t>(u)]);
-    best = std::max(best, lo);
-  }
-  d.statistic = best;
-  d.detected = best >= thr;
+  d.statistic = level();
+  d.detected = above ? d.statistic >= thr : d.statistic <= thr;
   return d;
+}
+
+}  // namespace
+
+Detection GestureDetector::held_max(const std::vector<double>& x, int64_t a, int64_t b, double thr) const {
+  return held_detection(a, b, thr, /*above=*/true,
+                        [&] { return held_level(x, a, b, std::min<int64_t>(hold_, b - a), 1.0); });
 }
 
 Detection GestureDetector::held_min(const std::vector<std::vector<double>>& xs, int64_t a, int64_t b,
                                     double thr) const {
-  Detection d;
-  d.threshold = thr;
-  if (b <= a) {
-    d.statistic = kNaN;
-    return d;
-  }
-  const int64_t h = std::min<int64_t>(hold_, b - a);
-  double best = kInf;
-  for (const auto& x : xs)
-    for (int64_t t = a; t + h <= b; ++t) {
-      double hi = -kInf;
-      for (int64_t u = t; u < t + h; ++u) hi = std::max(hi, x[static_cast<size_t>(u)]);
-      best = std::min(best, hi);
-    }
-  d.statistic = best;
-  d.detected = best <= thr;
-  return d;
+  return held_detection(a, b, thr, /*above=*/false, [&] {
+    double best = kInf;
+    for (const auto& x : xs) best = std::min(best, held_level(x, a, b, std::min<int64_t>(hold_, b - a), -1.0));
+    return best;
+  });
 }
 
 Detection GestureDetector::detect(const std::string& gesture, double start, double end) const {

@@ -136,13 +136,13 @@ TEST(Sweep, FailedChildRunThenARerunThatResumes) {
   testing::build_tiny_corpus(tmp.path(), {});
   if (HasFatalFailure()) return;
   sweep::SweepRequest req;
-  req.config = tiny_sweep_config(tmp.path(), {"sweep.variants=[audio,text]", "sweep.jobs=2"});
+  req.config = tiny_sweep_config(tmp.path(), {"sweep.variants=[audio,text]", "sweep.jobs=2", "train.epochs=3"});
   req.progress = false;
   req.executable = LLANIM_BINARY;
   const auto plan = sweep::SweepPlan::from_config(req.config);
   train::TrainRequest interrupted;
   interrupted.run_dir = plan.runs[0].dir;
-  interrupted.stop_after_steps = 2;
+  interrupted.stop_after_steps = 1;  // of 3 (one step an epoch)
   interrupted.progress = false;
   train::train(plan.run_config(plan.runs[0]), interrupted);
   ASSERT_FALSE(sweep::run_finished(plan.runs[0].dir));

@@ -374,9 +374,13 @@ LossWeights resolve_loss_weights(const config::Config& cfg, const TrainingData& 
 
 // The training stream of this rank's shard, and a validation stream over the val clips in order
 // (its batch a multiple of the world size, at most train.batch, at most the frames allow).
-std::pair<StreamIterator, std::optional<StreamIterator>> make_streams(RunData& data, const TrainOptions& opt,
-                                                                      const model::ModelConfig& mcfg,
-                                                                      const DistributedConfig& dist) {
+struct TrainingStreams {
+  StreamIterator train;
+  std::optional<StreamIterator> val;
+};
+
+TrainingStreams make_streams(RunData& data, const TrainOptions& opt, const model::ModelConfig& mcfg,
+                             const DistributedConfig& dist) {
   IteratorOptions io;
   io.batch = opt.batch;
   io.segment = mcfg.seg_len;
@@ -401,18 +405,28 @@ std::pair<StreamIterator, std::optional<StreamIterator>> make_streams(RunData& d
   return {std::move(it), std::move(val_it)};
 }
 
+// What one invocation of train() works under, shared by the resume, the epoch loop and the end
+// of the run.
+struct RunScope {
+  const TrainOptions& opt;
+  const TrainRequest& req;   // req.run_dir is the run directory
+  int64_t seg_len;           // model.seg_len: the frames of one step of each stream
+  int64_t world_size;        // data-parallel processes
+  bool main_rank;            // rank 0, the one that writes the run directory
+  std::string config_hash;   // of this invocation's config (state.json's config_hash)
+};
+
 // The epochs of one invocation: optimiser steps with the schedule's learning rate, a
 // metrics.jsonl line every train.log_every steps and at each epoch's end, validation every
 // train.val_every epochs, checkpoints (the selected one as `best`), and an early stop when asked.
 class EpochLoop {
  public:
-  EpochLoop(Trainer& trainer, StreamIterator& it, std::optional<StreamIterator>& val_it, TrainingState& st,
-            const TrainOptions& opt, int64_t seg_len, const TrainRequest& req, bool main_rank)
-      : trainer_(trainer), it_(it), val_it_(val_it), st_(st), opt_(opt), seg_len_(seg_len), req_(req),
-        run_dir_(req.run_dir), ckpt_dir_(req.run_dir / "checkpoints"), main_rank_(main_rank),
-        tty_(main_rank && req.progress && ::isatty(STDERR_FILENO)),
-        total_steps_(opt.max_steps > 0 ? std::min(opt.max_steps, opt.epochs * it.steps_per_epoch())
-                                       : opt.epochs * it.steps_per_epoch()) {
+  EpochLoop(Trainer& trainer, TrainingStreams& streams, TrainingState& st, const RunScope& scope)
+      : trainer_(trainer), it_(streams.train), val_it_(streams.val), st_(st), opt_(scope.opt), seg_len_(scope.seg_len),
+        req_(scope.req), run_dir_(scope.req.run_dir), ckpt_dir_(scope.req.run_dir / "checkpoints"),
+        main_rank_(scope.main_rank), tty_(scope.main_rank && scope.req.progress && ::isatty(STDERR_FILENO)),
+        total_steps_(opt_.max_steps > 0 ? std::min(opt_.max_steps, opt_.epochs * it_.steps_per_epoch())
+                                        : opt_.epochs * it_.steps_per_epoch()) {
     if (main_rank_) {
       metrics_.open(run_dir_ / "metrics.jsonl", std::ios::app);
       if (!metrics_) fail(run_dir_ / "metrics.jsonl", "cannot open for writing");
@@ -589,8 +603,11 @@ class EpochLoop {
 // the lines of metrics.jsonl after it dropped. A world size other than the checkpoint's is an
 // error, a config other than its a warning; `st` keeps this invocation's config hash. Returns true
 // when the run had already done all its epochs (the iterator then stays where it is).
-bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const TrainOptions& opt,
-                 const std::string& config_hash, int64_t world_size, const fs::path& run_dir, bool main_rank) {
+bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const RunScope& scope) {
+  const TrainOptions& opt = scope.opt;
+  const fs::path& run_dir = scope.req.run_dir;
+  const std::string& config_hash = scope.config_hash;
+  const int64_t world_size = scope.world_size;
   const fs::path last = resolve_checkpoint(run_dir, "last");
   st = trainer.restore(last);
   if (st.world_size != world_size)
@@ -613,7 +630,7 @@ bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const 
                                   std::to_string(it.steps_per_epoch()) + " steps per epoch with this config and corpus): "
                                   "the file was edited, or train.batch or train.segment changed since the checkpoint");
   if (!finished) it.seek(st.epoch, st.step);
-  if (main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
+  if (scope.main_rank) truncate_metrics_log(run_dir / "metrics.jsonl", st.global_step);
   spdlog::info("resuming {} from {} (epoch {}, step {}, global step {})", run_dir.string(), last.string(), st.epoch,
                st.step, st.global_step);
   return finished;
@@ -622,8 +639,10 @@ bool restore_run(Trainer& trainer, StreamIterator& it, TrainingState& st, const 
 // The end of an invocation: without validation data the last checkpoint of a finished run is also
 // its best one; a fit check says how far below a still mean pose the model got; the report gets
 // the run's position.
-void finish_run(TrainReport& report, const TrainingState& st, const TrainOptions& opt, int64_t epochs_done,
-                const fs::path& run_dir, bool main_rank) {
+void finish_run(TrainReport& report, const TrainingState& st, int64_t epochs_done, const RunScope& scope) {
+  const TrainOptions& opt = scope.opt;
+  const fs::path& run_dir = scope.req.run_dir;
+  const bool main_rank = scope.main_rank;
   const fs::path ckpt_dir = run_dir / "checkpoints";
   const bool finished = opt.finished(epochs_done, st.global_step);
   if (main_rank && !fs::exists(ckpt_dir / "best") && fs::exists(ckpt_dir / "last") && finished)
@@ -719,15 +738,16 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   const LossWeights weights = resolve_loss_weights(cfg, data.trn, layout, mcfg.seg_len, device, dtype,
                                                    main_rank && !resume ? &scales_file : nullptr);
   Trainer trainer(net, GestureLoss(data.trn.skeleton, layout, data.trn.normalizer, weights), opt, group, device, dtype);
-  auto [it, val_it] = make_streams(data, opt, mcfg, dist);
+  TrainingStreams streams = make_streams(data, opt, mcfg, dist);
+  StreamIterator& it = streams.train;
 
-  const std::string config_hash = fs_util::hash_bytes(cfg.to_yaml());
+  const RunScope scope{opt, req, mcfg.seg_len, dist.world_size, main_rank, fs_util::hash_bytes(cfg.to_yaml())};
   TrainingState st;
-  st.config_hash = config_hash;
+  st.config_hash = scope.config_hash;
   st.world_size = dist.world_size;
   bool already_finished = false;   // a resume of a run that has done all its epochs
   if (resume) {
-    already_finished = restore_run(trainer, it, st, opt, config_hash, dist.world_size, run_dir, main_rank);
+    already_finished = restore_run(trainer, it, st, scope);
   } else {
     spdlog::info("{}", describe_departures(cfg));
     int64_t n_params = 0;
@@ -742,14 +762,14 @@ TrainReport train(config::Config cfg, const TrainRequest& req) {
   if (dist.enabled()) torch::manual_seed(rank_seed(opt.seed, dist.rank, st.global_step));
 
   TrainReport report;
-  EpochLoop loop(trainer, it, val_it, st, opt, mcfg.seg_len, req, main_rank);
+  EpochLoop loop(trainer, streams, st, scope);
   net->train();
   const auto loop_t0 = Clock::now();
   if (!already_finished) loop.run(report);
   else if (main_rank && req.progress && ::isatty(STDERR_FILENO)) std::fprintf(stderr, "\n");
 
   const int64_t epochs_done = already_finished ? st.epoch : it.epoch();
-  finish_run(report, st, opt, epochs_done, run_dir, main_rank);
+  finish_run(report, st, epochs_done, scope);
   report.seconds = seconds_since(loop_t0);
   report.frames_per_s = loop.frames() / std::max(1e-9, report.seconds);
   spdlog::info("{} {} steps in {:.1f} s ({:.0f} frames/s){}", report.finished ? "finished:" : "paused:",

@@ -69,28 +69,51 @@ dnnl_sgemm_fn onednn_sgemm() {
   return fn;
 }
 
-// Row-major C (m x n, ldc) = alpha op(A) op(B) + beta C, op(A) m x k, op(B) k x n; A, B row-major
-// with leading dims lda, ldb. Column-major BLAS computes C^T = op(B)^T op(A)^T on the same memory.
+// The operands of one product, C (m x n) = op(A) op(B) + beta C with op(A) m x k and op(B) k x n,
+// all row-major: `Dims` are the product's sizes, `Operand` is A or B (its data, leading dimension
+// and whether the product uses its transpose), `Result` is C.
+struct Dims {
+  int64_t m, n, k;
+};
+template <typename E>
+struct Operand {
+  const E* data;
+  int64_t ld;
+  bool transposed;
+};
+template <typename E>
+Operand<E> as_is(const E* data, int64_t ld) { return {data, ld, false}; }
+template <typename E>
+Operand<E> transposed(const E* data, int64_t ld) { return {data, ld, true}; }
 template <typename T>
-void gemm(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const T* A, int64_t lda, const T* B,
-          int64_t ldb, T beta, T* C, int64_t ldc) {
-  if (m == 0 || n == 0) return;
+struct Result {
+  T* data;
+  int64_t ld;
+};
+
+// C = op(A) op(B) + beta C in T. Column-major BLAS computes C^T = op(B)^T op(A)^T on the same memory.
+template <typename T>
+void gemm(Dims d, Operand<T> A, Operand<T> B, Result<T> C, T beta) {
+  if (d.m == 0 || d.n == 0) return;
+  const T alpha = 1;
+  const char ta = A.transposed ? 'T' : 'N', tb = B.transposed ? 'T' : 'N';
   if constexpr (std::is_same_v<T, float>) {
     if (const auto fn = onednn_sgemm()) {
-      if (fn(ta ? 'T' : 'N', tb ? 'T' : 'N', m, n, k, alpha, A, lda, B, ldb, beta, C, ldc) == 0) return;
+      if (fn(ta, tb, d.m, d.n, d.k, alpha, A.data, A.ld, B.data, B.ld, beta, C.data, C.ld) == 0) return;
     }
   }
   if (const auto fn = blas_gemm<T>()) {
-    const int M = static_cast<int>(n), N = static_cast<int>(m), K = static_cast<int>(k);
-    const int LA = static_cast<int>(ldb), LB = static_cast<int>(lda), LC = static_cast<int>(ldc);
-    fn(tb ? "T" : "N", ta ? "T" : "N", &M, &N, &K, &alpha, B, &LA, A, &LB, &beta, C, &LC);
+    const int M = static_cast<int>(d.n), N = static_cast<int>(d.m), K = static_cast<int>(d.k);
+    const int LA = static_cast<int>(B.ld), LB = static_cast<int>(A.ld), LC = static_cast<int>(C.ld);
+    const char opa[2] = {tb, 0}, opb[2] = {ta, 0};
+    fn(opa, opb, &M, &N, &K, &alpha, B.data, &LA, A.data, &LB, &beta, C.data, &LC);
     return;
   }
   const auto dt = c10::CppTypeToScalarType<T>::value;
-  auto Am = torch::from_blob(const_cast<T*>(A), {ta ? k : m, ta ? m : k}, {lda, 1}, dt);
-  auto Bm = torch::from_blob(const_cast<T*>(B), {tb ? n : k, tb ? k : n}, {ldb, 1}, dt);
-  auto Cm = torch::from_blob(C, {m, n}, {ldc, 1}, dt);
-  at::addmm_out(Cm, Cm, ta ? Am.t() : Am, tb ? Bm.t() : Bm, beta, alpha);
+  auto Am = torch::from_blob(const_cast<T*>(A.data), {A.transposed ? d.k : d.m, A.transposed ? d.m : d.k}, {A.ld, 1}, dt);
+  auto Bm = torch::from_blob(const_cast<T*>(B.data), {B.transposed ? d.n : d.k, B.transposed ? d.k : d.n}, {B.ld, 1}, dt);
+  auto Cm = torch::from_blob(C.data, {d.m, d.n}, {C.ld, 1}, dt);
+  at::addmm_out(Cm, Cm, A.transposed ? Am.t() : Am, B.transposed ? Bm.t() : Bm, beta, alpha);
 }
 
 // ---- softmax rows -------------------------------------------------------------------------
@@ -334,15 +357,14 @@ inline T from_op(Op<T, Bf16> x) {
   else return x;
 }
 
-// C (m x n, ldc) = alpha op(A) op(B) + beta C in T, with operands of the product type.
+// C = op(A) op(B) + beta C in T, with operands of the product type (bf16 bits or T).
 template <typename T, bool Bf16>
-void product(bool ta, bool tb, int64_t m, int64_t n, int64_t k, T alpha, const Op<T, Bf16>* A, int64_t lda,
-             const Op<T, Bf16>* B, int64_t ldb, T beta, T* C, int64_t ldc) {
+void product(Dims d, Operand<Op<T, Bf16>> A, Operand<Op<T, Bf16>> B, Result<T> C, T beta = 0) {
   if constexpr (Bf16)
-    gemm_bf16(ta, tb, m, n, k, alpha, reinterpret_cast<const at::BFloat16*>(A), lda,
-              reinterpret_cast<const at::BFloat16*>(B), ldb, beta, C, ldc);
+    gemm_bf16(A.transposed, B.transposed, d.m, d.n, d.k, 1, reinterpret_cast<const at::BFloat16*>(A.data), A.ld,
+              reinterpret_cast<const at::BFloat16*>(B.data), B.ld, beta, C.data, C.ld);
   else
-    gemm<T>(ta, tb, m, n, k, alpha, A, lda, B, ldb, beta, C, ldc);
+    gemm<T>(d, A, B, C, beta);
 }
 
 // n values of T into the product type.
@@ -536,8 +558,8 @@ torch::Tensor forward_impl(const Prepared<T, Bf16>& a, const Shapes& s, torch::T
       T* sc;
       if constexpr (Bf16) sc = scores;
       else sc = p;
-      product<T, Bf16>(false, true, Q, K, D, 1, qa, D, k + b * K * HD + h * D, HD, 0, sc, K);
-      product<T, Bf16>(false, true, Q, R, D, 1, qb, D, r + h * D, HD, 0, raw, R);
+      product<T, Bf16>({Q, K, D}, as_is(qa, D), transposed(k + b * K * HD + h * D, HD), {sc, K});
+      product<T, Bf16>({Q, R, D}, as_is(qb, D), transposed(r + h * D, HD), {raw, R});
       const T* shifted = raw + (Q - 1);
       for (int64_t i = 0; i < Q; ++i)
         softmax_scores<T, Bf16>(sc + i * K, shifted + i * K, bias + (b * Q + i) * K, K, p + i * K);
@@ -546,7 +568,7 @@ torch::Tensor forward_impl(const Prepared<T, Bf16>& a, const Shapes& s, torch::T
         drop_probabilities<T, Bf16>(p, dropped, Q * K, a.seed, static_cast<uint64_t>(t * Q * K), a.dropatt);
         pv = dropped;
       }
-      product<T, Bf16>(false, false, Q, D, K, 1, pv, K, v + b * K * HD + h * D, HD, 0, o + b * Q * HD + h * D, HD);
+      product<T, Bf16>({Q, D, K}, as_is(pv, K), as_is(v + b * K * HD + h * D, HD), {o + b * Q * HD + h * D, HD});
     }
   });
   return out;
@@ -626,10 +648,10 @@ Grads backward_impl(const Prepared<T, Bf16>& a, const Shapes& s, const torch::Te
           pv = dropped;
         }
         for (int64_t i = 0; i < Q; ++i) store_ops<T, Bf16>(dO_bh + i * HD, dob + i * D, D);
-        product<T, Bf16>(false, true, Q, K, D, 1, dob, D, v_bh, HD, 0, dP, K);
+        product<T, Bf16>({Q, K, D}, as_is(dob, D), transposed(v_bh, HD), {dP, K});
         // dv = P^T dO, its memory rows and its current rows to their own tensors.
-        if (M > 0) product<T, Bf16>(true, false, M, D, Q, 1, pv, K, dob, D, 0, dk_mem + HD, 2 * HD);
-        product<T, Bf16>(true, false, Q, D, Q, 1, pv + M, K, dob, D, 0, dk_cur + HD, Wkv);
+        if (M > 0) product<T, Bf16>({M, D, Q}, transposed(pv, K), as_is(dob, D), {dk_mem + HD, 2 * HD});
+        product<T, Bf16>({Q, D, Q}, transposed(pv + M, K), as_is(dob, D), {dk_cur + HD, Wkv});
         if (drop) {
           // The gradient reaching P passes the same mask: dP_ij <- dPdrop_ij * keep_ij / (1 - rate).
           for (int64_t i = 0; i < Q * K; ++i)
@@ -642,12 +664,12 @@ Grads backward_impl(const Prepared<T, Bf16>& a, const Shapes& s, const torch::Te
         std::fill(draw + off + Q * K, draw + Q * R, O(0));
         const O* ds = draw + off;
         biased_queries<T, Bf16>(q + b * sqb + h * D, sq, rw + h * D, rr + h * D, scale, Q, D, qa, qb);
-        product<T, Bf16>(false, false, Q, D, K, 1, ds, K, k_bh, HD, 0, dqa, D);
+        product<T, Bf16>({Q, D, K}, as_is(ds, K), as_is(k_bh, HD), {dqa, D});
         // dk = dS^T qa, split as dv.
-        if (M > 0) product<T, Bf16>(true, false, M, D, Q, 1, ds, K, qa, D, 0, dk_mem, 2 * HD);
-        product<T, Bf16>(true, false, Q, D, Q, 1, ds + M, K, qa, D, 0, dk_cur, Wkv);
-        product<T, Bf16>(false, false, Q, D, R, 1, draw, R, r + h * D, HD, 0, dqb, D);
-        product<T, Bf16>(true, false, R, D, Q, 1, draw, R, qb, D, b == 0 ? T(0) : T(1), dr + h * D, HD);
+        if (M > 0) product<T, Bf16>({M, D, Q}, transposed(ds, K), as_is(qa, D), {dk_mem, 2 * HD});
+        product<T, Bf16>({Q, D, Q}, transposed(ds + M, K), as_is(qa, D), {dk_cur, Wkv});
+        product<T, Bf16>({Q, D, R}, as_is(draw, R), as_is(r + h * D, HD), {dqb, D});
+        product<T, Bf16>({R, D, Q}, transposed(draw, R), as_is(qb, D), {dr + h * D, HD}, b == 0 ? T(0) : T(1));
         T* dq_bh = dq + b * Q * Wq + h * D;
         for (int64_t i = 0; i < Q; ++i)
           for (int64_t d = 0; d < D; ++d) {

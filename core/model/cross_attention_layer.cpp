@@ -20,10 +20,8 @@ RelativeCrossAttentionImpl::RelativeCrossAttentionImpl(int64_t d_model, int64_t 
 }
 
 torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const torch::Tensor& c,
-                                                  const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
-                                                  const torch::Tensor& r_r_bias, const torch::Tensor& mask,
-                                                  const torch::Tensor& mem, const torch::Tensor& cached,
-                                                  torch::Tensor* kv_out) {
+                                                  const AttentionContext& ctx, const LayerMemory& memory) {
+  const torch::Tensor &mem = memory.hidden, &cached = memory.cached;
   torch::Tensor kv_cur, kv_mem;   // (B, Q, 2 hd), (B, M, 2 hd)
   if (!cached.defined() && mem.defined() && mem.size(1) > 0) {
     std::tie(kv_cur, kv_mem) = mixed_linear_with_memory(c, mem, kv_net->weight, 0);
@@ -31,10 +29,10 @@ torch::Tensor RelativeCrossAttentionImpl::forward(const torch::Tensor& h, const 
     kv_cur = mixed_linear(c, kv_net);
     kv_mem = cached;
   }
-  if (kv_out) *kv_out = join_memory(kv_mem, kv_cur);   // (B, K, 2 hd), for the next window's cache
+  if (memory.kv_out) *memory.kv_out = join_memory(kv_mem, kv_cur);   // (B, K, 2 hd), for the next window's cache
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
-  const auto attn = relative_attention(mixed_linear(h, q_net), 0, kv_cur, 0, kv_mem, r_cache_.get(r_net, r_emb, inference),
-                                       r_w_bias, r_r_bias, mask, dropatt_, is_training());
+  const auto attn = relative_attention(mixed_linear(h, q_net), 0, kv_cur, 0, kv_mem, r_cache_.get(r_net, ctx.r_emb, inference),
+                                       ctx.r_w_bias, ctx.r_r_bias, ctx.mask, dropatt_, is_training());
   return layer_norm(dropout_add(h, mixed_linear(attn, o_net), dropout_, is_training()));
 }
 
@@ -45,11 +43,8 @@ CrossAttentionLayerImpl::CrossAttentionLayerImpl(int64_t d_model, int64_t n_head
 }
 
 torch::Tensor CrossAttentionLayerImpl::forward(const torch::Tensor& h, const torch::Tensor& c,
-                                               const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
-                                               const torch::Tensor& r_r_bias, const torch::Tensor& mask,
-                                               const torch::Tensor& mem, const torch::Tensor& cached,
-                                               torch::Tensor* kv_out) {
-  return feed_forward(attention(h, c, r_emb, r_w_bias, r_r_bias, mask, mem, cached, kv_out));
+                                               const AttentionContext& ctx, const LayerMemory& memory) {
+  return feed_forward(attention(h, c, ctx, memory));
 }
 
 }  // namespace llanim::model

@@ -17,11 +17,10 @@ class RelativeCrossAttentionImpl : public torch::nn::Module {
  public:
   RelativeCrossAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head, double dropout, double dropatt);
   // h: (B, Q, d_model) query stream; c: (B, Q, d_model) key/value stream (current frames);
-  // mem: (B, M, d_model) memory placed before c for the keys/values (undefined or M = 0: none);
-  // other arguments as RelativeMultiHeadAttention::forward. -> (B, Q, d_model).
-  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const torch::Tensor& r_emb,
-                        const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias, const torch::Tensor& mask,
-                        const torch::Tensor& mem, const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+  // memory.hidden: (B, M, d_model) placed before c for the keys/values; the segment's positions and
+  // mask as for RelativeMultiHeadAttention::forward. -> (B, Q, d_model).
+  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const AttentionContext& ctx,
+                        const LayerMemory& memory);
 
   torch::nn::Linear q_net{nullptr}, kv_net{nullptr}, r_net{nullptr}, o_net{nullptr};
   torch::nn::LayerNorm layer_norm{nullptr};
@@ -37,9 +36,9 @@ class CrossAttentionLayerImpl : public torch::nn::Module {
  public:
   CrossAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout,
                           double dropatt);
-  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const torch::Tensor& r_emb,
-                        const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias, const torch::Tensor& mask,
-                        const torch::Tensor& mem, const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+  // Arguments as RelativeCrossAttention::forward. -> (B, Q, d_model).
+  torch::Tensor forward(const torch::Tensor& h, const torch::Tensor& c, const AttentionContext& ctx,
+                        const LayerMemory& memory);
 
   RelativeCrossAttention attention{nullptr};
   PositionwiseFeedForward feed_forward{nullptr};

@@ -111,10 +111,9 @@ RelativeMultiHeadAttentionImpl::RelativeMultiHeadAttentionImpl(int64_t d_model, 
   layer_norm = register_module("layer_norm", torch::nn::LayerNorm(torch::nn::LayerNormOptions({d_model})));
 }
 
-torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, const torch::Tensor& r_emb,
-                                                      const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
-                                                      const torch::Tensor& mask, const torch::Tensor& mem,
-                                                      const torch::Tensor& cached, torch::Tensor* kv_out) {
+torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, const AttentionContext& ctx,
+                                                      const LayerMemory& memory) {
+  const torch::Tensor &mem = memory.hidden, &cached = memory.cached;
   const int64_t hd = n_head_ * d_head_;
   // One product for q, k and v of the current frames; the memory (detached) only needs k and v,
   // from the same weights (rows hd .. 3 hd of qkv_net), with no gradient towards its input.
@@ -126,10 +125,10 @@ torch::Tensor RelativeMultiHeadAttentionImpl::forward(const torch::Tensor& w, co
     kv_mem = cached;
   }
   // Keys/values of all K frames, joined only where the cache for the next window needs them.
-  if (kv_out) *kv_out = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));   // (B, K, 2 hd)
+  if (memory.kv_out) *memory.kv_out = join_memory(kv_mem, qkv.narrow(2, hd, 2 * hd));   // (B, K, 2 hd)
   const bool inference = !is_training() && !torch::GradMode::is_enabled();
-  const auto r_head = r_cache_.get(r_net, r_emb, inference);            // (K + 1, hd)
-  const auto attn = relative_attention(qkv, 0, qkv, hd, kv_mem, r_head, r_w_bias, r_r_bias, mask, dropatt_,
+  const auto r_head = r_cache_.get(r_net, ctx.r_emb, inference);        // (K + 1, hd)
+  const auto attn = relative_attention(qkv, 0, qkv, hd, kv_mem, r_head, ctx.r_w_bias, ctx.r_r_bias, ctx.mask, dropatt_,
                                        is_training());
   return layer_norm(dropout_add(w, mixed_linear(attn, o_net), dropout_, is_training()));
 }

@@ -46,20 +46,30 @@ class PositionalKeyCache {
   int64_t rows_ = -1, version_ = -1;
 };
 
+// What every attention layer of one segment shares (transformer_xl.cpp builds it once per call).
+struct AttentionContext {
+  torch::Tensor r_emb;     // (K + 1, d_model) position embeddings of the distances K - 1 .. -1 (K = M + Q)
+  torch::Tensor r_w_bias;  // (n_head, d_head) the content bias
+  torch::Tensor r_r_bias;  // (n_head, d_head) the position bias
+  torch::Tensor mask;      // (B, Q, K) bool: the keys each query may attend to
+};
+
+// One layer's memory of the previous segments.
+struct LayerMemory {
+  torch::Tensor hidden;             // (B, M, d_model) (undefined or M = 0: none)
+  torch::Tensor cached;             // its keys/values from the previous call, used instead of projecting
+                                    // `hidden` when given (inference only)
+  torch::Tensor* kv_out = nullptr;  // when not null, receives the keys/values of all K frames (B, K, 2 n_head d_head)
+};
+
 // One layer's relative self-attention: LayerNorm(w + Dropout(o_net(Attention(...)))).
 class RelativeMultiHeadAttentionImpl : public torch::nn::Module {
  public:
   RelativeMultiHeadAttentionImpl(int64_t d_model, int64_t n_head, int64_t d_head, double dropout, double dropatt);
 
-  // w: (B, Q, d_model) current frames; r_emb: (K + 1, d_model) position embeddings of the
-  // distances K - 1 .. -1 (K = M + Q); r_w_bias, r_r_bias: (n_head, d_head); mask: (B, Q, K);
-  // mem: (B, M, d_model) this layer's memory (undefined or M = 0: none). cached: keys/values of
-  // the memory from the previous call (used instead of projecting mem when given; inference only).
-  // kv_out, when not null, receives the keys/values of all K frames (B, K, 2 n_head d_head).
-  // -> (B, Q, d_model).
-  torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
-                        const torch::Tensor& r_r_bias, const torch::Tensor& mask, const torch::Tensor& mem,
-                        const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+  // w: (B, Q, d_model) current frames; the segment's positions and mask; this layer's memory
+  // (M frames, K = M + Q). -> (B, Q, d_model).
+  torch::Tensor forward(const torch::Tensor& w, const AttentionContext& ctx, const LayerMemory& memory);
 
   torch::nn::Linear qkv_net{nullptr}, r_net{nullptr}, o_net{nullptr};
   torch::nn::LayerNorm layer_norm{nullptr};

@@ -9,11 +9,9 @@ SelfAttentionLayerImpl::SelfAttentionLayerImpl(int64_t d_model, int64_t n_head, 
   feed_forward = register_module("feed_forward", PositionwiseFeedForward(d_model, d_inner, dropout));
 }
 
-torch::Tensor SelfAttentionLayerImpl::forward(const torch::Tensor& w, const torch::Tensor& r_emb,
-                                        const torch::Tensor& r_w_bias, const torch::Tensor& r_r_bias,
-                                        const torch::Tensor& mask, const torch::Tensor& mem,
-                                        const torch::Tensor& cached, torch::Tensor* kv_out) {
-  return feed_forward(attention(w, r_emb, r_w_bias, r_r_bias, mask, mem, cached, kv_out));
+torch::Tensor SelfAttentionLayerImpl::forward(const torch::Tensor& w, const AttentionContext& ctx,
+                                              const LayerMemory& memory) {
+  return feed_forward(attention(w, ctx, memory));
 }
 
 }  // namespace llanim::model

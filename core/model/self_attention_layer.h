@@ -15,9 +15,7 @@ class SelfAttentionLayerImpl : public torch::nn::Module {
  public:
   SelfAttentionLayerImpl(int64_t d_model, int64_t n_head, int64_t d_head, int64_t d_inner, double dropout, double dropatt);
   // Arguments as RelativeMultiHeadAttention::forward. -> (B, Q, d_model).
-  torch::Tensor forward(const torch::Tensor& w, const torch::Tensor& r_emb, const torch::Tensor& r_w_bias,
-                        const torch::Tensor& r_r_bias, const torch::Tensor& mask, const torch::Tensor& mem,
-                        const torch::Tensor& cached = {}, torch::Tensor* kv_out = nullptr);
+  torch::Tensor forward(const torch::Tensor& w, const AttentionContext& ctx, const LayerMemory& memory);
 
   RelativeMultiHeadAttention attention{nullptr};
   PositionwiseFeedForward feed_forward{nullptr};

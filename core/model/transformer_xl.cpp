@@ -63,8 +63,10 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
   const bool use_cache = inference && static_cast<int64_t>(memory.kv.size()) == n_self + n_cross;
 
   const auto key_clip = M > 0 ? torch::cat({memory.clip_ids, clip_ids}, 1) : clip_ids;
-  const auto mask = attention_mask(clip_ids, key_clip, cfg_.attention_window());    // (B, W, K)
-  const auto r_emb = model::dropout(position_table(K, main.options()), cfg_.dropout, train);  // (K + 1, d)
+  const AttentionContext ctx{
+      /*r_emb=*/model::dropout(position_table(K, main.options()), cfg_.dropout, train),  // (K + 1, d)
+      r_w_bias, r_r_bias,
+      /*mask=*/attention_mask(clip_ids, key_clip, cfg_.attention_window())};           // (B, W, K)
 
   const auto mem_of = [&](int64_t l) { return M > 0 ? memory.hidden[l] : torch::Tensor(); };
   const auto cache_of = [&](int64_t l) {
@@ -77,8 +79,8 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
   auto core = model::dropout(main, cfg_.dropout, train);
   for (int64_t l = 0; l < n_self; ++l) {
     inputs.push_back(core);
-    core = self_layers[l]->as<SelfAttentionLayer>()->forward(core, r_emb, r_w_bias, r_r_bias, mask, mem_of(l), cache_of(l),
-                                                       inference ? &kvs[l] : nullptr);
+    core = self_layers[l]->as<SelfAttentionLayer>()->forward(core, ctx,
+                                                             {mem_of(l), cache_of(l), inference ? &kvs[l] : nullptr});
   }
   torch::Tensor out = core;
   if (n_cross > 0) {
@@ -101,8 +103,7 @@ BackboneOutput TransformerXLImpl::forward(const torch::Tensor& main, const torch
         const auto cached = cache_of(l);
         kvs[l] = cached.defined() ? torch::cat({cached, kv_enc}, 1) : (M > 0 ? torch::Tensor() : kv_enc);
       }
-      stream = layer.forward(enc_out, stream, r_emb, r_w_bias, r_r_bias, mask, mem_of(l), cache_of(l),
-                             inference && !mixed ? &kvs[l] : nullptr);
+      stream = layer.forward(enc_out, stream, ctx, {mem_of(l), cache_of(l), inference && !mixed ? &kvs[l] : nullptr});
     }
     out = stream;
   }
