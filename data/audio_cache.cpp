@@ -506,12 +506,7 @@ std::string AudioFeatureCache::track_file(const std::string& split, const std::s
 
 AudioFeatureCache AudioFeatureCache::open(const fs::path& dir) {
   const fs::path ipath = dir / kIndexFile;
-  if (!fs::exists(ipath)) fail(dir, "no audio feature cache here (audio_index.json missing): run `llanim embed-audio`");
-  const json j = read_json_file(ipath);
-  if (j.value("format", "") != kFormat || j.value("version", 0) != kVersion)
-    fail(ipath, "not an audio feature index of version " + std::to_string(kVersion));
-  if (!j.value("complete", false))
-    fail(ipath, "the audio cache is incomplete (an earlier embed-audio stopped): run `llanim embed-audio` again");
+  const json j = read_complete_index(dir, {kIndexFile, "audio feature cache", "embed-audio", kFormat, kVersion});
   AudioFeatureCache c;
   c.dir_ = dir;
   try {

@@ -61,4 +61,19 @@ void remove_dropped_tracks(const std::filesystem::path& cache, const std::set<st
   }
 }
 
+nlohmann::json read_complete_index(const std::filesystem::path& dir, const CacheIndexSpec& spec) {
+  const std::filesystem::path ipath = dir / spec.file;
+  const std::string run = std::string("run `llanim ") + spec.command + "`";
+  if (!std::filesystem::exists(ipath))
+    fail(dir, std::string("no ") + spec.what + " here (" + spec.file + " missing): " + run);
+  const nlohmann::json j = read_json_file(ipath);
+  if (!j.is_object() || j.value("format", "") != spec.format || j.value("version", 0) != spec.version)
+    fail(ipath, std::string("not the index of a ") + spec.what + " of version " + std::to_string(spec.version) +
+                    " (an older llanim wrote it?): " + run + " again");
+  if (!j.value("complete", false))
+    fail(ipath, std::string("the ") + spec.what + " is incomplete (an earlier " + spec.command + " stopped): " + run +
+                    " again");
+  return j;
+}
+
 }  // namespace llanim::data

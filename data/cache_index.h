@@ -20,6 +20,19 @@ namespace llanim::data {
 std::optional<nlohmann::json> read_previous_index(const std::filesystem::path& path, const char* format, int version,
                                                   const char* what);
 
+// What a cache's reader checks before it reads the index: the file, the cache's name and the
+// command that writes it (for the messages), and the format and version it reads.
+struct CacheIndexSpec {
+  const char* file;     // "audio_index.json"
+  const char* what;     // "audio feature cache"
+  const char* command;  // "embed-audio"
+  const char* format;   // "llanim-audio-cache"
+  int version;
+};
+// dir/<spec.file> as JSON, refused with an Error naming the folder or file and the command to run
+// when it is missing, of another format or version, or marked incomplete (an interrupted run).
+nlohmann::json read_complete_index(const std::filesystem::path& dir, const CacheIndexSpec& spec);
+
 // Which track an index entry is about. `split` and `prefix` become file names, so they must be
 // plain clip names (clip_name_problem, data/genea.h); Error naming `index` otherwise. A missing
 // or mistyped field throws nlohmann::json::exception, for the caller to report.

@@ -492,12 +492,7 @@ PrepareReport prepare_cache(const PrepareOptions& options, const config::Config*
 
 MotionCache MotionCache::open(const fs::path& dir) {
   const fs::path ipath = dir / "index.json";
-  if (!fs::exists(ipath)) fail(dir, "no motion cache here (index.json missing): run `llanim prepare`");
-  const json j = read_json_file(ipath);
-  if (j.value("format", "") != kFormat || j.value("version", 0) != kVersion)
-    fail(ipath, std::string("not a motion cache index of version ") + std::to_string(kVersion));
-  if (!j.value("complete", false))
-    fail(ipath, "the cache is incomplete (an earlier prepare stopped): run `llanim prepare` again");
+  const json j = read_complete_index(dir, {"index.json", "motion cache", "prepare", kFormat, kVersion});
   MotionCache c;
   c.dir_ = dir;
   try {

@@ -71,13 +71,7 @@ torch::Tensor expand_words_to_frames(const std::vector<double>& starts, const st
 
 TextFeatureCache TextFeatureCache::open(const fs::path& dir) {
   const fs::path ipath = dir / kIndexFile;
-  if (!fs::exists(ipath)) fail(dir, "no text feature cache here (text_index.json missing): run `llanim embed-text`");
-  const json j = read_json_file(ipath);
-  if (!j.is_object() || j.value("format", "") != kIndexFormat || j.value("version", 0) != kIndexVersion)
-    fail(ipath, "not a text feature index of version " + std::to_string(kIndexVersion) +
-                    " (an older llanim wrote it?): run `llanim embed-text` again");
-  if (!j.value("complete", false))
-    fail(ipath, "the text cache is incomplete (an earlier embed-text stopped): run `llanim embed-text` again");
+  const json j = read_complete_index(dir, {kIndexFile, "text feature cache", "embed-text", kIndexFormat, kIndexVersion});
   try {
     TextFeatureCache c;
     c.dir_ = dir;

@@ -156,8 +156,33 @@ StudyDesign parse_study_design(const std::string& name) {
 
 const char* study_design_name(StudyDesign design) { return design == StudyDesign::Rating ? "rating" : "pairwise"; }
 
-std::vector<std::string> split_csv_record(const std::string& line, const fs::path& path, long lineno) {
-  return split_csv_line(line, path, lineno);
+void for_each_csv_record(const fs::path& csv, const std::string& header,
+                         const std::function<void(const std::vector<std::string>& fields, long line)>& record) {
+  const std::string text = read_csv_text(csv);
+  std::istringstream in(text);
+  std::string line;
+  long lineno = 0;
+  bool header_seen = false;
+  size_t columns = 1;
+  for (const char c : header) columns += c == ',';
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (trim(line).empty()) continue;
+    const auto fields = split_csv_line(line, csv, lineno);
+    if (!header_seen) {
+      std::string got;
+      for (const auto& f : fields) got += (got.empty() ? "" : ",") + lower(f);
+      if (got != header) fail_at(csv, lineno, "bad header '" + line + "': expected '" + header + "'");
+      header_seen = true;
+      continue;
+    }
+    if (fields.size() != columns)
+      fail_at(csv, lineno, "expected " + std::to_string(columns) + " fields (" + header + "), got " +
+                               std::to_string(fields.size()));
+    record(fields, lineno);
+  }
+  if (!header_seen) fail(csv, "empty file (expected header '" + header + "')");
 }
 
 StudyDesign detect_study_design(const fs::path& csv) {
@@ -202,29 +227,9 @@ std::pair<int, int> preference_scores(Preference p) {
 }
 
 std::vector<StudyResponse> read_study_responses(const fs::path& csv) {
-  std::string text = read_csv_text(csv);
-  std::istringstream in(text);
-  std::string line;
-  long lineno = 0;
-  bool header_seen = false;
   std::vector<StudyResponse> out;
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (trim(line).empty()) continue;
-    auto fields = split_csv_line(line, csv, lineno);
-    if (!header_seen) {
-      const std::vector<std::string> expected = {"participant", "clip", "left", "right", "response"};
-      std::vector<std::string> got;
-      for (const auto& f : fields) got.push_back(lower(f));
-      if (got != expected)
-        fail_at(csv, lineno, "bad header '" + line + "': expected 'participant,clip,left,right,response'");
-      header_seen = true;
-      continue;
-    }
-    if (fields.size() != 5)
-      fail_at(csv, lineno, "expected 5 fields (participant,clip,left,right,response), got " +
-                               std::to_string(fields.size()));
+  for_each_csv_record(csv, "participant,clip,left,right,response", [&](const std::vector<std::string>& fields,
+                                                                      long lineno) {
     StudyResponse r;
     r.participant = fields[0];
     r.clip = fields[1];
@@ -242,8 +247,7 @@ std::vector<StudyResponse> read_study_responses(const fs::path& csv) {
       fail_at(csv, lineno, "unknown response '" + fields[4] +
                                "' (expected clear_left, slight_left, none, slight_right or clear_right)");
     out.push_back(std::move(r));
-  }
-  if (!header_seen) fail(csv, "empty file (expected header 'participant,clip,left,right,response')");
+  });
   if (out.empty()) fail(csv, "no responses after the header");
   return out;
 }

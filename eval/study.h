@@ -16,6 +16,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -41,12 +42,15 @@ const char* study_design_name(StudyDesign design);
 // fields trimmed). Errors naming the file: missing, empty, any other header (its line).
 StudyDesign detect_study_design(const std::filesystem::path& csv);
 
-// One CSV record on one line: comma-separated, fields optionally in double quotes ("" inside a
-// quoted field is a quote), unquoted fields trimmed. Errors "<path>:<lineno>: ..." for an
-// unterminated quote or text after a closing one.
 // A study CSV's text without a UTF-8 byte-order mark; Error naming the file when it is missing.
 std::string read_csv_text(const std::filesystem::path& csv);
-std::vector<std::string> split_csv_record(const std::string& line, const std::filesystem::path& path, long lineno);
+// Calls `record(fields, line)` for every record after the header of a study CSV whose header must
+// be `header` (compared case-insensitively), blank lines skipped. A record is one line,
+// comma-separated, fields optionally in double quotes ("" inside a quoted field is a quote),
+// unquoted fields trimmed. Errors "<csv>:<line>: ..." for another header, a record with another
+// number of fields than the header, or a bad quote; "<csv>: empty file" for no header.
+void for_each_csv_record(const std::filesystem::path& csv, const std::string& header,
+                         const std::function<void(const std::vector<std::string>& fields, long line)>& record);
 
 struct StudyResponse {
   std::string participant, clip, left, right;

@@ -251,30 +251,10 @@ int row_vs_col(const RatingAnalysis& a, size_t r, size_t c) {
 }  // namespace
 
 std::vector<RatingResponse> read_rating_responses(const fs::path& csv) {
-  std::string text = read_csv_text(csv);
-  std::istringstream in(text);
-  std::string line;
-  long lineno = 0;
-  bool header_seen = false;
   std::vector<RatingResponse> out;
   std::map<std::pair<std::string, std::string>, std::pair<std::string, long>> page_clip;  // -> clip, line
   std::set<std::tuple<std::string, std::string, std::string>> seen;                     // participant, page, system
-  while (std::getline(in, line)) {
-    ++lineno;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (trim(line).empty()) continue;
-    const auto fields = split_csv_record(line, csv, lineno);
-    if (!header_seen) {
-      std::string got;
-      for (const auto& f : fields) got += (got.empty() ? "" : ",") + lower(f);
-      if (got != kRatingHeader)
-        fail_at(csv, lineno, "bad header '" + line + "': expected '" + kRatingHeader + "'");
-      header_seen = true;
-      continue;
-    }
-    if (fields.size() != 6)
-      fail_at(csv, lineno, "expected 6 fields (" + std::string(kRatingHeader) + "), got " +
-                               std::to_string(fields.size()));
+  for_each_csv_record(csv, kRatingHeader, [&](const std::vector<std::string>& fields, long lineno) {
     RatingResponse r;
     r.participant = fields[0];
     r.page = fields[1];
@@ -299,8 +279,7 @@ std::vector<RatingResponse> read_rating_responses(const fs::path& csv) {
       fail_at(csv, lineno, "system '" + r.system + "' rated twice on page " + r.page + " by participant '" +
                                r.participant + "'");
     out.push_back(std::move(r));
-  }
-  if (!header_seen) fail(csv, "empty file (expected header '" + std::string(kRatingHeader) + "')");
+  });
   if (out.empty()) fail(csv, "no ratings after the header");
   return out;
 }

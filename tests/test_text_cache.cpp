@@ -218,14 +218,14 @@ TEST_F(TextCacheCli, IndexContractLikeTheOtherCaches) {
   idx["complete"] = false;
   fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
   std::string e = error_of([&] { TextFeatureCache::open(cache); });
-  EXPECT_NE(e.find("text_index.json: the text cache is incomplete"), std::string::npos) << e;
+  EXPECT_NE(e.find("text_index.json: the text feature cache is incomplete"), std::string::npos) << e;
   EXPECT_NE(e.find("run `llanim embed-text` again"), std::string::npos) << e;
   // An index of the old version (no format) is refused by the reader and rebuilt by the writer.
   idx.erase("format");
   idx["version"] = 1;
   fs_util::write_file_atomic(cache / "text_index.json", idx.dump());
   e = error_of([&] { TextFeatureCache::open(cache); });
-  EXPECT_NE(e.find("not a text feature index of version 2"), std::string::npos) << e;
+  EXPECT_NE(e.find("not the index of a text feature cache of version 2"), std::string::npos) << e;
   again = embed_text_cache(opt, nullptr, quiet);
   EXPECT_EQ(again.processed, first.processed - 2);
   EXPECT_NO_THROW(TextFeatureCache::open(cache));
